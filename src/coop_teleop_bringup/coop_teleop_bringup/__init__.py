@@ -1,0 +1,1 @@
+"""Scenario runner, recorder, plots and launch files for coop_teleop."""

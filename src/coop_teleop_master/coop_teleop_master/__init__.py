@@ -1,0 +1,1 @@
+"""Haptic master side: operator models, virtual plane, master node with energy tank."""

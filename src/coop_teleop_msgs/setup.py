@@ -1,0 +1,23 @@
+import glob
+import os
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'coop_teleop_msgs'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+    ],
+    install_requires=['setuptools', 'numpy'],
+    zip_safe=True,
+    maintainer='coop_teleop maintainers',
+    maintainer_email='maintainers@coop-teleop.org',
+    description='Topic names, QoS profiles, the energy-packet codec and numpy<->message conversions for coop_teleop.',
+    license='Apache-2.0',
+    entry_points={'console_scripts': []},
+)

@@ -1,0 +1,1 @@
+"""PyBullet plant, grasp/object contact model and plant node; hardware bridge."""
