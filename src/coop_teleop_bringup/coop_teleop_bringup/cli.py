@@ -1,0 +1,41 @@
+"""``coop-teleop``: run scenarios, the ROS-free harness, and redraw plots."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='coop-teleop', description=__doc__)
+    sub = parser.add_subparsers(dest='command', required=True)
+
+    p_run = sub.add_parser('run', help='run a scenario through the ROS 2 node graph')
+    p_run.add_argument('scenario', help='scenario YAML (path or name under config/scenarios)')
+    p_run.add_argument('--out', help='results folder (default runs/<scenario>-<time>)')
+    p_run.add_argument('--set', dest='overrides', action='append', default=[], metavar='KEY=VALUE',
+                       help='override a scenario value, e.g. --set channel.master_to_slave.delay_s=0.1')
+    p_run.add_argument('--processes', action='store_true', help='one process per node (console scripts)')
+    p_run.add_argument('--no-progress', action='store_true')
+    p_run.add_argument('--no-bag', action='store_true', help='skip the rosbag2 recording')
+    p_run.add_argument('--no-plots', action='store_true')
+
+    args = parser.parse_args(argv)
+    if args.command == 'run':
+        from coop_teleop_description.scenario import ScenarioError
+        from .runner import run
+        try:
+            summary = run(args.scenario, args.out, args.overrides, processes=args.processes,
+                          progress=not args.no_progress, plots=not args.no_plots, bag=not args.no_bag)
+        except ScenarioError as exc:
+            print(f'coop-teleop: {exc}', file=sys.stderr)
+            return 2
+        print(json.dumps({k: summary[k] for k in ('scenario', 'sim_time_s', 'wall_time_s', 'real_time_factor',
+                                                  'passivity', 'metrics') if k in summary}, indent=2))
+        return 0
+    return 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

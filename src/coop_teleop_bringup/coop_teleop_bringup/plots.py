@@ -1,0 +1,78 @@
+"""PNG figures of a run (matplotlib, headless Agg backend)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from coop_teleop_msgs import topics  # noqa: E402
+
+from . import analysis  # noqa: E402
+
+F = analysis.F
+
+
+def _tank_axes(ax_level, ax_energy, tm, ts) -> None:
+    for arr, name in ((tm, 'master'), (ts, 'slave')):
+        if arr.size == 0:
+            continue
+        t = arr[:, 0]
+        ax_level.plot(t, arr[:, F['level_J']], label=f'E_{name[0]} ({name})')
+        ax_energy.plot(t, arr[:, F['sent_J']], label=f'sent by {name}')
+        ax_energy.plot(t, arr[:, F['received_J']], '--', label=f'received by {name}')
+        ax_energy.plot(t, arr[:, F['metered_J']], ':', label=f'work out ({name})')
+    ax_level.set_ylabel('tank level [J]')
+    ax_level.legend(loc='best', fontsize=8)
+    ax_energy.set_ylabel('cumulative energy [J]')
+    ax_energy.legend(loc='best', fontsize=7)
+
+
+def plot_onedof(out: Path, series: dict, scenario: dict) -> list[Path]:
+    t, q, dq, eff = series['slave_joints']
+    ms = series['master_state']
+    tf, f = series['slave_force']
+    tm, ts = series['tank_master'], series['tank_slave']
+    wall = float((scenario.get('plant') or {}).get('wall_position', 0.15))
+    fig, axes = plt.subplots(4, 1, figsize=(9, 11), sharex=True)
+    ax = axes[0]
+    ax.plot(ms[:, 0], ms[:, 1], label='p_m (master)')
+    ax.plot(t, q[:, 0], label='p_s (slave)')
+    ax.axhline(wall, color='k', lw=0.8, ls='--', label='wall p_ws')
+    ax.set_ylabel('position [m]')
+    ax.legend(loc='best', fontsize=8)
+    ax = axes[1]
+    ax.plot(tf, f[:, 0], label='f_e (sensor)')
+    ax.plot(ms[:, 0], ms[:, 3], label='f_m requested (4.19a)')
+    ax.plot(ms[:, 0], ms[:, 4], '--', label='f_m* saturated')
+    ax.plot(ms[:, 0], ms[:, 5], ':', label='f_LC (2.14)')
+    ax.plot(t, eff[:, 0], label='f_s* applied')
+    ax.set_ylabel('force [N]')
+    ax.legend(loc='best', fontsize=8)
+    _tank_axes(axes[2], axes[3], tm, ts)
+    axes[-1].set_xlabel('time [s]')
+    fig.suptitle(f'{scenario["scenario"]}: {scenario.get("description", "")}', fontsize=10)
+    fig.tight_layout()
+    path = out / 'onedof.png'
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return [path]
+
+
+def plot_run(out: Path, recorder, scenario: dict, arms: list[str]) -> list[Path]:
+    tm = analysis.array_series(recorder.messages(topics.tank_topic('master')))
+    ts = analysis.array_series(recorder.messages(topics.tank_topic('slave')))
+    if scenario['kind'] == 'onedof':
+        series = {
+            'slave_joints': analysis.joint_series(recorder.messages(topics.arm_topic('slave', 'joint_states'))),
+            'slave_force': analysis.vector_series(recorder.messages(topics.arm_topic('slave', 'wrench')), 'force'),
+            'master_state': analysis.array_series(recorder.messages(topics.MASTER_STATE)),
+            'tank_master': tm, 'tank_slave': ts,
+        }
+        return plot_onedof(out, series, scenario)
+    from .transport_plots import plot_transport
+    return plot_transport(out, recorder, scenario, arms)

@@ -1,0 +1,69 @@
+"""Recorder node: every topic of the graph, as serialized CDR, into a rosbag2 (MCAP) folder.
+
+Messages are taken raw (``raw=True``): nothing is decoded while the graph
+runs. At the end :meth:`Recorder.write_bag` writes ``metadata.yaml`` plus one
+``.mcap`` file with the rosbags library (readable by ``ros2 bag``, Foxglove
+and rosbags), and :meth:`Recorder.messages` deserializes a topic for analysis.
+The receive time stamped on each message is the simulated time of the last
+``/clock`` tick (the ROS time of the recorder, which runs on sim time).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+
+from coop_teleop_msgs import topics
+
+
+def ros_type_name(msg_type: type) -> str:
+    """'geometry_msgs/msg/WrenchStamped' for the class WrenchStamped."""
+    module = msg_type.__module__.split('.')[0]
+    return f'{module}/msg/{msg_type.__name__}'
+
+
+class Recorder(Node):
+    def __init__(self, topic_types: list[tuple[str, type]], **kwargs) -> None:
+        super().__init__('recorder', **kwargs)
+        self.topic_types = dict(topic_types)
+        self.data: dict[str, list[tuple[int, bytes]]] = {t: [] for t in self.topic_types}
+        self._now = 0
+        for topic, msg_type in self.topic_types.items():
+            qos = topics.TELEMETRY_QOS if msg_type.__name__ == 'Float64MultiArray' else topics.CONTROL_QOS
+            if topic in (topics.CLOCK, topics.RELAY_DONE):
+                qos = topics.CLOCK_QOS
+            self.create_subscription(msg_type, topic, lambda raw, t=topic: self._on(t, raw), qos, raw=True)
+
+    def _on(self, topic: str, raw: bytes) -> None:
+        if topic == topics.CLOCK:
+            # the first 8 bytes of a CDR Clock after the 4-byte header: int32 sec, uint32 nanosec
+            sec = int.from_bytes(raw[4:8], 'little', signed=True)
+            nsec = int.from_bytes(raw[8:12], 'little')
+            self._now = max(self._now, sec * 1_000_000_000 + nsec)
+        self.data[topic].append((self._now, raw))
+
+    def messages(self, topic: str):
+        """(receive time ns, message) of every message recorded on ``topic``."""
+        msg_type = self.topic_types[topic]
+        return [(t, deserialize_message(raw, msg_type)) for t, raw in self.data[topic]]
+
+    def count(self) -> dict[str, int]:
+        return {t: len(v) for t, v in self.data.items()}
+
+    def write_bag(self, folder: Path) -> Path:
+        """Write a rosbag2 folder (metadata.yaml + MCAP, ROS 2 CDR) with every recorded topic."""
+        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.typesys import Stores, get_typestore
+        store = get_typestore(Stores.ROS2_JAZZY)
+        folder = Path(folder)
+        with Writer(folder, version=8, storage_plugin=StoragePlugin.MCAP) as writer:
+            for topic, msg_type in self.topic_types.items():
+                rows = self.data[topic]
+                if not rows:
+                    continue
+                conn = writer.add_connection(topic, ros_type_name(msg_type), typestore=store)
+                for t, raw in rows:
+                    writer.write(conn, t, raw)
+        return folder

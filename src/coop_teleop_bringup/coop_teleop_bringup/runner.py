@@ -1,0 +1,278 @@
+"""Scenario runner: brings up the graph, runs it in lockstep, writes the results.
+
+In one process (default) every node is created in one rclpy context and spun
+by rclpy's EventsExecutor (measured several times faster than the
+SingleThreadedExecutor for this graph; see DESIGN.md). With ``processes=True``
+every node runs as its own process, started through its console script, and
+this process only records.
+
+Results go to ``out_dir``: ``summary.json``, ``bag/`` (rosbag2: metadata.yaml
++ MCAP), ``timeseries/*.csv`` and ``*.png`` figures.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.parameter import Parameter
+
+from coop_teleop_description.scenario import load_scenario
+from coop_teleop_msgs import topics
+from coop_teleop_slave.reflection import slave_arms
+
+from . import analysis
+from .recorder import Recorder
+
+
+class Progress:
+    """A one-line progress bar on stderr (silent when disabled)."""
+
+    def __init__(self, total: int, label: str, enabled: bool = True) -> None:
+        self.total, self.label, self.enabled = max(total, 1), label, enabled
+        self._last = -1
+
+    def update(self, done: int) -> None:
+        if not self.enabled:
+            return
+        pct = int(100 * done / self.total)
+        if pct != self._last:
+            self._last = pct
+            bar = '#' * (pct // 4) + '.' * (25 - pct // 4)
+            sys.stderr.write(f'\r{self.label} [{bar}] {pct:3d}%')
+            sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write('\n')
+
+
+def default_out_dir(scenario: dict) -> Path:
+    stamp = datetime.now().strftime('%Y%m%d-%H%M%S')
+    return Path('runs') / f'{scenario["scenario"]}-{stamp}'
+
+
+def node_parameters(scenario_path: str, overrides: list[str], sim_time: bool = True) -> list[Parameter]:
+    params = [Parameter('scenario_file', Parameter.Type.STRING, scenario_path),
+              Parameter('scenario_overrides', Parameter.Type.STRING_ARRAY, list(overrides) or [''])]
+    if sim_time:
+        params.append(Parameter('use_sim_time', Parameter.Type.BOOL, True))
+    return params
+
+
+def create_graph(scenario_path: str, overrides: list[str], scenario: dict, context: Context) -> dict:
+    """Every node of the scenario's graph, in one context (not yet spinning)."""
+    from coop_teleop_channel.relay_node import RelayNode
+    from coop_teleop_master.master_node import MasterNode
+    from coop_teleop_sim.plant_node import PlantNode
+    from coop_teleop_slave.arm_controller_node import ArmControllerNode
+    from coop_teleop_slave.slave_tank_node import SlaveTankNode
+
+    params = node_parameters(scenario_path, overrides)
+    nodes = {
+        'plant': PlantNode(context=context, parameter_overrides=node_parameters(scenario_path, overrides, False)),
+        'relay': RelayNode(context=context, parameter_overrides=params),
+        'master': MasterNode(context=context, parameter_overrides=params),
+        'slave_tank': SlaveTankNode(context=context, parameter_overrides=params),
+    }
+    for arm, _ in slave_arms(scenario):
+        nodes[f'arm_{arm}'] = ArmControllerNode(arm=arm, context=context, parameter_overrides=params
+                                                + [Parameter('arm', Parameter.Type.STRING, arm)])
+    return nodes
+
+
+PROCESS_EXECUTABLES = [('plant', 'plant_node'), ('relay', 'relay_node'), ('master', 'master_node'),
+                       ('slave_tank', 'slave_tank_node')]
+
+
+def _executable(name: str) -> str:
+    exe = shutil.which(name) or str(Path(sys.executable).with_name(name))
+    if not Path(exe).exists():
+        raise FileNotFoundError(f'console script {name!r} not found on PATH: is the package installed?')
+    return exe
+
+
+def start_processes(scenario_path: str, overrides: list[str], scenario: dict, log_dir: Path) -> dict:
+    """Every node as its own process via its console script."""
+    log_dir.mkdir(parents=True, exist_ok=True)
+    base = ['--ros-args', '-p', f'scenario_file:={scenario_path}']
+    if overrides:
+        base += ['-p', 'scenario_overrides:=[' + ','.join(f'"{o}"' for o in overrides) + ']']
+    procs = {}
+    specs = [(key, exe, []) for key, exe in PROCESS_EXECUTABLES]
+    specs += [(f'arm_{arm}', 'arm_controller_node', ['-p', f'arm:={arm}', '-r', f'__node:=arm_controller_{arm}'])
+              for arm, _ in slave_arms(scenario)]
+    for key, exe, extra in specs:
+        args = [_executable(exe)] + base + extra
+        if key != 'plant':
+            args += ['-p', 'use_sim_time:=true']
+        log = open(log_dir / f'{key}.log', 'w')
+        procs[key] = (subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, start_new_session=True), log)
+    return procs
+
+
+def stop_processes(procs: dict) -> dict:
+    codes = {}
+    for key, (proc, log) in procs.items():
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGINT)
+    for key, (proc, log) in procs.items():
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        codes[key] = proc.returncode
+        log.close()
+    return codes
+
+
+def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[str] | tuple = (),
+        processes: bool = False, progress: bool = True, plots: bool = True, bag: bool = True) -> dict:
+    """Run one scenario to the end and write its results; returns the summary."""
+    overrides = list(overrides)
+    scenario = load_scenario(scenario_name, overrides)
+    scenario_path = scenario['_source']
+    out = Path(out_dir) if out_dir else default_out_dir(scenario)
+    out.mkdir(parents=True, exist_ok=True)
+    arms = [a for a, _ in slave_arms(scenario)]
+    n_ticks = int(round(scenario['duration_s'] / scenario['dt_s']))
+
+    context = Context()
+    rclpy.init(context=context)
+    procs = {}
+    try:
+        from rclpy.experimental.events_executor import EventsExecutor
+        executor = EventsExecutor(context=context)
+        recorder = Recorder(topics.graph_topics(arms), context=context,
+                            parameter_overrides=[Parameter('use_sim_time', Parameter.Type.BOOL, True)])
+        executor.add_node(recorder)
+        if processes:
+            nodes = {}
+            procs = start_processes(scenario_path, overrides, scenario, out / 'logs')
+        else:
+            nodes = create_graph(scenario_path, overrides, scenario, context)
+            for node in nodes.values():
+                executor.add_node(node)
+        bar = Progress(n_ticks, scenario['scenario'], progress)
+        wall0 = time.monotonic()
+        last_progress = wall0
+        while True:
+            executor.spin_once(timeout_sec=0.05)
+            if processes:
+                if procs['plant'][0].poll() is not None:
+                    break
+                done = len(recorder.data[topics.CLOCK])
+                if any(p.poll() is not None for k, (p, _) in procs.items() if k != 'plant'):
+                    raise RuntimeError('a node process exited early; see ' + str(out / 'logs'))
+            else:
+                if nodes['plant'].done:
+                    break
+                done = nodes['plant'].k
+            now = time.monotonic()
+            if now - last_progress > 0.2:
+                bar.update(done)
+                last_progress = now
+        wall = time.monotonic() - wall0
+        if processes:
+            # let the last telemetry arrive
+            t_end = time.monotonic() + 0.5
+            while time.monotonic() < t_end:
+                executor.spin_once(timeout_sec=0.05)
+        bar.update(n_ticks)
+        bar.close()
+        plant_stats = nodes['plant'].stats() if not processes else None
+        if plant_stats:
+            wall = plant_stats['wall_time_s']
+        counters = {name: node.rejections.as_dict() for name, node in nodes.items()
+                    if hasattr(node, 'rejections')}
+        summary = summarize(recorder, scenario, wall, arms)
+        summary['process_mode'] = 'processes' if processes else 'in_process'
+        summary['rejections'] = counters
+        if plant_stats:
+            summary['plant'] = plant_stats
+        if processes:
+            summary['process_exit_codes'] = stop_processes(procs)
+            procs = {}
+        write_results(out, recorder, summary, scenario, arms, bag=bag, plots=plots)
+    finally:
+        if procs:
+            stop_processes(procs)
+        rclpy.try_shutdown(context=context)
+    return summary
+
+
+def summarize(recorder: Recorder, scenario: dict, wall_time_s: float, arms: list[str]) -> dict:
+    tm = analysis.array_series(recorder.messages(topics.tank_topic('master')))
+    ts = analysis.array_series(recorder.messages(topics.tank_topic('slave')))
+    sim_time = scenario['duration_s']
+    summary = {
+        'scenario': scenario['scenario'],
+        'description': scenario.get('description', ''),
+        'scenario_file': scenario['_source'],
+        'seed': scenario['seed'],
+        'sim_time_s': float(sim_time),
+        'wall_time_s': float(wall_time_s),
+        'real_time_factor': float(sim_time / wall_time_s) if wall_time_s > 0 else None,
+        'tanks_enabled': bool((scenario.get('tanks') or {}).get('enabled', True)),
+        'passivity': analysis.passivity(tm, ts),
+        'messages_recorded': recorder.count(),
+    }
+    if scenario['kind'] == 'onedof':
+        series = {'slave_joints': analysis.joint_series(recorder.messages(topics.arm_topic('slave', 'joint_states'))),
+                  'master_state': analysis.array_series(recorder.messages(topics.MASTER_STATE))}
+        summary['metrics'] = analysis.onedof_metrics(series, scenario)
+    return summary
+
+
+def write_results(out: Path, recorder: Recorder, summary: dict, scenario: dict, arms: list[str],
+                  bag: bool = True, plots: bool = True) -> None:
+    (out / 'summary.json').write_text(json.dumps(summary, indent=2, default=float) + '\n')
+    ts_dir = out / 'timeseries'
+    ts_dir.mkdir(exist_ok=True)
+    _write_csvs(ts_dir, recorder, arms)
+    if bag:
+        bag_dir = out / 'bag'
+        if bag_dir.exists():
+            shutil.rmtree(bag_dir)
+        recorder.write_bag(bag_dir)
+    if plots:
+        from .plots import plot_run
+        plot_run(out, recorder, scenario, arms)
+
+
+def _write_csvs(folder: Path, recorder: Recorder, arms: list[str]) -> None:
+    def save(name, header, rows):
+        if len(rows):
+            np.savetxt(folder / f'{name}.csv', np.asarray(rows), delimiter=',', header=','.join(header),
+                       comments='')
+    for side in ('master', 'slave'):
+        save(f'tank_{side}', topics.TANK_FIELDS,
+             analysis.array_series(recorder.messages(topics.tank_topic(side))))
+    ms = analysis.array_series(recorder.messages(topics.MASTER_STATE))
+    if ms.size:
+        n = (ms.shape[1] - 1) // 5
+        header = ['t'] + [f'{g}{i}' for g in ('p', 'v', 'f_cmd', 'f_sat', 'f_lc') for i in range(n)]
+        save('master_state', header, ms)
+    for arm in arms:
+        t, q, dq, eff = analysis.joint_series(recorder.messages(topics.arm_topic(arm, 'joint_states')))
+        if t.size:
+            n = q.shape[1]
+            header = ['t'] + [f'q{i}' for i in range(n)] + [f'dq{i}' for i in range(n)] + [f'tau{i}' for i in range(n)]
+            save(f'arm_{arm}_joints', header, np.column_stack([t, q, dq, eff]))
+        t, f = analysis.vector_series(recorder.messages(topics.arm_topic(arm, 'wrench')), 'force')
+        if t.size:
+            save(f'arm_{arm}_force', ['t', 'fx', 'fy', 'fz'], np.column_stack([t, f]))
+        diag = analysis.array_series(recorder.messages(topics.arm_topic(arm, 'diagnostics')))
+        if diag.size:
+            save(f'arm_{arm}_diagnostics', ['t'] + [f'd{i}' for i in range(diag.shape[1] - 1)], diag)

@@ -1,0 +1,103 @@
+"""A tank with its two energy ports: the packets it sends and those it accepts.
+
+The master node and the slave tank node each own one :class:`TankPort`, so
+the energy tank (:mod:`.tank`) and the packet handling
+(:mod:`coop_teleop_msgs.energy_codec`) are wired the same way on both sides.
+ROS-free.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from coop_teleop_msgs.energy_codec import EnergyPacketError, EnergyReceiver, EnergySender
+
+from .tank import EnergyTank, TankConfig
+
+MASTER_SENDER_ID = 1
+SLAVE_SENDER_ID = 2
+TANK_SECTION_KEYS = {'enabled', 'master', 'slave', 'max_packet_J'}
+
+
+def tank_config(scenario: dict, side: str) -> TankConfig:
+    """The TankConfig of ``side`` ('master' or 'slave') from the scenario's ``tanks`` section."""
+    tanks = scenario.get('tanks') or {}
+    unknown = sorted(set(tanks) - TANK_SECTION_KEYS)
+    if unknown:
+        raise ValueError(f'tanks: unknown key(s) {unknown}; known: {sorted(TANK_SECTION_KEYS)}')
+    values = dict(tanks.get(side) or {})
+    values.setdefault('enabled', bool(tanks.get('enabled', True)))
+    try:
+        return TankConfig.from_dict(values)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f'tanks.{side}: {exc}') from exc
+
+
+def hmac_key(scenario: dict) -> bytes | None:
+    """The shared energy-packet key named by the scenario (never stored in it).
+
+    ``security: {hmac_key_env: NAME}`` reads the key from that environment
+    variable, ``security: {hmac_key_file: PATH}`` from a file. No key: CRC only.
+    """
+    sec = scenario.get('security') or {}
+    unknown = sorted(set(sec) - {'hmac_key_env', 'hmac_key_file', 'allowed_publishers'})
+    if unknown:
+        raise ValueError(f'security: unknown key(s) {unknown}')
+    if sec.get('hmac_key_env'):
+        value = os.environ.get(sec['hmac_key_env'])
+        if not value:
+            raise ValueError(f'security.hmac_key_env: environment variable {sec["hmac_key_env"]} is not set')
+        return value.encode()
+    if sec.get('hmac_key_file'):
+        data = Path(sec['hmac_key_file']).expanduser().read_bytes().strip()
+        if not data:
+            raise ValueError(f'security.hmac_key_file: {sec["hmac_key_file"]} is empty')
+        return data
+    return None
+
+
+class TankPort:
+    """One side's tank plus its energy sender and receiver.
+
+    ``receive(data)`` accepts a packet (its energy waits for the next tick) or
+    raises EnergyPacketError; ``tick(...)`` runs (2.12)/(2.13) with everything
+    accepted since the last tick and returns the packet to send, or None.
+    """
+
+    def __init__(self, config: TankConfig, sender_id: int, peer_id: int, key: bytes | None = None,
+                 max_packet_J: float = 100.0) -> None:
+        self.tank = EnergyTank(config)
+        self.sender = EnergySender(sender_id, key)
+        self.receiver = EnergyReceiver(key=key, max_energy_j=max_packet_J, allowed_senders={peer_id})
+        self._pending_J = 0.0
+
+    @classmethod
+    def for_side(cls, scenario: dict, side: str) -> 'TankPort':
+        me, peer = ((MASTER_SENDER_ID, SLAVE_SENDER_ID) if side == 'master'
+                    else (SLAVE_SENDER_ID, MASTER_SENDER_ID))
+        max_packet = float((scenario.get('tanks') or {}).get('max_packet_J', 100.0))
+        return cls(tank_config(scenario, side), me, peer, hmac_key(scenario), max_packet)
+
+    def receive(self, data) -> float:
+        packet = self.receiver.accept(data)   # raises EnergyPacketError, counted by the receiver
+        if self.tank.config.enabled:
+            self._pending_J += packet.energy_j
+        return packet.energy_j
+
+    def tick(self, stamp_ns: int, metered_J: float, harvested_J: float = 0.0) -> bytes | None:
+        received, self._pending_J = self._pending_J, 0.0
+        sent = self.tank.exchange(received, metered_J, harvested_J)
+        if sent > 0.0:
+            return self.sender.pack(sent, stamp_ns)
+        return None
+
+    def telemetry(self, stamp_ns: int) -> list[float]:
+        """Values in the order of coop_teleop_msgs.topics.TANK_FIELDS."""
+        t, led = self.tank, self.tank.ledger
+        return [stamp_ns * 1e-9, t.level, led.initial, led.harvested, led.received, led.sent,
+                led.metered, t.last_scale, float(t.last_saturated)]
+
+
+__all__ = ['TankPort', 'tank_config', 'hmac_key', 'EnergyPacketError',
+           'MASTER_SENDER_ID', 'SLAVE_SENDER_ID']

@@ -1,0 +1,145 @@
+"""Scenario files: loading, inheritance, command-line overrides.
+
+A scenario is one YAML mapping. ``extends: other.yaml`` (a path relative to
+the file, or a name under ``config/scenarios``) deep-merges the file onto its
+parent, so the cases of a study differ only in what they change. Overrides of
+the form ``key.sub=value`` (values parsed as YAML) are applied last.
+
+Each consumer validates its own section (unknown keys, signs, sizes) with a
+clear error; this module checks only the structure common to all scenarios.
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import yaml
+
+TOP_LEVEL_KEYS = {
+    'scenario', 'description', 'kind', 'duration_s', 'dt_s', 'seed', 'extends',
+    'plant', 'master', 'slave', 'channel', 'tanks', 'arms', 'object', 'controller',
+    'operator', 'metrics', 'recording', 'security', 'faults', 'hardware',
+}
+KINDS = ('onedof', 'transport')
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be used; the message says where and why."""
+
+
+def scenarios_dir() -> Path:
+    from . import config_dir
+    return config_dir() / 'scenarios'
+
+
+def resolve_scenario_path(name_or_path: str | Path, relative_to: Path | None = None) -> Path:
+    p = Path(name_or_path)
+    candidates = [p]
+    if relative_to is not None:
+        candidates.append(relative_to / p)
+    candidates.append(scenarios_dir() / p)
+    if p.suffix == '':
+        candidates += [c.with_suffix('.yaml') for c in list(candidates)]
+    for c in candidates:
+        if c.is_file():
+            return c.resolve()
+    raise ScenarioError(f'scenario {str(name_or_path)!r} not found (looked in: '
+                        + ', '.join(str(c) for c in candidates) + ')')
+
+
+def deep_merge(base: dict, top: dict) -> dict:
+    out = copy.deepcopy(base)
+    for k, v in top.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = deep_merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def _load_raw(path: Path, seen: tuple[Path, ...]) -> dict:
+    if path in seen:
+        raise ScenarioError(f'scenario inheritance cycle: {" -> ".join(map(str, seen + (path,)))}')
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f'{path}: not valid YAML: {exc}') from exc
+    if not isinstance(data, dict):
+        raise ScenarioError(f'{path}: a scenario must be a mapping, got {type(data).__name__}')
+    parent = data.pop('extends', None)
+    if parent is not None:
+        base = _load_raw(resolve_scenario_path(parent, path.parent), seen + (path,))
+        data = deep_merge(base, data)
+    return data
+
+
+def parse_override(text: str) -> tuple[list[str], object]:
+    if '=' not in text:
+        raise ScenarioError(f'override {text!r} must look like key.sub=value')
+    key, value = text.split('=', 1)
+    parts = [k for k in key.strip().split('.') if k]
+    if not parts:
+        raise ScenarioError(f'override {text!r} has an empty key')
+    try:
+        return parts, yaml.safe_load(value)
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f'override {text!r}: value is not valid YAML: {exc}') from exc
+
+
+def apply_overrides(data: dict, overrides: list[str] | tuple[str, ...]) -> dict:
+    out = copy.deepcopy(data)
+    for text in overrides:
+        parts, value = parse_override(text)
+        node = out
+        for k in parts[:-1]:
+            nxt = node.get(k)
+            if nxt is None:
+                nxt = node[k] = {}
+            if not isinstance(nxt, dict):
+                raise ScenarioError(f'override {text!r}: {k!r} is not a mapping')
+            node = nxt
+        node[parts[-1]] = value
+    return out
+
+
+def validate_common(data: dict, source: str = 'scenario') -> dict:
+    unknown = sorted(set(data) - TOP_LEVEL_KEYS)
+    if unknown:
+        raise ScenarioError(f'{source}: unknown top-level key(s) {unknown}; known: {sorted(TOP_LEVEL_KEYS)}')
+    for key in ('scenario', 'kind', 'duration_s', 'dt_s'):
+        if key not in data:
+            raise ScenarioError(f'{source}: missing required key {key!r}')
+    if data['kind'] not in KINDS:
+        raise ScenarioError(f'{source}: kind must be one of {KINDS}, got {data["kind"]!r}')
+    for key in ('duration_s', 'dt_s'):
+        v = data[key]
+        if not isinstance(v, (int, float)) or isinstance(v, bool) or not v > 0:
+            raise ScenarioError(f'{source}: {key} must be a positive number, got {v!r}')
+    if data['dt_s'] > data['duration_s']:
+        raise ScenarioError(f'{source}: dt_s ({data["dt_s"]}) is longer than duration_s ({data["duration_s"]})')
+    seed = data.setdefault('seed', 0)
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise ScenarioError(f'{source}: seed must be a non-negative integer, got {seed!r}')
+    return data
+
+
+def load_scenario(name_or_path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> dict:
+    """Load, merge parents, apply ``key=value`` overrides and check the common keys."""
+    path = resolve_scenario_path(name_or_path)
+    data = apply_overrides(_load_raw(path, ()), overrides)
+    data = validate_common(data, str(path))
+    data.setdefault('_source', str(path))
+    return data
+
+
+def section(data: dict, name: str, known: set[str] | None = None) -> dict:
+    """A sub-mapping of the scenario; with ``known`` an unknown key is an error naming it."""
+    sec = data.get(name) or {}
+    if not isinstance(sec, dict):
+        raise ScenarioError(f'scenario section {name!r} must be a mapping')
+    if known is not None:
+        unknown = sorted(set(sec) - set(known))
+        if unknown:
+            raise ScenarioError(f'scenario section {name!r}: unknown key(s) {unknown}; known: {sorted(known)}')
+    return sec

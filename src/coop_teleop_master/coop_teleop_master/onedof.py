@@ -1,0 +1,104 @@
+"""The 1-DOF master side of the testbed of thesis section 4.1.3 (ROS-free).
+
+A mass-damper master device (4.18a), the operator model (4.20) and the
+force reflection of the P-F architecture (4.19a).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class OperatorModel:
+    """f_h = -k_h (p_m - p_m^d) - b_h pdot_m  (4.20): a PD 'hand' pushing to p_m^d."""
+
+    k_h: float = 5.0
+    b_h: float = 1.0
+    p_d: float = 0.20
+
+    def force(self, p_m: float, v_m: float) -> float:
+        return -self.k_h * (p_m - self.p_d) - self.b_h * v_m
+
+
+@dataclass
+class OneDofDevice:
+    """m_t pddot_m + b_t pdot_m = f_h + f_m  (4.18a), integrated by semi-implicit Euler.
+
+    The work a constant force does over one step is exactly f * (p(k+1) - p(k)),
+    whatever the integrator, so the tank's metering (2.10) is exact.
+    """
+
+    mass: float = 1.0
+    damping: float = 1.0
+    p: float = 0.0
+    v: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (self.mass > 0.0 and math.isfinite(self.mass)):
+            raise ValueError(f'device mass must be > 0, got {self.mass!r}')
+        if not (self.damping >= 0.0 and math.isfinite(self.damping)):
+            raise ValueError(f'device damping must be >= 0, got {self.damping!r}')
+
+    def step(self, force: float, dt: float) -> None:
+        """Advance by dt under the total external force (operator + actuator)."""
+        if not math.isfinite(force):
+            raise ValueError('device force must be finite')
+        a = (force - self.damping * self.v) / self.mass
+        self.v += a * dt
+        self.p += self.v * dt
+
+
+def reflected_force(f_e_delayed: float) -> float:
+    """f_m = f_e^{T_s}  (4.19a): the master applies the delayed environment force."""
+    return f_e_delayed
+
+
+class OneDofMaster:
+    """The complete simulated master of 4.1.3: device (4.18a) driven by the operator (4.20).
+
+    The master node treats every master model through this interface:
+    ``position``/``velocity`` (arrays, the actuator port the tank meters),
+    ``reflect(f_e)`` (the actuator force the transparency layer asks for),
+    ``outputs()`` (what is sent to the slaves) and
+    ``step(actuator_force, dt)``.
+    """
+
+    KEYS = {'mass', 'damping', 'p0', 'k_h', 'b_h', 'p_d'}
+
+    def __init__(self, mass: float = 1.0, damping: float = 1.0, p0: float = 0.0,
+                 k_h: float = 5.0, b_h: float = 1.0, p_d: float = 0.20) -> None:
+        self.device = OneDofDevice(mass=mass, damping=damping, p=p0)
+        self.operator = OperatorModel(k_h=k_h, b_h=b_h, p_d=p_d)
+        self.last_operator_force = 0.0
+
+    @classmethod
+    def from_dict(cls, values: dict) -> 'OneDofMaster':
+        unknown = sorted(set(values) - cls.KEYS)
+        if unknown:
+            raise ValueError(f'master: unknown key(s) {unknown}; known: {sorted(cls.KEYS)}')
+        return cls(**values)
+
+    @property
+    def position(self) -> np.ndarray:
+        return np.array([self.device.p])
+
+    @property
+    def velocity(self) -> np.ndarray:
+        return np.array([self.device.v])
+
+    def reflect(self, f_e: np.ndarray) -> np.ndarray:
+        """(4.19a) on the joint axis (x)."""
+        return np.array([reflected_force(float(f_e[0]))])
+
+    def outputs(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """(position, velocity, desired grasp force) sent to the slave: P-F sends p_m."""
+        return self.position, self.velocity, 0.0
+
+    def step(self, actuator_force: np.ndarray, dt: float) -> None:
+        f_h = self.operator.force(self.device.p, self.device.v)
+        self.last_operator_force = f_h
+        self.device.step(f_h + float(np.asarray(actuator_force).ravel()[0]), dt)

@@ -1,0 +1,164 @@
+"""numpy <-> standard-message conversions, with strict checks on the way in.
+
+Every ``*_from_msg`` helper raises :class:`BadMessage` (and nothing else) when a
+message is malformed: wrong sizes, non-finite numbers. Nodes catch that one
+type, count the rejection and keep the last good value; the maths never sees
+a NaN.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped, WrenchStamped
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, UInt8MultiArray
+
+
+class BadMessage(ValueError):
+    """A received message that cannot be used (malformed or non-finite)."""
+
+
+def _finite(values: np.ndarray, what: str) -> np.ndarray:
+    if not np.all(np.isfinite(values)):
+        raise BadMessage(f'{what} contains non-finite values')
+    return values
+
+
+# ------------------------------------------------------------------ time
+def time_msg(ns: int) -> Time:
+    ns = int(ns)
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def time_ns(stamp: Time) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def clock_msg(ns: int) -> Clock:
+    return Clock(clock=time_msg(ns))
+
+
+# ------------------------------------------------------------------ vectors
+def _vec3(v) -> np.ndarray:
+    a = np.asarray(v, dtype=float).ravel()
+    if a.size > 3:
+        raise ValueError(f'expected at most 3 components, got {a.size}')
+    out = np.zeros(3)
+    out[:a.size] = a
+    return out
+
+
+def wrench_msg(force, stamp_ns: int, frame_id: str = 'world', torque=(0.0, 0.0, 0.0)) -> WrenchStamped:
+    f, t = _vec3(force), _vec3(torque)
+    m = WrenchStamped()
+    m.header.stamp = time_msg(stamp_ns)
+    m.header.frame_id = frame_id
+    m.wrench.force.x, m.wrench.force.y, m.wrench.force.z = map(float, f)
+    m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z = map(float, t)
+    return m
+
+
+def force_from_msg(m: WrenchStamped) -> np.ndarray:
+    f = m.wrench.force
+    return _finite(np.array([f.x, f.y, f.z], dtype=float), 'wrench force')
+
+
+def twist_msg(linear, stamp_ns: int, frame_id: str = 'world') -> TwistStamped:
+    v = _vec3(linear)
+    m = TwistStamped()
+    m.header.stamp = time_msg(stamp_ns)
+    m.header.frame_id = frame_id
+    m.twist.linear.x, m.twist.linear.y, m.twist.linear.z = map(float, v)
+    return m
+
+
+def linear_from_twist(m: TwistStamped) -> np.ndarray:
+    v = m.twist.linear
+    return _finite(np.array([v.x, v.y, v.z], dtype=float), 'twist linear velocity')
+
+
+def pose_msg(position, stamp_ns: int, frame_id: str = 'world') -> PoseStamped:
+    p = _vec3(position)
+    m = PoseStamped()
+    m.header.stamp = time_msg(stamp_ns)
+    m.header.frame_id = frame_id
+    m.pose.position.x, m.pose.position.y, m.pose.position.z = map(float, p)
+    m.pose.orientation.w = 1.0
+    return m
+
+
+def position_from_pose(m: PoseStamped) -> np.ndarray:
+    p = m.pose.position
+    return _finite(np.array([p.x, p.y, p.z], dtype=float), 'pose position')
+
+
+def point_msg(position, stamp_ns: int, frame_id: str = 'world') -> PointStamped:
+    p = _vec3(position)
+    m = PointStamped()
+    m.header.stamp = time_msg(stamp_ns)
+    m.header.frame_id = frame_id
+    m.point.x, m.point.y, m.point.z = map(float, p)
+    return m
+
+
+def position_from_point(m: PointStamped) -> np.ndarray:
+    p = m.point
+    return _finite(np.array([p.x, p.y, p.z], dtype=float), 'point')
+
+
+# ------------------------------------------------------------------ joints
+def joint_state_msg(names, q, dq, effort, stamp_ns: int) -> JointState:
+    m = JointState()
+    m.header.stamp = time_msg(stamp_ns)
+    m.name = list(names)
+    m.position = [float(x) for x in np.ravel(q)]
+    m.velocity = [float(x) for x in np.ravel(dq)]
+    m.effort = [float(x) for x in np.ravel(effort)]
+    return m
+
+
+def joints_from_msg(m: JointState, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(q, qdot) of an n-joint arm; sizes and finiteness checked."""
+    q = np.asarray(m.position, dtype=float)
+    dq = np.asarray(m.velocity, dtype=float)
+    if q.size != n or dq.size != n:
+        raise BadMessage(f'joint state has {q.size} positions and {dq.size} velocities, expected {n}')
+    return _finite(q, 'joint positions'), _finite(dq, 'joint velocities')
+
+
+# ------------------------------------------------------------------ arrays
+def array_msg(values, labels: tuple[str, ...] = ()) -> Float64MultiArray:
+    """Float64MultiArray of a 1-D or 2-D array; dims labelled by ``labels``."""
+    a = np.asarray(values, dtype=float)
+    if a.ndim not in (1, 2):
+        raise ValueError(f'array_msg takes 1-D or 2-D arrays, got {a.ndim}-D')
+    m = Float64MultiArray()
+    stride = a.size
+    names = list(labels) + [f'dim{i}' for i in range(len(labels), a.ndim)]
+    for size, label in zip(a.shape, names):
+        m.layout.dim.append(MultiArrayDimension(label=label, size=int(size), stride=int(stride)))
+        stride //= max(int(size), 1)
+    m.data = [float(x) for x in a.ravel()]
+    return m
+
+
+def array_from_msg(m: Float64MultiArray, shape: tuple[int, ...]) -> np.ndarray:
+    """The data of ``m`` as an array of ``shape``; size and finiteness checked."""
+    a = np.asarray(m.data, dtype=float)
+    want = int(np.prod(shape))
+    if a.size != want:
+        raise BadMessage(f'array has {a.size} values, expected {want} for shape {shape}')
+    return _finite(a.reshape(shape), 'array')
+
+
+# ------------------------------------------------------------------ bytes
+def bytes_msg(data: bytes) -> UInt8MultiArray:
+    m = UInt8MultiArray()
+    m.data = bytes(data)
+    return m
+
+
+def bytes_from_msg(m: UInt8MultiArray) -> bytes:
+    return bytes(m.data)

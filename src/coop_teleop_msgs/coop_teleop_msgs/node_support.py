@@ -1,0 +1,63 @@
+"""Small pieces every coop_teleop node shares: scenario parameters, rejection counters."""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+
+
+def declare_scenario_parameters(node: Node) -> tuple[str, list[str]]:
+    """Declare ``scenario_file`` and ``scenario_overrides`` and return their values.
+
+    Every node reads its section of the same scenario file, so one file
+    configures the whole graph whether it runs in one process or many.
+    """
+    node.declare_parameter('scenario_file', '', ParameterDescriptor(
+        description='scenario YAML (a path, or a name under config/scenarios)', read_only=True))
+    node.declare_parameter('scenario_overrides', [''], ParameterDescriptor(
+        description='key.sub=value overrides applied to the scenario', read_only=True))
+    path = node.get_parameter('scenario_file').get_parameter_value().string_value
+    overrides = [s for s in node.get_parameter('scenario_overrides').get_parameter_value().string_array_value if s]
+    if not path:
+        raise SystemExit(f'{node.get_name()}: parameter scenario_file is required '
+                         '(e.g. --ros-args -p scenario_file:=onedof_case2)')
+    return path, overrides
+
+
+class RejectionCounter:
+    """Counts rejected inputs by reason and logs once per burst, not per message.
+
+    A burst is a run of rejections with gaps shorter than ``quiet_s`` (wall
+    time); its first rejection is logged at once, and the count of the burst
+    is logged when the next burst starts or at :meth:`summary`.
+    """
+
+    def __init__(self, node: Node, quiet_s: float = 1.0) -> None:
+        self._node = node
+        self._quiet = quiet_s
+        self.counts: Counter[str] = Counter()
+        self._last: dict[str, float] = {}
+        self._burst: Counter[str] = Counter()
+
+    def reject(self, reason: str, detail: str = '') -> None:
+        now = time.monotonic()
+        self.counts[reason] += 1
+        last = self._last.get(reason)
+        if last is None or now - last > self._quiet:
+            if self._burst[reason] > 1:
+                self._node.get_logger().warning(
+                    f'previous burst of {reason!r}: {self._burst[reason]} rejections')
+            self._burst[reason] = 0
+            self._node.get_logger().warning(f'rejected input ({reason}): {detail}')
+        self._burst[reason] += 1
+        self._last[reason] = now
+
+    @property
+    def total(self) -> int:
+        return sum(self.counts.values())
+
+    def as_dict(self) -> dict[str, int]:
+        return dict(self.counts)

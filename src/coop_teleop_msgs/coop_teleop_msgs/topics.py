@@ -1,0 +1,131 @@
+"""Every topic name of the coop_teleop graph, and the QoS each one uses.
+
+This is the only place topic names are spelled. Nodes take them from here;
+a scenario may prefix the whole graph with a namespace through ROS remapping.
+
+Direction of the channel: what the master side publishes (``MASTER_TX``) the
+relay delivers, after the link model, on the slave side (``SLAVE_RX``), and
+what the slave side publishes (``SLAVE_TX``) arrives at ``MASTER_RX``. Without
+a relay, remap TX onto RX.
+
+Message types (standard messages only; energy packets are custom-encoded bytes):
+
+=================================  =============================  ==========================
+topic                              type                           meaning
+=================================  =============================  ==========================
+/clock                             rosgraph_msgs/Clock            simulated time (plant)
+<side>/pose                        geometry_msgs/PoseStamped      master position p_m (1-DOF P-F)
+<side>/twist                       geometry_msgs/TwistStamped     desired object velocity pdot_o^d
+<side>/grasp_force                 geometry_msgs/WrenchStamped    desired grasp force f_h (force.x = magnitude)
+<side>/energy                      std_msgs/UInt8MultiArray       energy packet (coop_teleop_msgs.energy_codec)
+<side>/reflected_force             geometry_msgs/WrenchStamped    environment force f_e for the master
+arms/<arm>/joint_states            sensor_msgs/JointState         q, qdot (and applied effort)
+arms/<arm>/wrench                  geometry_msgs/WrenchStamped    measured contact force f_i
+arms/<arm>/ee_position             geometry_msgs/PointStamped     measured end-effector position p_i (Remark 6)
+arms/<arm>/effort_request          std_msgs/Float64MultiArray     2 x n: [tank-metered torque; gravity torque]
+arms/<arm>/effort_command          std_msgs/Float64MultiArray     n: approved torque (ros2_control forward command)
+object/pose, object/twist          PoseStamped / TwistStamped     object state (ground truth from the plant)
+tanks/<side>                       std_msgs/Float64MultiArray     tank telemetry, labels in TANK_FIELDS
+lockstep/relay_done                rosgraph_msgs/Clock            relay has delivered everything due at that time
+=================================  =============================  ==========================
+"""
+
+from __future__ import annotations
+
+from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped, WrenchStamped
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,
+                       ReliabilityPolicy)
+from std_msgs.msg import Float64MultiArray, UInt8MultiArray
+
+PREFIX = '/coop_teleop'
+CLOCK = '/clock'
+
+MASTER_TX = f'{PREFIX}/master'        # published by the master node
+SLAVE_RX = f'{PREFIX}/slave_rx'       # delivered by the relay to the slave side
+SLAVE_TX = f'{PREFIX}/slave'          # published by the slave side (tank node)
+MASTER_RX = f'{PREFIX}/master_rx'     # delivered by the relay to the master
+
+# Channel payloads, by direction. The relay forwards exactly these.
+MASTER_TO_SLAVE = ('pose', 'twist', 'grasp_force', 'energy')
+SLAVE_TO_MASTER = ('reflected_force', 'energy')
+
+# Message type of each channel payload.
+PAYLOAD_TYPES = {'pose': PoseStamped, 'twist': TwistStamped, 'grasp_force': WrenchStamped,
+                 'energy': UInt8MultiArray, 'reflected_force': WrenchStamped}
+
+RELAY_DONE = f'{PREFIX}/lockstep/relay_done'
+MASTER_STATE = f'{PREFIX}/master/state'      # [t, p, v, f_cmd, f*, f_LC], each of the port size n
+OBJECT_POSE = f'{PREFIX}/object/pose'
+OBJECT_TWIST = f'{PREFIX}/object/twist'
+
+# Tank telemetry layout (one Float64MultiArray per tank per sample).
+TANK_FIELDS = ('stamp_s', 'level_J', 'initial_J', 'harvested_J', 'received_J', 'sent_J',
+               'metered_J', 'scale', 'saturated')
+
+
+def channel_topic(side: str, name: str) -> str:
+    """Topic of channel payload ``name`` on ``side`` (one of the four side prefixes)."""
+    if side not in (MASTER_TX, SLAVE_RX, SLAVE_TX, MASTER_RX):
+        raise ValueError(f'unknown channel side {side!r}')
+    allowed = MASTER_TO_SLAVE if side in (MASTER_TX, SLAVE_RX) else SLAVE_TO_MASTER
+    if name not in allowed:
+        raise ValueError(f'{name!r} is not carried on {side}; allowed: {allowed}')
+    return f'{side}/{name}'
+
+
+def relay_routes() -> list[tuple[str, str, str, str]]:
+    """(direction, payload name, input topic, output topic) for every forwarded stream."""
+    routes = [('master_to_slave', n, channel_topic(MASTER_TX, n), channel_topic(SLAVE_RX, n))
+              for n in MASTER_TO_SLAVE]
+    routes += [('slave_to_master', n, channel_topic(SLAVE_TX, n), channel_topic(MASTER_RX, n))
+               for n in SLAVE_TO_MASTER]
+    return routes
+
+
+ARM_TOPICS = {'joint_states': JointState, 'wrench': WrenchStamped, 'ee_position': PointStamped,
+              'effort_request': Float64MultiArray, 'effort_command': Float64MultiArray,
+              'diagnostics': Float64MultiArray}
+
+
+def arm_topic(arm: str, name: str) -> str:
+    """Per-arm topic, e.g. ``arm_topic('right', 'joint_states')``."""
+    if name not in ARM_TOPICS:
+        raise ValueError(f'unknown arm topic {name!r}')
+    if not arm or '/' in arm:
+        raise ValueError(f'bad arm name {arm!r}')
+    return f'{PREFIX}/arms/{arm}/{name}'
+
+
+def tank_topic(side: str) -> str:
+    if side not in ('master', 'slave'):
+        raise ValueError(f'tank side must be master or slave, got {side!r}')
+    return f'{PREFIX}/tanks/{side}'
+
+
+def graph_topics(arms: list[str]) -> list[tuple[str, type]]:
+    """Every topic of a graph with these slave arms, with its message type (for recording)."""
+    out = [(CLOCK, Clock), (RELAY_DONE, Clock), (OBJECT_POSE, PoseStamped), (OBJECT_TWIST, TwistStamped),
+           (MASTER_STATE, Float64MultiArray), (tank_topic('master'), Float64MultiArray),
+           (tank_topic('slave'), Float64MultiArray)]
+    out += [(src, PAYLOAD_TYPES[name]) for _, name, src, _ in relay_routes()]
+    out += [(dst, PAYLOAD_TYPES[name]) for _, name, _, dst in relay_routes()]
+    for arm in arms:
+        out += [(arm_topic(arm, name), t) for name, t in ARM_TOPICS.items()]
+    return out
+
+
+# QoS: the control loop wants the newest sample, reliably, without history
+# replay. Reliable + keep-last 10 is what lockstep needs (no sample may be lost
+# inside a process); the channel's own losses come from the link model only.
+CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+# Telemetry: deeper queue so a slow recorder loses nothing.
+TELEMETRY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                           reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.VOLATILE)
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)

@@ -1,0 +1,208 @@
+"""Plant node: the simulated world, owner of simulated time in lockstep mode.
+
+Lockstep tick k (t_k = k dt):
+
+1. publish ``/clock`` = t_k;
+2. if a relay is part of the graph, wait for its ``lockstep/relay_done`` = t_k
+   (the relay has then delivered every packet due at t_k);
+3. publish each arm's sensors (joint state, contact wrench, end-effector position);
+4. wait for one approved ``effort_command`` per arm, apply them for one sample
+   and go to k + 1.
+
+So every node sees the same inputs at the same tick whatever the CPU speed,
+and a run is reproducible from its seed. If an arm's command does not come
+within ``command_timeout_s`` (wall time) the tick's messages are published
+again (nodes ignore repeats); after ``hold_timeout_s`` the plant applies the
+hold command to that arm (zero torque beyond gravity compensation) and goes
+on, counting the missed ticks, so a dead slave node cannot freeze the world.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+import rclpy
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped, WrenchStamped
+
+from coop_teleop_description.scenario import load_scenario
+from coop_teleop_msgs import topics
+from coop_teleop_msgs.convert import (BadMessage, array_from_msg, clock_msg, joint_state_msg,
+                                      point_msg, pose_msg, time_ns, twist_msg, wrench_msg)
+from coop_teleop_msgs.node_support import RejectionCounter, declare_scenario_parameters
+
+from .world import build_world
+
+
+class PlantNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__('plant', **kwargs)
+        path, overrides = declare_scenario_parameters(self)
+        self.scenario = load_scenario(path, overrides)
+        self.wait_for_relay = self.declare_parameter('wait_for_relay', True).value
+        self.command_timeout_s = float(self.declare_parameter('command_timeout_s', 0.5).value)
+        self.hold_timeout_s = float(self.declare_parameter('hold_timeout_s', 2.0).value)
+        self.start_delay_s = float(self.declare_parameter('start_delay_s', 0.3).value)
+        self.expected_clock_subscribers = int(self.declare_parameter('expected_clock_subscribers', 0).value)
+
+        self.world = build_world(self.scenario)
+        self.dt_ns = int(round(float(self.scenario['dt_s']) * 1e9))
+        self.n_ticks = int(round(float(self.scenario['duration_s']) / float(self.scenario['dt_s'])))
+        self.k = 0
+        self.done = False
+        self.started = False
+        self.missed_ticks = 0
+        self.republished = 0
+        self.rejections = RejectionCounter(self)
+        self.wall_start = None
+        self.wall_end = None
+
+        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS)
+        self.pubs = {}
+        self.commands: dict[str, np.ndarray] = {}
+        self._n_joints = {}
+        for arm in self.world.arm_names:
+            n = len(self.world.joint_names[arm])
+            self._n_joints[arm] = n
+            self.pubs[arm] = (
+                self.create_publisher(JointState, topics.arm_topic(arm, 'joint_states'), topics.CONTROL_QOS),
+                self.create_publisher(WrenchStamped, topics.arm_topic(arm, 'wrench'), topics.CONTROL_QOS),
+                self.create_publisher(PointStamped, topics.arm_topic(arm, 'ee_position'), topics.CONTROL_QOS),
+            )
+            self.create_subscription(Float64MultiArray, topics.arm_topic(arm, 'effort_command'),
+                                     lambda m, a=arm: self._on_command(a, m), topics.CONTROL_QOS)
+        self.object_pubs = None
+        if hasattr(self.world, 'object_state'):
+            self.object_pubs = (self.create_publisher(PoseStamped, topics.OBJECT_POSE, topics.CONTROL_QOS),
+                                self.create_publisher(TwistStamped, topics.OBJECT_TWIST, topics.CONTROL_QOS))
+        self.create_subscription(Clock, topics.RELAY_DONE, self._on_relay_done, topics.CLOCK_QOS)
+        self._awaiting_relay = False
+        self._tick_published_at = 0.0
+        self._ready_since = None
+        self._watchdog = self.create_timer(0.05, self._on_watchdog)
+
+    # ------------------------------------------------------------------ time
+    @property
+    def t_ns(self) -> int:
+        return self.k * self.dt_ns
+
+    def _ready(self) -> bool:
+        for arm in self.world.arm_names:
+            if self.count_publishers(topics.arm_topic(arm, 'effort_command')) < 1:
+                return False
+        if self.wait_for_relay and self.count_publishers(topics.RELAY_DONE) < 1:
+            return False
+        if self.count_subscribers(topics.CLOCK) < self.expected_clock_subscribers:
+            return False
+        return True
+
+    def _on_watchdog(self) -> None:
+        now = time.monotonic()
+        if self.done:
+            return
+        if not self.started:
+            if not self._ready():
+                self._ready_since = None
+                return
+            if self._ready_since is None:
+                self._ready_since = now
+            if now - self._ready_since >= self.start_delay_s:
+                self.started = True
+                self.wall_start = now
+                self.get_logger().info(f'starting lockstep run: {self.n_ticks} ticks of {self.dt_ns} ns')
+                self._publish_tick()
+            return
+        waited = now - self._tick_published_at
+        if waited >= self.hold_timeout_s:
+            missing = [a for a in self.world.arm_names if a not in self.commands]
+            self.rejections.reject('missed_command', f'no command from {missing} for {waited:.2f} s: holding')
+            for a in missing:
+                self.commands[a] = self.world.hold_command(a)
+            self.missed_ticks += 1
+            self._step()
+        elif waited >= self.command_timeout_s and not getattr(self, '_republished_this_tick', False):
+            self._republished_this_tick = True
+            self.republished += 1
+            self._publish_tick()
+
+    def _publish_tick(self) -> None:
+        self._tick_published_at = time.monotonic()
+        self.clock_pub.publish(clock_msg(self.t_ns))
+        if self.wait_for_relay:
+            self._awaiting_relay = True
+        else:
+            self._publish_sensors()
+
+    def _on_relay_done(self, msg: Clock) -> None:
+        if self._awaiting_relay and time_ns(msg.clock) == self.t_ns:
+            self._awaiting_relay = False
+            self._publish_sensors()
+
+    def _publish_sensors(self) -> None:
+        t = self.t_ns
+        for arm, reading in self.world.sensors().items():
+            js, wr, ee = self.pubs[arm]
+            js.publish(joint_state_msg(self.world.joint_names[arm], reading.q, reading.dq, reading.effort, t))
+            wr.publish(wrench_msg(reading.force, t))
+            ee.publish(point_msg(reading.ee_position, t))
+        if self.object_pubs is not None:
+            p, v = self.world.object_state()
+            self.object_pubs[0].publish(pose_msg(p, t))
+            self.object_pubs[1].publish(twist_msg(v, t))
+
+    # ------------------------------------------------------------------ commands
+    def _on_command(self, arm: str, msg: Float64MultiArray) -> None:
+        if not self.started or self.done:
+            return
+        try:
+            cmd = array_from_msg(msg, (self._n_joints[arm],))
+        except BadMessage as exc:
+            self.rejections.reject('bad_command', f'{arm}: {exc}')
+            return
+        if arm in self.commands:
+            return  # a repeat for this tick
+        self.commands[arm] = cmd
+        if len(self.commands) == len(self.world.arm_names):
+            self._step()
+
+    def _step(self) -> None:
+        self.world.step(self.commands)
+        self.commands = {}
+        self._republished_this_tick = False
+        self.k += 1
+        if self.k >= self.n_ticks:
+            self.done = True
+            self.wall_end = time.monotonic()
+            self.get_logger().info(f'run finished at t = {self.t_ns / 1e9:.3f} s')
+            return
+        self._publish_tick()
+
+    def stats(self) -> dict:
+        wall = (self.wall_end or time.monotonic()) - (self.wall_start or time.monotonic())
+        return {'ticks': self.k, 'missed_ticks': self.missed_ticks, 'republished_ticks': self.republished,
+                'rejected': self.rejections.as_dict(), 'wall_time_s': wall}
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = PlantNode()
+    try:
+        while rclpy.ok() and not node.done:
+            rclpy.spin_once(node, timeout_sec=0.1)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        node.get_logger().info(f'plant stats: {node.stats()}')
+        node.world.close()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    sys.exit(0)
+
+
+if __name__ == '__main__':
+    main()

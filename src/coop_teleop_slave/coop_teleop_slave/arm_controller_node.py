@@ -1,0 +1,125 @@
+"""Arm controller node: one per slave arm, the transparency layer on the slave side.
+
+Runs once per received joint state (one per tick in lockstep): reads the
+arm's sensors and the newest master command delivered by the channel, calls
+the ROS-free controller of :mod:`coop_teleop_slave.arm_control`, and publishes
+the requested torque as a 2 x n array, row 0 the part the slave tank meters
+and saturates, row 1 the gravity compensation that passes it (Remark 4).
+
+Bad input (non-finite or mis-sized messages) is rejected and counted; the
+controller keeps the last good value and never publishes a non-finite torque.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped, WrenchStamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from coop_teleop_description.scenario import load_scenario
+from coop_teleop_msgs import topics
+from coop_teleop_msgs.convert import (BadMessage, array_msg, force_from_msg, joints_from_msg,
+                                      linear_from_twist, position_from_point, position_from_pose, time_ns)
+from coop_teleop_msgs.node_support import RejectionCounter, declare_scenario_parameters
+
+from .arm_control import MasterCommand, build_arm_controller
+
+
+class ArmControllerNode(Node):
+    def __init__(self, arm: str | None = None, **kwargs) -> None:
+        super().__init__(f'arm_controller_{arm}' if arm else 'arm_controller', **kwargs)
+        path, overrides = declare_scenario_parameters(self)
+        self.arm = self.declare_parameter('arm', arm or '').value
+        if not self.arm:
+            raise SystemExit('arm_controller_node: parameter arm is required (-p arm:=<name>)')
+        self.scenario = load_scenario(path, overrides)
+        self.controller = build_arm_controller(self.scenario, self.arm)
+        self.n = self.controller.n
+        self.rejections = RejectionCounter(self)
+        self.command = MasterCommand()
+        self._force = np.zeros(3)
+        self._ee = None
+        self._last_t = -1
+        q = topics.CONTROL_QOS
+        a = self.arm
+        self.pub_request = self.create_publisher(Float64MultiArray, topics.arm_topic(a, 'effort_request'), q)
+        self.pub_diag = self.create_publisher(Float64MultiArray, topics.arm_topic(a, 'diagnostics'),
+                                              topics.TELEMETRY_QOS)
+        self.create_subscription(WrenchStamped, topics.arm_topic(a, 'wrench'), self._on_wrench, q)
+        self.create_subscription(PointStamped, topics.arm_topic(a, 'ee_position'), self._on_ee, q)
+        self.create_subscription(PoseStamped, topics.channel_topic(topics.SLAVE_RX, 'pose'), self._on_pose, q)
+        self.create_subscription(TwistStamped, topics.channel_topic(topics.SLAVE_RX, 'twist'), self._on_twist, q)
+        self.create_subscription(WrenchStamped, topics.channel_topic(topics.SLAVE_RX, 'grasp_force'),
+                                 self._on_grasp, q)
+        self.create_subscription(JointState, topics.arm_topic(a, 'joint_states'), self._on_joints, q)
+
+    # ------------------------------------------------------------------ inputs
+    def _guard(self, reason: str, fn, msg):
+        try:
+            return fn(msg)
+        except BadMessage as exc:
+            self.rejections.reject(reason, str(exc))
+            return None
+
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        f = self._guard('bad_wrench', force_from_msg, msg)
+        if f is not None:
+            self._force = f
+
+    def _on_ee(self, msg: PointStamped) -> None:
+        p = self._guard('bad_ee_position', position_from_point, msg)
+        if p is not None:
+            self._ee = p
+
+    def _on_pose(self, msg: PoseStamped) -> None:
+        p = self._guard('bad_master_pose', position_from_pose, msg)
+        if p is not None:
+            self.command.position, self.command.stamp_ns = p, time_ns(msg.header.stamp)
+
+    def _on_twist(self, msg: TwistStamped) -> None:
+        v = self._guard('bad_master_twist', linear_from_twist, msg)
+        if v is not None:
+            self.command.velocity, self.command.stamp_ns = v, time_ns(msg.header.stamp)
+
+    def _on_grasp(self, msg: WrenchStamped) -> None:
+        f = self._guard('bad_grasp_force', force_from_msg, msg)
+        if f is not None:
+            self.command.grasp_force = float(f[0])
+
+    def _on_joints(self, msg: JointState) -> None:
+        t = time_ns(msg.header.stamp)
+        if t <= self._last_t:
+            return  # repeated tick
+        try:
+            q, dq = joints_from_msg(msg, self.n)
+        except BadMessage as exc:
+            self.rejections.reject('bad_joint_state', str(exc))
+            return
+        self._last_t = t
+        try:
+            metered, gravity, diag = self.controller.step(t, q, dq, self._force, self._ee, self.command)
+        except ValueError as exc:
+            self.rejections.reject('controller_input', str(exc))
+            metered, gravity, diag = self.controller.hold(q, dq)
+        self.pub_request.publish(array_msg(np.vstack([metered, gravity]), ('component', 'joint')))
+        if diag is not None:
+            self.pub_diag.publish(array_msg(np.concatenate([[t * 1e-9], diag])))
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = ArmControllerNode()
+    try:
+        rclpy.spin(node)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
