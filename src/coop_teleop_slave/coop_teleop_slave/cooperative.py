@@ -1,0 +1,516 @@
+"""Adaptive cooperative control of one slave arm (thesis chapter 3, Tables 3.1 and 3.2).
+
+One :class:`CooperativeArmController` per arm; the arms are coupled only through the
+object (decentralised scheme).  ROS-free numpy; Pinocchio only in torque mode.
+
+Conventions (fixed here because the thesis text is not consistent about them)
+-----------------------------------------------------------------------------
+* ``f_i`` is the force the end-effector exerts ON THE OBJECT, f_i = ∇P(δ_i) (3.4); the
+  arm feels -f_i: M q̈ + C q̇ + g = τ - Jᵀ f  (3.32).
+* ε = p - p̂ = p - Z b̂ - p_known  (3.14), so ε = Z (b - b̂).
+* The adaptation signs below are the ones for which the storage functions (3.27) and
+  (3.44) really are non-increasing (3.30), (3.46).  Derivation with b̃ = b - b̂:
+  ṗ = J Ĵ†(v + w1) = v + w1 + W(q, q̇) b̃ (A.1), so V̇_k contains f̃ᵀ W b̃, and
+  ½ d/dt |ε|² descent needs b̂̇ ∝ +Zᵀ ε; hence (3.15) is implemented as
+      b̂̇ = Γ_k ( Wᵀ(q, q̇) f̃ + Zᵀ ε ).
+  For (3.32) with "- Jᵀ f" the torque has to *add* the estimated contact torque,
+      τ = Y â - K_d σ + F(q, f) b̂ + w2          ((3.40) with the sign of (3.35)),
+  giving M σ̇ + (C + K_d) σ = Y (â - a) + F (b̂ - b) + w2 and, with
+      â̇ = -Γ_d Yᵀ σ                              (3.43)
+      b̂̇ = Γ_k ( Zᵀ ε - Fᵀ σ )                    ((3.42), same sign fix),
+  V̇_d = -σᵀ K_d σ - |ε|² + σᵀ w2  (3.46).  The "combined" law after (3.51) is
+      b̂̇ = Γ_k ( Zᵀ ε - Fᵀ σ + Wᵀ(q, q̇) f̃ ).
+  (The printed thesis signs, -Γ_k(Zᵀε + ...), would make b̂ climb the prediction error.)
+
+Kinematic mode (``mode='velocity'``, Table 3.1):
+    v  = ṗ_o^d - K_v f̃_f                            (3.19)
+    u  = Ĵ†(q; b̂) (v + w1)                          (3.16), Ĵ† = Ĵᵀ (Ĵ Ĵᵀ + μ² I)⁻¹ (μ = damping, 0 = exact)
+    f̃_f' = -λ_k f̃_f + λ_k f̃                        (3.20)
+    b̂' as above with W(q, u) (the thesis's q̇ = u)
+  output: qdot_ref = u and q_ref = ∫ u dt (for position-controlled arms such as the Motoman HSC).
+
+Dynamic mode (``mode='torque'``, Table 3.2 + cascade 3.47–3.49):
+    q̇_r = Ĵ†(v + w1)                                (3.47)
+    q̈_r = d/dt[Ĵ†] (v + w1) + Ĵ† v̇,  v̇ = p̈_o^d - K_v λ_k (f̃ - f̃_f)
+      d/dt Ĵ = Ḋ(q, q̇) b̂ + D(q) b̂̇, computed analytically: no force derivative (jerk) needed
+    σ = q̇ - q̇_r                                     (3.38)
+    τ = Y(q, q̇, q̇_r, q̈_r) â - K_d σ + F(q, f) b̂ + w2   (3.40)
+  q_d (3.49) is integrated only as a diagnostic: q̇_d = q̇_r + λ_d q̃, q̃ = q - q_d
+  (σ = q̃̇ + λ_d q̃ then holds, (3.38)); λ_d does not enter τ.
+
+Discretisation (sample time dt, inputs held between samples): the force filter (3.20)
+is discretised exactly for a piecewise-constant f̃ (zero-order hold):
+f̃_f[k+1] = e^{-λ_k dt} f̃_f[k] + (1 - e^{-λ_k dt}) f̃[k]; the adaptation laws, q_ref and q_d
+use forward Euler.  Every output of a step uses the state *before* that step's update
+(so V_k, V_d evaluated from an output all refer to the same instant).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, asdict
+
+import numpy as np
+
+from .kinematics import ArmKinematics, parse_task_axes
+
+__all__ = ['CooperativeGains', 'CooperativeArmController', 'ControllerOutput',
+           'desired_contact_forces', 'damped_pseudo_inverse', 'force_filter_step',
+           'KINEMATIC_LAWS', 'MODES']
+
+MODES = ('torque', 'velocity')
+KINEMATIC_LAWS = ('composite', 'combined', 'gradient', 'none')
+
+
+# ---------------------------------------------------------------------------- small helpers
+def _gain_matrix(name: str, value, size: int) -> np.ndarray:
+    """Scalar -> value·I, vector -> diag, matrix -> as is; must be symmetric positive definite."""
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 0:
+        a = float(a) * np.eye(size)
+    elif a.shape == (size,):
+        a = np.diag(a)
+    elif a.shape != (size, size):
+        raise ValueError(f'gain {name}: expected a scalar, {size} numbers or a {size}x{size} matrix, got shape {a.shape}')
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f'gain {name} must be finite')
+    if not np.allclose(a, a.T, atol=1e-12 * max(1.0, np.abs(a).max())):
+        raise ValueError(f'gain {name} must be symmetric')
+    a = 0.5 * (a + a.T)
+    if size and np.linalg.eigvalsh(a).min() <= 0:
+        raise ValueError(f'gain {name} must be positive definite')
+    return a
+
+
+def _positive(name: str, value, allow_zero=False) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f'{name} must be a number, got {value!r}') from None
+    if not math.isfinite(x) or x < 0 or (x == 0 and not allow_zero):
+        raise ValueError(f'{name} must be {">= 0" if allow_zero else "> 0"} and finite, got {value!r}')
+    return x
+
+
+def _finite_vector(name: str, x, sizes) -> np.ndarray:
+    a = np.asarray(x, dtype=float)
+    if a.ndim != 1 or a.shape[0] not in sizes:
+        raise ValueError(f'{name} must be a vector of length {" or ".join(map(str, sizes))}, got shape {a.shape}')
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f'{name} is not finite: {a}')
+    return a
+
+
+def _inverse_spd_small(A: np.ndarray) -> np.ndarray:
+    """Inverse of a symmetric m x m matrix, m <= 3, in closed form (adjugate / determinant),
+    with a relative-determinant singularity test; larger m uses numpy."""
+    m = A.shape[0]
+    scale = float(np.trace(A)) / m if m else 1.0
+    if not (scale > 0.0) or not math.isfinite(scale):
+        raise ValueError('Ĵ Ĵᵀ is zero or not finite (arm at a singular configuration); use a damping > 0')
+    if m == 1:
+        return 1.0 / A
+    if m == 2:
+        a, b, d = float(A[0, 0]), float(A[0, 1]), float(A[1, 1])
+        det = a * d - b * b
+        if det <= 1e-12 * scale * scale:
+            raise ValueError(f'Ĵ Ĵᵀ is (near-)singular (relative det {det / scale ** 2:.3g}); use a damping > 0')
+        return np.array([[d, -b], [-b, a]]) / det
+    if m == 3:
+        (a, b, c), (_, d, e), (_, _, f) = A.tolist()
+        # cofactors of the symmetric matrix [[a b c] [b d e] [c e f]]
+        c00, c01, c02 = d * f - e * e, c * e - b * f, b * e - c * d
+        c11, c12, c22 = a * f - c * c, b * c - a * e, a * d - b * b
+        det = a * c00 + b * c01 + c * c02
+        if det <= 1e-12 * scale ** 3:
+            raise ValueError(f'Ĵ Ĵᵀ is (near-)singular (relative det {det / scale ** 3:.3g}); use a damping > 0')
+        return np.array([[c00, c01, c02], [c01, c11, c12], [c02, c12, c22]]) / det
+    c = np.linalg.cond(A)
+    if not math.isfinite(c) or c > 1e12:
+        raise ValueError(f'Ĵ Ĵᵀ is near-singular (cond {c:.3g}); use a damping > 0')
+    return np.linalg.inv(A)
+
+
+def damped_pseudo_inverse_apply(J: np.ndarray, rhs: np.ndarray, damping: float = 0.0):
+    """y = (J Jᵀ + μ² I)⁻¹ rhs, with a clear ValueError at (near-)singular configurations
+    (relative determinant below 1e-12) when μ = 0."""
+    A = J @ J.T
+    if damping > 0:
+        A = A + (damping ** 2) * np.eye(A.shape[0])
+    return _inverse_spd_small(A) @ rhs
+
+
+def damped_pseudo_inverse(J: np.ndarray, damping: float = 0.0) -> np.ndarray:
+    """Ĵ† = Ĵᵀ (Ĵ Ĵᵀ + μ² I)⁻¹  ((3.16); μ = damping, 0 gives the exact right pseudo-inverse)."""
+    J = np.asarray(J, float)
+    return J.T @ damped_pseudo_inverse_apply(J, np.eye(J.shape[0]), damping)
+
+
+def force_filter_step(f_tilde_f: np.ndarray, f_tilde: np.ndarray, lambda_k: float, dt: float) -> np.ndarray:
+    """Exact zero-order-hold step of (3.20), ḟ̃_f = -λ_k f̃_f + λ_k f̃:
+    f̃_f[k+1] = e^{-λ_k dt} f̃_f[k] + (1 - e^{-λ_k dt}) f̃[k]."""
+    e = math.exp(-lambda_k * dt)
+    return e * np.asarray(f_tilde_f, float) + (1.0 - e) * np.asarray(f_tilde, float)
+
+
+def desired_contact_forces(normals, grasp_force, object_mass: float = 0.0, pddot_o_d=None,
+                           gravity=(0.0, 0.0, 0.0), shares=None) -> np.ndarray:
+    """Desired contact forces f_i^d satisfying the dynamic constraint (3.21).
+
+    f_i^d = f_g,i d_i - (1/n) Σ_j f_g,j d_j  +  s_i m_o (p̈_o^d - g)
+
+    * ``normals`` (n, 3): d_i, from end-effector i into the object (normalised here);
+    * ``grasp_force``: f_g [N], scalar or (n,), the squeeze along each normal; the mean is
+      removed so the internal forces are self-equilibrated (Σ = 0; for opposed or
+      symmetric normals the mean is already zero and f_i = f_g d_i exactly);
+    * ``s_i`` (``shares``, default 1/n, normalised to sum 1): each arm's share of the
+      force m_o (p̈_o^d - g) that accelerates the object and carries its weight
+      (with gravity g in (3.7): m_o p̈_o = Σ f_i + m_o g).
+
+    Hence Σ_i f_i^d = m_o (p̈_o^d - g), i.e. (3.21) (= m_o p̈_o^d without gravity).
+    Returns (n, 3).
+    """
+    d = np.asarray(normals, dtype=float)
+    if d.ndim != 2 or d.shape[1] != 3 or d.shape[0] < 1:
+        raise ValueError(f'normals must have shape (n, 3), got {d.shape}')
+    nrm = np.linalg.norm(d, axis=1)
+    if np.any(nrm < 1e-12) or not np.all(np.isfinite(nrm)):
+        raise ValueError('normals must be finite non-zero vectors')
+    d = d / nrm[:, None]
+    n = d.shape[0]
+    g = np.broadcast_to(np.asarray(grasp_force, dtype=float), (n,))
+    if not np.all(np.isfinite(g)):
+        raise ValueError('grasp_force must be finite')
+    internal = g[:, None] * d
+    internal = internal - internal.mean(axis=0)
+    acc = np.zeros(3) if pddot_o_d is None else _finite_vector('pddot_o_d', pddot_o_d, (3,))
+    grav = _finite_vector('gravity', gravity, (3,))
+    m_o = _positive('object_mass', object_mass, allow_zero=True)
+    if shares is None:
+        s = np.full(n, 1.0 / n)
+    else:
+        s = np.asarray(shares, dtype=float)
+        if s.shape != (n,) or not np.all(np.isfinite(s)) or abs(s.sum()) < 1e-12:
+            raise ValueError(f'shares must be {n} finite numbers with a non-zero sum')
+        s = s / s.sum()
+    return internal + s[:, None] * (m_o * (acc - grav))[None, :]
+
+
+# ---------------------------------------------------------------------------- gains / output
+@dataclass
+class CooperativeGains:
+    """Controller gains (thesis symbols; defaults = Table 4.2 where it gives one).
+
+    K_v      kinematic control gain of (3.19) (scalar or m x m)             Table 4.2: 0.01
+    lambda_k force-filter cut-off λ_k [rad/s] of (3.20)                      Table 4.2: 1
+    Gamma_k  kinematic adaptation gain Γ_k (scalar or ℓ x ℓ)                 Table 4.2 Λ_k: 100
+    K_d      dynamic gain K_d of (3.40) (scalar or n x n)                    Table 4.2: 20
+    lambda_d λ_d of (3.38), only for the q_d diagnostic in the cascade
+    Gamma_d  dynamic adaptation gain Γ_d (scalar or 10n x 10n)               Table 4.2 Λ_d: 100
+    damping  μ of the damped pseudo-inverse (0 = exact Ĵ†)
+    kinematic_law  'composite' ((3.15) in velocity mode, (3.42) in torque mode),
+                   'combined' (the law after (3.51): Zᵀε - Fᵀσ + Wᵀf̃), 'gradient' ((3.13),
+                   force term only, no prediction error), 'none' (b̂ frozen)
+    adapt_dynamics  False freezes â
+    """
+
+    K_v: object = 0.01
+    lambda_k: float = 1.0
+    Gamma_k: object = 100.0
+    K_d: object = 20.0
+    lambda_d: float = 1.0
+    Gamma_d: object = 100.0
+    damping: float = 0.0
+    kinematic_law: str = 'composite'
+    adapt_dynamics: bool = True
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> 'CooperativeGains':
+        d = dict(d or {})
+        allowed = set(cls.__dataclass_fields__)
+        unknown = set(d) - allowed
+        if unknown:
+            raise ValueError(f'unknown controller gain(s) {sorted(unknown)}; allowed: {sorted(allowed)}')
+        return cls(**d)
+
+
+@dataclass
+class ControllerOutput:
+    """Result of one controller step (all in task coordinates where m-dimensional).
+
+    tau        joint torques (torque mode) else None
+    qdot_ref   u of (3.16) in velocity mode, q̇_r of (3.47) in torque mode
+    q_ref      integrated u (velocity mode, value for the end of this step) else None
+    qddot_r    q̈_r (torque mode) else None
+    sigma      σ = q̇ - q̇_r (3.38) (torque mode) else None
+    q_tilde    q - q_d (torque mode diagnostic) else None
+    eps        prediction error ε = p - Z b̂ - p_known (3.14)
+    p_hat      Z b̂ + p_known (3.11)
+    f_tilde    f̃ = f - f^d;  f_tilde_f: filtered f̃_f (3.20) used in this step;  v: (3.19)
+    b_hat, a_hat              estimates used in this step (a_hat None in velocity mode)
+    b_hat_dot, a_hat_dot      their time derivatives from the adaptation laws
+    filter_storage            ½ f̃_fᵀ (K_v/λ_k) f̃_f, the λ_l term of (3.27) (λ_l = K_v/λ_k)
+    """
+
+    t: float
+    tau: np.ndarray | None
+    qdot_ref: np.ndarray
+    q_ref: np.ndarray | None
+    qddot_r: np.ndarray | None
+    sigma: np.ndarray | None
+    q_tilde: np.ndarray | None
+    eps: np.ndarray
+    p_hat: np.ndarray
+    f_tilde: np.ndarray
+    f_tilde_f: np.ndarray
+    v: np.ndarray
+    b_hat: np.ndarray
+    a_hat: np.ndarray | None
+    b_hat_dot: np.ndarray
+    a_hat_dot: np.ndarray | None
+    filter_storage: float
+
+    def as_dict(self) -> dict:
+        return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in asdict(self).items()}
+
+
+# ---------------------------------------------------------------------------- controller
+class CooperativeArmController:
+    """Adaptive cooperative controller of one arm (Tables 3.1 / 3.2 + cascade).
+
+    Parameters
+    ----------
+    nominal_arm : ArmDescription of the *nominal* model: b̂(0) = its kinematic parameters,
+        â(0) = its dynamic parameters (unless b_hat0 / a_hat0 are given).  Only α, θ, the
+        joint kinds, the base and the structure of b are taken as exact.
+    gains : CooperativeGains or dict
+    mode : 'torque' (Table 3.2 + cascade) or 'velocity' (Table 3.1)
+    dt : sample time [s]
+    task_axes : e.g. [0, 1] for planar arms in the horizontal plane; default x, y, z
+    gravity : world gravity used in the dynamic regressor (torque mode)
+    regressor_arm : arm whose geometry builds the Pinocchio model for Y (default
+        nominal_arm).  Y depends on the link lengths; Theorem 4 assumes Y is "measured
+        from system signals", i.e. built on the true geometry (pass the true arm).
+    b_hat0, a_hat0 : initial estimates overriding the nominal arm's
+    """
+
+    def __init__(self, nominal_arm, gains=None, mode='torque', dt=1e-3, task_axes=None,
+                 gravity=(0.0, 0.0, -9.81), regressor_arm=None, b_hat0=None, a_hat0=None):
+        if mode not in MODES:
+            raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
+        self.mode = mode
+        self.arm = nominal_arm
+        self.dt = _positive('dt', dt)
+        self.gains = gains if isinstance(gains, CooperativeGains) else CooperativeGains.from_dict(gains)
+        g = self.gains
+        if g.kinematic_law not in KINEMATIC_LAWS:
+            raise ValueError(f'kinematic_law must be one of {KINEMATIC_LAWS}, got {g.kinematic_law!r}')
+        if g.kinematic_law == 'combined' and mode != 'torque':
+            raise ValueError("kinematic_law 'combined' (after (3.51)) needs mode='torque'")
+        self.task_axes = parse_task_axes(task_axes)
+        self._sel = np.array(self.task_axes)
+        self.kin = ArmKinematics(nominal_arm, self.task_axes)
+        self.n, self.m, self.l = self.kin.n, self.kin.m, self.kin.l
+        self.K_v = _gain_matrix('K_v', g.K_v, self.m)
+        self.lambda_k = _positive('lambda_k', g.lambda_k)
+        self.Gamma_k = _gain_matrix('Gamma_k', g.Gamma_k, self.l)
+        self.damping = _positive('damping', g.damping, allow_zero=True)
+        self.Lambda_l = self.K_v / self.lambda_k          # λ_l of (3.27): K_v = λ_l λ_k
+        self._Gk_inv = np.linalg.inv(self.Gamma_k) if self.l else np.zeros((0, 0))
+        self._filter_decay = math.exp(-self.lambda_k * self.dt)
+        self._damp_eye = (self.damping ** 2) * np.eye(self.m)
+        self.dyn = None
+        if mode == 'torque':
+            from .dynamics import ArmDynamics, dynamic_parameters
+            self.dyn = ArmDynamics(regressor_arm if regressor_arm is not None else nominal_arm, gravity=gravity)
+            if self.dyn.n != self.n:
+                raise ValueError('regressor_arm must have as many joints as nominal_arm')
+            self.K_d = _gain_matrix('K_d', g.K_d, self.n)
+            self.lambda_d = _positive('lambda_d', g.lambda_d)
+            self.Gamma_d = _gain_matrix('Gamma_d', g.Gamma_d, self.dyn.n_params)
+            self._Gd_inv = np.linalg.inv(self.Gamma_d)
+            a0 = dynamic_parameters(nominal_arm) if a_hat0 is None else a_hat0
+            self._a0 = _finite_vector('a_hat0', a0, (self.dyn.n_params,)).copy()
+        b0 = self.kin.b_nominal if b_hat0 is None else b_hat0
+        self._b0 = np.asarray(b0, float).copy()
+        if self._b0.shape != (self.l,) or not np.all(np.isfinite(self._b0)):
+            raise ValueError(f'b_hat0 must be {self.l} finite numbers, got {b0!r}')
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self, q0=None, f_tilde_f0=None) -> None:
+        """Back to the initial estimates; f̃_f = f_tilde_f0 (default 0); q_ref, q_d = q0 (default: first measured q)."""
+        self.t = 0.0
+        self.b_hat = self._b0.copy()
+        self.a_hat = self._a0.copy() if self.mode == 'torque' else None
+        self.f_tilde_f = (np.zeros(self.m) if f_tilde_f0 is None
+                          else _finite_vector('f_tilde_f0', f_tilde_f0, (self.m,)).copy())
+        self.q_ref = None if q0 is None else _finite_vector('q0', q0, (self.n,)).copy()
+        self.q_d = None if q0 is None else self.q_ref.copy()
+        self.steps = 0
+
+    def parameter_storage(self, b_true=None, a_true=None) -> dict:
+        """½ b̃ᵀ Γ_k⁻¹ b̃ and ½ ãᵀ Γ_d⁻¹ ã of (3.27) / (3.44) for the *current* estimates
+        (call before step() to pair them with that step's output)."""
+        out = {}
+        if b_true is not None:
+            bt = np.asarray(b_true, float) - self.b_hat
+            out['kinematic'] = 0.5 * float(bt @ self._Gk_inv @ bt)
+        if a_true is not None and self.a_hat is not None:
+            at = np.asarray(a_true, float) - self.a_hat
+            out['dynamic'] = 0.5 * float(at @ self._Gd_inv @ at)
+        return out
+
+    # ------------------------------------------------------------------ helpers
+    def _vec(self, name, x, size):
+        """Shape check only (finiteness is checked once for all inputs in step())."""
+        if x is None:
+            raise ValueError(f'{name} is required')
+        a = np.asarray(x, dtype=float)
+        if a.shape != (size,):
+            raise ValueError(f'{name} must be a vector of length {size}, got shape {a.shape}')
+        return a
+
+    def _task(self, name, x):
+        """World 3-vector or task m-vector -> task m-vector."""
+        if x is None:
+            raise ValueError(f'{name} is required')
+        a = np.asarray(x, dtype=float)
+        if a.shape == (self.m,):
+            return a
+        if a.shape == (3,):
+            return a[self._sel]
+        raise ValueError(f'{name} must be a vector of length 3' + (f' or {self.m}' if self.m != 3 else '')
+                         + f', got shape {a.shape}')
+
+    # ------------------------------------------------------------------ one tick
+    def step(self, q, qdot, p_meas, f_meas, pdot_o_d, f_d, pddot_o_d=None, w=None) -> ControllerOutput:
+        """One control tick.
+
+        q, qdot   measured joint positions / velocities (qdot may be None in velocity mode)
+        p_meas    measured end-effector position (world 3-vector or task m-vector)
+        f_meas    measured contact force on the object (world 3-vector, or task m-vector)
+        pdot_o_d  desired object velocity ṗ_o^d;  pddot_o_d its derivative (default 0)
+        f_d       desired contact force f^d of this arm (see desired_contact_forces)
+        w         the external input: w1 (task vector) in velocity mode, w2 (n) in torque mode
+        Raises ValueError on non-finite or mis-sized inputs or a singular Ĵ Ĵᵀ; the
+        controller state is then left unchanged.
+        """
+        torque = self.mode == 'torque'
+        q = self._vec('q', q, self.n)
+        inputs = [('q', q)]
+        if torque or qdot is not None:
+            qdot = self._vec('qdot', qdot, self.n)
+            inputs.append(('qdot', qdot))
+        f_raw = np.asarray(f_meas, dtype=float) if f_meas is not None else None
+        f_task = self._task('f_meas', f_raw)
+        fd = self._task('f_d', f_d)
+        vd = self._task('pdot_o_d', pdot_o_d)
+        inputs += [('f_meas', f_raw), ('f_d', fd), ('pdot_o_d', vd)]
+        p = None
+        if p_meas is not None or self.gains.kinematic_law != 'gradient' or torque:
+            p = self._task('p_meas', p_meas)
+            inputs.append(('p_meas', p))
+        if pddot_o_d is None:
+            ad = np.zeros(self.m)
+        else:
+            ad = self._task('pddot_o_d', pddot_o_d)
+            inputs.append(('pddot_o_d', ad))
+        if torque:
+            w2 = np.zeros(self.n) if w is None else self._vec('w2', w, self.n)
+            w1 = np.zeros(self.m)
+            inputs.append(('w2', w2))
+        else:
+            w1 = np.zeros(self.m) if w is None else self._task('w1', w)
+            inputs.append(('w1', w1))
+        if not np.isfinite(np.concatenate([a for _, a in inputs])).all():
+            bad = [name for name, a in inputs if not np.isfinite(a).all()]
+            raise ValueError(f'non-finite input(s) {bad}: step rejected, state unchanged')
+
+        g = self.gains
+        kt = self.kin.terms(q, qdot if torque else None)
+        b_hat = self.b_hat
+        J_hat = kt.jacobian(b_hat)
+        f_tilde = f_task - fd                         # f̃ = f - f^d
+        f_tilde_f = self.f_tilde_f                    # f̃_f (state, (3.20))
+        v = vd - self.K_v @ f_tilde_f                 # (3.19)
+        vw = v + w1
+        p_hat = kt.position(b_hat)                    # p̂ = Z b̂ + p_known (3.11)
+        eps = (p - p_hat) if p is not None else np.zeros(self.m)   # ε (3.14)
+        law = g.kinematic_law
+        if not torque:
+            # ---------------- Table 3.1 ----------------
+            y = _inverse_spd_small(J_hat @ J_hat.T + self._damp_eye) @ vw
+            u = J_hat.T @ y                           # u = Ĵ†(v + w1)  (3.16)
+            W = kt.W(u)                               # W(q, q̇ = u)
+            if law == 'none':
+                b_dot = np.zeros(self.l)
+            elif law == 'gradient':
+                b_dot = self.Gamma_k @ (W.T @ f_tilde)                       # (3.13), sign: see module doc
+            else:
+                b_dot = self.Gamma_k @ (W.T @ f_tilde + kt.Z.T @ eps)        # (3.15), sign: see module doc
+            q_base = self.q_ref if self.q_ref is not None else q
+            q_ref_next = q_base + self.dt * u
+            out_tau, out_qdd, out_sigma, out_qt, a_dot = None, None, None, None, None
+            qdot_ref = u
+        else:
+            # ---------------- Table 3.2 + cascade ----------------
+            A_inv = _inverse_spd_small(J_hat @ J_hat.T + self._damp_eye)   # (Ĵ Ĵᵀ + μ² I)⁻¹
+            y = A_inv @ vw
+            qdot_r = J_hat.T @ y                      # q̇_r = Ĵ†(v + w1)  (3.47)
+            sigma = qdot - qdot_r                     # σ (3.38)
+            F = kt.F(f_raw)                           # F(q, f): F b = Jᵀ f (3.34), with the full measured f
+            if law == 'none':
+                b_dot = np.zeros(self.l)
+            elif law == 'gradient':
+                b_dot = -self.Gamma_k @ (F.T @ sigma)
+            elif law == 'composite':
+                b_dot = self.Gamma_k @ (kt.Z.T @ eps - F.T @ sigma)                       # (3.42)
+            else:  # combined
+                b_dot = self.Gamma_k @ (kt.Z.T @ eps - F.T @ sigma + kt.W().T @ f_tilde)  # after (3.51)
+            # q̈_r = d/dt[Ĵᵀ A⁻¹] (v+w1) + Ĵ† v̇,   A = Ĵ Ĵᵀ + μ² I
+            f_tilde_f_dot = self.lambda_k * (f_tilde - f_tilde_f)          # (3.20), no force derivative
+            v_dot = ad - self.K_v @ f_tilde_f_dot
+            J_dot = kt.jacobian_derivative(b_hat) + kt.jacobian_from_parameters_only(b_dot)
+            rhs = v_dot - J_dot @ qdot_r - J_hat @ (J_dot.T @ y)
+            z = A_inv @ rhs
+            qddot_r = J_dot.T @ y + J_hat.T @ z
+            Y = self.dyn.slotine_li_regressor(q, qdot, qdot_r, qddot_r)
+            tau = Y @ self.a_hat - self.K_d @ sigma + F @ b_hat + w2       # (3.40), sign: see module doc
+            a_dot = -(self.Gamma_d @ (Y.T @ sigma)) if g.adapt_dynamics else np.zeros_like(self.a_hat)  # (3.43)
+            q_d = self.q_d if self.q_d is not None else q
+            q_tilde = q - q_d
+            q_d_next = q_d + self.dt * (qdot_r + self.lambda_d * q_tilde)  # (3.49)
+            out_tau, out_qdd, out_sigma, out_qt = tau, qddot_r, sigma, q_tilde
+            qdot_ref = qdot_r
+            q_ref_next = None
+
+        filter_storage = 0.5 * float(f_tilde_f @ self.Lambda_l @ f_tilde_f)
+        new_b = b_hat + self.dt * b_dot
+        new_ff = self._filter_decay * f_tilde_f + (1.0 - self._filter_decay) * f_tilde   # exact ZOH of (3.20)
+        new_a = (self.a_hat + self.dt * a_dot) if torque else None
+        checks = [qdot_ref, eps, new_b, new_ff, b_dot]
+        if torque:
+            checks += [out_tau, out_qdd, new_a]
+        else:
+            checks += [q_ref_next]
+        if not np.isfinite(np.concatenate(checks)).all():
+            raise ValueError('controller step produced non-finite values (gains too high for dt, or a singularity); '
+                             'state left unchanged')
+        out = ControllerOutput(
+            t=self.t, tau=None if out_tau is None else out_tau.copy(), qdot_ref=qdot_ref.copy(),
+            q_ref=None if q_ref_next is None else q_ref_next.copy(), qddot_r=out_qdd, sigma=out_sigma,
+            q_tilde=out_qt, eps=eps, p_hat=p_hat, f_tilde=f_tilde, f_tilde_f=f_tilde_f.copy(), v=v,
+            b_hat=b_hat.copy(), a_hat=None if not torque else self.a_hat.copy(), b_hat_dot=b_dot,
+            a_hat_dot=a_dot, filter_storage=filter_storage)
+        # commit the state
+        self.b_hat = new_b
+        self.f_tilde_f = new_ff
+        if torque:
+            self.a_hat = new_a
+            self.q_d = q_d_next
+        else:
+            self.q_ref = q_ref_next
+        self.t += self.dt
+        self.steps += 1
+        return out
