@@ -1,0 +1,371 @@
+"""The world of a transport scenario (thesis 4.1.4 / 4.2.2): n slave arms carrying the object.
+
+Built from a ``kind: transport`` scenario (``config/scenarios/transport_base.yaml``)
+behind the interface of :class:`~coop_teleop_sim.world.OneDofWorld` (``sensors``,
+``step``, ``hold_command``, ``dt``, ``arm_names``, ``joint_names``, ``t``, ``close``)
+plus ``object_state``, ``ground_truth`` and ``render``.  ROS-free.
+
+Scenario sections read here (everything else is the controllers' business):
+
+``plant``
+    ``engine``: ``pybullet`` (default, :class:`PyBulletArmsPlant`) or ``rigid``
+    (:class:`RigidArmsPlant`, Pinocchio ABA); ``gravity``: world gravity (default
+    ``[0, 0, -9.81]``, the same default the slave controllers and both plants use;
+    the planar scenarios give ``[0, 0, 0]``); ``force_noise_std`` [N] (default 0);
+    ``hold_damping`` D [N m s/rad] of :meth:`TransportWorld.hold_command` (default
+    :attr:`TransportWorld.HOLD_DAMPING` = 5).
+``object``
+    ``mass`` [kg] > 0, ``stiffness`` [N/m] > 0, ``position`` p_o (3,) at t = 0,
+    ``initial_squeeze_N`` >= 0 (scalar, or one value per arm), optional
+    ``tangential_stiffness`` [N/m] >= 0 (default = stiffness, isotropic springs),
+    optional ``half_extents`` of the box drawn (and used for its inertia) in PyBullet
+    (default: from the contact offsets, see below).
+``arms`` (one mapping per arm, in order)
+    ``name`` (distinct, a ROS name token), ``robot`` (``config/robots/<robot>.yaml``),
+    ``base_xyz``, ``base_rpy`` (default zeros, like the controllers), ``q0`` (one
+    value per joint), ``grasp_normal`` d_i (required, non-zero, from the end-effector
+    into the object), ``task_axes`` (controllers only; checked to be indices in 0..2).
+
+Grasp at t = 0: the arms are built with their TRUE parameters, p_i = FK(q0_i), and
+the object with ``GraspObject.grasping(p_i, d_i, squeeze = initial_squeeze_N / k)``
+and ``position = object.position``: p_o is the scenario's position and the contact
+offsets r_i are chosen from the end-effectors so that each spring starts with
+δ_i = squeeze d_i, i.e. f_i = initial_squeeze_N d_i exactly (plus noise in the
+reading).  So the given position must fit the arms' initial poses; it is checked:
+(p_o - p_i)·d_i > 0 for every arm (the object is on the inner side of every contact)
+and |p_o - centroid(p_i)| <= max(0.05 m, max_i |p_i - centroid|).  A wrong q0 or
+base therefore gives a ScenarioError instead of a silently odd grasp.
+
+Sensors (``sensors()``): q, q̇, the torque applied over the last sample (zeros at
+t = 0), ``force`` = the measured f_i (force of end-effector i ON the object, world
+frame, plus the plant's seeded Gaussian noise, the thesis's f_i) and ``ee_position``
+= p_i (world, noise-free: the joint encoders are exact in this simulation).
+
+Hold (``hold_command(arm)``): τ = g_i(q_i) - D q̇_i, gravity compensation with the
+TRUE model (Pinocchio, the plant's gravity) plus joint damping D: the robot's own
+brake-like hold when its controller is silent.  It does NOT compensate the contact
+force, so a squeezing arm relaxes onto the object's spring and comes to rest.
+
+Rendering (``render()``): PyBullet's TinyRenderer, camera looking down -z at the
+arms and the object.  With ``engine: rigid`` a private render-only
+:class:`PyBulletArmsPlant` (its own DIRECT client, never stepped) is created on the
+first call and posed to the current state before each snapshot.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import re
+
+import numpy as np
+import pinocchio as pin
+
+from coop_teleop_description import load_arm
+from coop_teleop_description.scenario import ScenarioError, section
+
+from .object_model import GraspObject
+from .world import ArmReading
+
+__all__ = ['TransportWorld', 'save_snapshot']
+
+PLANT_KEYS = {'engine', 'gravity', 'force_noise_std', 'hold_damping'}
+OBJECT_KEYS = {'mass', 'stiffness', 'position', 'initial_squeeze_N', 'tangential_stiffness',
+               'half_extents'}
+ARM_KEYS = {'name', 'robot', 'base_xyz', 'base_rpy', 'q0', 'grasp_normal', 'task_axes'}
+ENGINES = ('pybullet', 'rigid')
+_NAME_RE = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
+
+
+# ---------------------------------------------------------------------------- checks
+def _number(where: str, value, minimum: float | None = None, strict: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(f'{where} must be a number, got {value!r}')
+    x = float(value)
+    if not math.isfinite(x):
+        raise ScenarioError(f'{where} must be finite, got {value!r}')
+    if minimum is not None and (x < minimum or (strict and x == minimum)):
+        raise ScenarioError(f'{where} must be {">" if strict else ">="} {minimum}, got {value!r}')
+    return x
+
+
+def _vector(where: str, value, size: int) -> np.ndarray:
+    if isinstance(value, (str, bytes, dict)) or value is None:
+        raise ScenarioError(f'{where} must be a list of {size} numbers, got {value!r}')
+    try:
+        a = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ScenarioError(f'{where} must be a list of {size} numbers, got {value!r}') from None
+    if np.ndim(value) != 1 or a.shape != (size,):
+        raise ScenarioError(f'{where} must have {size} entries, got {np.size(value)} ({value!r})')
+    if not np.all(np.isfinite(a)):
+        raise ScenarioError(f'{where} must be finite, got {value!r}')
+    return a
+
+
+def _arm_specs(scenario: dict) -> list:
+    arms = scenario.get('arms')
+    if not isinstance(arms, list) or len(arms) < 2:
+        n = len(arms) if isinstance(arms, list) else 0
+        raise ScenarioError(f'a transport scenario needs an "arms" list with at least 2 arms '
+                            f'(one per slave arm grasping the object), got {n}')
+    names = []
+    for i, spec in enumerate(arms):
+        if not isinstance(spec, dict):
+            raise ScenarioError(f'arms[{i}] must be a mapping, got {type(spec).__name__}')
+        unknown = sorted(set(spec) - ARM_KEYS)
+        if unknown:
+            raise ScenarioError(f'arms[{i}]: unknown key(s) {unknown}; known: {sorted(ARM_KEYS)}')
+        missing = sorted({'name', 'robot', 'q0', 'grasp_normal'} - set(spec))
+        if missing:
+            raise ScenarioError(f'arms[{i}]: missing key(s) {missing}')
+        name = spec['name']
+        if not isinstance(name, str) or not _NAME_RE.match(name):
+            raise ScenarioError(f'arms[{i}].name must be a ROS name token ([A-Za-z][A-Za-z0-9_]*), '
+                                f'got {name!r}')
+        if name in names:
+            raise ScenarioError(f'arms[{i}].name {name!r} is used twice (arm names must be distinct)')
+        names.append(name)
+    return arms
+
+
+# ---------------------------------------------------------------------------- world
+class TransportWorld:
+    """n arms (true parameters) grasping the deformable object, in PyBullet or Pinocchio."""
+
+    HOLD_DAMPING = 5.0   # D of hold_command [N m s/rad]
+
+    def __init__(self, scenario: dict) -> None:
+        if scenario.get('kind', 'transport') != 'transport':
+            raise ScenarioError(f'TransportWorld needs a kind: transport scenario, got {scenario.get("kind")!r}')
+        plant_cfg = section(scenario, 'plant', PLANT_KEYS)
+        obj_cfg = section(scenario, 'object', OBJECT_KEYS)
+        specs = _arm_specs(scenario)
+        n_arms = len(specs)
+
+        engine = plant_cfg.get('engine', 'pybullet')
+        if engine not in ENGINES:
+            raise ScenarioError(f'plant.engine must be one of {ENGINES}, got {engine!r}')
+        gravity = _vector('plant.gravity', plant_cfg.get('gravity', [0.0, 0.0, -9.81]), 3)
+        noise = _number('plant.force_noise_std', plant_cfg.get('force_noise_std', 0.0), 0.0)
+        self.hold_damping = _number('plant.hold_damping',
+                                    plant_cfg.get('hold_damping', self.HOLD_DAMPING), 0.0)
+        for key in ('mass', 'stiffness', 'position'):
+            if key not in obj_cfg:
+                raise ScenarioError(f'object.{key} is missing')
+        mass = _number('object.mass', obj_cfg['mass'], 0.0, strict=True)
+        stiffness = _number('object.stiffness', obj_cfg['stiffness'], 0.0, strict=True)
+        k_t = obj_cfg.get('tangential_stiffness')
+        if k_t is not None:
+            k_t = _number('object.tangential_stiffness', k_t, 0.0)
+        p_o = _vector('object.position', obj_cfg['position'], 3)
+        sq = obj_cfg.get('initial_squeeze_N', 0.0)
+        if isinstance(sq, list):
+            if len(sq) != n_arms:
+                raise ScenarioError(f'object.initial_squeeze_N has {len(sq)} entries for {n_arms} arms '
+                                    '(give one number, or one per arm)')
+            squeeze_N = np.array([_number(f'object.initial_squeeze_N[{i}]', v, 0.0)
+                                  for i, v in enumerate(sq)])
+        else:
+            squeeze_N = np.full(n_arms, _number('object.initial_squeeze_N', sq, 0.0))
+
+        self.dt = float(scenario['dt_s'])
+        seed = int(scenario.get('seed', 0))
+        self.engine = engine
+        self.gravity = gravity
+        self.arm_names = [s['name'] for s in specs]
+
+        arms, q0, normals = [], [], []
+        for i, spec in enumerate(specs):
+            where = f'arms[{i}] ({spec["name"]})'
+            try:
+                base = load_arm(spec['robot'])
+            except ValueError as exc:
+                raise ScenarioError(f'{where}.robot: {exc}') from None
+            arm = base.placed(_vector(f'{where}.base_xyz', spec.get('base_xyz', [0.0, 0.0, 0.0]), 3),
+                              _vector(f'{where}.base_rpy', spec.get('base_rpy', [0.0, 0.0, 0.0]), 3),
+                              name=spec['name'])
+            q0.append(_vector(f'{where}.q0', spec['q0'], arm.n))
+            d = _vector(f'{where}.grasp_normal', spec['grasp_normal'], 3)
+            if np.linalg.norm(d) < 1e-9:
+                raise ScenarioError(f'{where}.grasp_normal must be a non-zero vector')
+            normals.append(d / np.linalg.norm(d))
+            axes = spec.get('task_axes')
+            if axes is not None and (not isinstance(axes, list) or not axes
+                                     or any(isinstance(a, bool) or a not in (0, 1, 2) for a in axes)
+                                     or len(set(axes)) != len(axes)):
+                raise ScenarioError(f'{where}.task_axes must be a list of distinct indices in 0..2, '
+                                    f'got {axes!r}')
+            arms.append(arm)
+        self.arms = arms
+        self.joint_names = {a.name: list(a.joint_names) for a in arms}
+        self._sizes = {a.name: a.n for a in arms}
+
+        p_ee = np.array([a.ee_position(q) for a, q in zip(arms, q0)])
+        self._check_object_position(p_o, p_ee, np.array(normals))
+        obj = GraspObject.grasping(p_ee, normals, mass=mass, stiffness=stiffness,
+                                   squeeze=squeeze_N / stiffness, position=p_o,
+                                   tangential_stiffness=k_t)
+        he = obj_cfg.get('half_extents')
+        if he is None:
+            # a box that reaches (almost) to the contacts: 90 % of the largest offsets
+            he = np.clip(0.9 * np.abs(obj.r).max(axis=0), 0.02, None)
+        else:
+            he = _vector('object.half_extents', he, 3)
+            if np.any(he <= 0):
+                raise ScenarioError(f'object.half_extents must be positive, got {he.tolist()}')
+        self._half_extents = he
+
+        # true-model Pinocchio copies for the hold command's gravity term
+        from .rigid_plant import build_pinocchio_model
+        self._pin = {a.name: build_pinocchio_model(a, gravity)[:2] for a in arms}
+
+        if engine == 'pybullet':
+            from .pybullet_plant import PyBulletArmsPlant
+            self.plant = PyBulletArmsPlant(arms, obj, self.dt, gravity=gravity, force_noise_std=noise,
+                                           seed=seed, object_half_extents=he)
+        else:
+            from .rigid_plant import RigidArmsPlant
+            self.plant = RigidArmsPlant(arms, obj, self.dt, gravity=gravity, force_noise_std=noise,
+                                        seed=seed)
+        self._state = self.plant.reset(q0)
+        # Re-anchor the contacts on the plant's own forward kinematics (PyBullet keeps
+        # link frames in single precision: ~3e-8 m from the DH chain, 1e-5 N at 500 N/m)
+        # so that f_i(0) = initial_squeeze_N d_i holds to rounding in either engine.
+        p_ee_plant = np.array(self._state.p_ee)
+        self.plant.obj.r = p_ee_plant - (squeeze_N / stiffness)[:, None] * self.plant.obj.d - p_o
+        self._state = self.plant.reset(q0)
+        self._render_obj = copy.deepcopy(self.plant.obj)   # copy for a render-only mirror
+        self._renderer = None
+        self.q0 = {a.name: q.copy() for a, q in zip(arms, q0)}
+        self.t = 0.0
+
+    @staticmethod
+    def _check_object_position(p_o, p_ee, normals) -> None:
+        centroid = p_ee.mean(axis=0)
+        for i, (p, d) in enumerate(zip(p_ee, normals)):
+            if float((p_o - p) @ d) <= 0.0:
+                raise ScenarioError(
+                    f'object.position {p_o.tolist()} is not on the inner side of arm {i}\'s grasp: '
+                    f'(p_o - p_ee)·grasp_normal = {float((p_o - p) @ d):.4g} <= 0 with the end-effector '
+                    f'at {np.round(p, 4).tolist()} (q0) and normal {d.tolist()}; check q0, base_xyz, '
+                    'grasp_normal or object.position')
+        spread = float(np.max(np.linalg.norm(p_ee - centroid, axis=1)))
+        limit = max(0.05, spread)
+        off = float(np.linalg.norm(p_o - centroid))
+        if off > limit:
+            raise ScenarioError(
+                f'object.position {p_o.tolist()} is {off:.3f} m from the centroid '
+                f'{np.round(centroid, 4).tolist()} of the end-effectors at q0 (allowed {limit:.3f} m); '
+                'check q0, base_xyz or object.position')
+
+    # ------------------------------------------------------------------ interface
+    def _index(self, arm: str) -> int:
+        try:
+            return self.arm_names.index(arm)
+        except ValueError:
+            raise KeyError(f'unknown arm {arm!r}; arms: {self.arm_names}') from None
+
+    def sensors(self) -> dict[str, ArmReading]:
+        s = self._state
+        return {name: ArmReading(q=s.q[i].copy(), dq=s.dq[i].copy(), effort=s.tau[i].copy(),
+                                 force=np.array(s.f_meas[i], dtype=float),
+                                 ee_position=np.array(s.p_ee[i], dtype=float))
+                for i, name in enumerate(self.arm_names)}
+
+    def hold_command(self, arm: str) -> np.ndarray:
+        """g_i(q_i) - D q̇_i: true-model gravity compensation plus joint damping (see module doc)."""
+        i = self._index(arm)
+        model, data = self._pin[arm]
+        q, dq = self._state.q[i], self._state.dq[i]
+        return np.asarray(pin.computeGeneralizedGravity(model, data, q), dtype=float).copy() \
+            - self.hold_damping * dq
+
+    def step(self, commands: dict[str, np.ndarray]) -> None:
+        """One sample with one torque vector per arm; missing, extra, mis-sized or
+        non-finite commands raise ValueError before anything is integrated."""
+        if not isinstance(commands, dict):
+            raise ValueError('commands must be a dict arm name -> torque vector')
+        missing = [a for a in self.arm_names if a not in commands]
+        extra = sorted(set(commands) - set(self.arm_names))
+        if missing or extra:
+            raise ValueError(f'commands: missing arm(s) {missing}, unknown arm(s) {extra}; '
+                             f'arms: {self.arm_names}')
+        taus = []
+        for a in self.arm_names:
+            try:
+                tau = np.array(commands[a], dtype=float).reshape(-1)
+            except (TypeError, ValueError):
+                raise ValueError(f'command for {a!r} is not a vector of numbers') from None
+            if tau.shape != (self._sizes[a],):
+                raise ValueError(f'command for {a!r} has {tau.size} entries, expected {self._sizes[a]}')
+            if not np.all(np.isfinite(tau)):
+                raise ValueError(f'command for {a!r} is not finite: {tau}')
+            taus.append(tau)
+        self._state = self.plant.step(taus)
+        self.t = self._state.t
+
+    def object_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(p_o, ṗ_o), world frame."""
+        return np.array(self._state.p_o, dtype=float), np.array(self._state.v_o, dtype=float)
+
+    def ground_truth(self) -> dict:
+        """Per-arm true quantities (dicts keyed by arm name) and the object's state."""
+        s = self._state
+        obj = self.plant.obj
+        e = self.plant.energy()
+        names = self.arm_names
+        return {
+            't': s.t,
+            'deformation': {a: s.deformation[i].copy() for i, a in enumerate(names)},
+            'normal_deformation': {a: float(s.deformation[i] @ obj.d[i]) for i, a in enumerate(names)},
+            'released': {a: bool(s.released[i]) for i, a in enumerate(names)},
+            'ever_released': {a: bool(obj.ever_released[i]) for i, a in enumerate(names)},
+            'force_true': {a: s.f_true[i].copy() for i, a in enumerate(names)},
+            'ee_position': {a: s.p_ee[i].copy() for i, a in enumerate(names)},
+            'object_position': np.array(s.p_o, dtype=float),
+            'object_velocity': np.array(s.v_o, dtype=float),
+            'energy': {'work_in': e.work_in, 'stored': e.stored, 'initial': e.initial,
+                       'residual': e.residual, 'contact_potential': e.contact_potential,
+                       'object_kinetic': e.object_kinetic, 'arm_kinetic': e.arm_kinetic},
+        }
+
+    def render(self, width: int = 640, height: int = 480) -> np.ndarray:
+        """RGB (height, width, 3) uint8 snapshot, camera looking down -z at arms and object."""
+        s = self._state
+        if self.engine == 'pybullet':
+            plant = self.plant
+        else:
+            if self._renderer is None:
+                from .pybullet_plant import PyBulletArmsPlant
+                self._renderer = PyBulletArmsPlant(self.arms, self._render_obj, self.dt,
+                                                   gravity=self.gravity,
+                                                   object_half_extents=self._half_extents)
+            plant = self._renderer
+            plant.reset(s.q, object_position=s.p_o)
+        pts = np.array([a.base[:3, 3] for a in self.arms] + list(s.p_ee) + [s.p_o])
+        target = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+        fov = 50.0
+        half = 0.5 * float(np.max(pts.max(axis=0)[:2] - pts.min(axis=0)[:2])) + 0.2
+        distance = max(0.8, half / math.tan(math.radians(fov / 2)))
+        return plant.render(width, height, target=target, distance=distance, fov=fov)
+
+    def close(self) -> None:
+        for plant in (getattr(self, 'plant', None), getattr(self, '_renderer', None)):
+            if plant is not None and hasattr(plant, 'close'):
+                plant.close()
+        self._renderer = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def save_snapshot(world, path, width: int = 640, height: int = 480) -> str:
+    """Write ``world.render(width, height)`` to ``path`` as a PNG (matplotlib.image.imsave)."""
+    from matplotlib import image as mpimg   # no GUI backend needed
+    img = world.render(width, height)
+    mpimg.imsave(str(path), img)
+    return str(path)
