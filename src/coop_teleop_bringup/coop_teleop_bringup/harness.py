@@ -1,0 +1,522 @@
+"""ROS-free closed-loop harness for the slave controllers (thesis Theorems 2 and 4 + cascade).
+
+n arms with their TRUE parameters grasp the deformable object of (3.1)-(3.7)
+(linear-spring contacts, :class:`coop_teleop_sim.object_model.GraspObject`); one
+:class:`coop_teleop_slave.cooperative.CooperativeArmController` per arm starts from a
+nominal model that is wrong by ``controller.nominal_error`` (10 % high in 4.1.4).
+
+Integration (fixed step ``dt_s``, inputs held over a step, controllers sampled at the
+start of each step):
+
+* ``controller.mode: velocity`` (Table 3.1, u = q̇ imposed, (3.10)): the joints are
+  integrated directly, q⁺ = q + dt u (exact for a velocity held over the step), and the
+  object by semi-implicit Euler (``GraspObject.step``), forces from the start of the step;
+* ``controller.mode: torque`` (Table 3.2 + cascade): :class:`coop_teleop_sim.rigid_plant.
+  RigidArmsPlant` (Pinocchio ABA, semi-implicit Euler for arms and object).
+
+Storage functions evaluated at every sample (with ṗ̃_o = ṗ_o - ṗ_o^d as in the proofs):
+
+    V_k = ½ m_o |ṗ̃_o|² + Σ_i [ Δ_i + ½ f̃_fᵀ λ_l f̃_f + ½ b̃ᵀ Γ_k⁻¹ b̃ ]        (3.27), λ_l = K_v/λ_k
+    V_d = Σ_i [ ½ σᵀ M(q) σ + ½ ãᵀ Γ_d⁻¹ ã + ½ b̃ᵀ Γ_k⁻¹ b̃ ]                 (3.44)
+    Δ_i = P(δ_i) - P(δ_i^d) - f_i^dᵀ (δ_i - δ_i^d),  δ_i^d = K_i⁻¹ f_i^d
+
+(V_k is the theorem's function only for constant f^d, i.e. zero or constant desired
+velocity; V_d needs w2 = 0 and the (3.42) law.)  "Non-increasing within tolerance" is
+reported as the largest single-step increase and the sum of all increases, both
+relative to V(0); ``checks.storage_rel_tol`` bounds the sum.
+
+Scenario schema (YAML or dict; every key is checked, unknown keys are errors)
+-----------------------------------------------------------------------------
+::
+
+  scenario: name                      # free text
+  kind: harness
+  description: text
+  duration_s: 20.0                    # simulated time [s]
+  dt_s: 0.001                         # step [s]
+  seed: 0                             # noise seed
+  log_every: 10                       # keep every k-th sample in timeseries.npz (default 10)
+  plant:
+    gravity: [0, 0, 0]                # world gravity [m/s²] (planar arms: zero)
+    force_noise_std: 0.0              # Gaussian force-sensor noise per axis [N]
+  object:
+    mass: 0.5                         # m_o [kg]
+    stiffness: 500.0                  # k [N/m] of each contact spring
+    tangential_stiffness: 500.0       # optional, default = stiffness (isotropic)
+    position: [0, 0.5, 0]             # p_o at t = 0
+    initial_squeeze_N: 2.0            # spring force at t = 0 (contacts set from the arms' poses)
+  arms:                               # one mapping per arm
+    - name: right
+      robot: planar3                  # config/robots/<robot>.yaml (or a path)
+      base_xyz: [0.45, 0, 0]
+      base_rpy: [0, 0, 0]
+      q0: [..]                        # initial joints (or p0 + q_guess: IK on the true arm)
+      grasp_normal: [-1, 0, 0]        # d_i, from the end-effector into the object
+      contact_offset: [0.1, 0, 0]     # optional r_i; default from the initial pose and squeeze
+      task_axes: [0, 1]
+  controller:
+    mode: velocity | torque
+    nominal_error: {kinematic: 0.10, dynamic: 0.10}   # b̂(0) = (1+e_k) b, â(0) = (1+e_d) a
+    regressor_geometry: true          # true: Y on the true link lengths (Theorem 4's "measured Y"); nominal
+    gains: {K_v, lambda_k, K_d, lambda_d, Gamma_k, Gamma_d, damping, kinematic_law, adapt_dynamics}
+  desired:
+    velocity: {type: zero}            # or {type: constant, value: [vx, vy, vz]}
+                                      # or {type: circle, radius: 0.1, period: 32.0, axes: [0, 1]}
+                                      #    ṗ_o^d = (2π r/T)[-sin(2πt/T), cos(2πt/T)] (4.1.4: r = 0.1, T = 32)
+    grasp_force_N: 10.0               # f_g of desired_contact_forces (3.21)
+  checks:                             # optional pass/fail thresholds on the summary
+    storage: V_k | V_d | none         # which storage must be non-increasing
+    storage_rel_tol: 1.0e-3           # Σ increases / V(0) allowed
+    final_window_s: 1.0               # window at the end for the "final" figures
+    f_tilde_max: 0.05                 # [N]  max |f̃| in the window
+    delta_tilde_max: ...              # [m]
+    eps_max: ...                      # [m]
+    velocity_error_max: ...           # [m/s] |ṗ_o - ṗ_o^d|
+    sigma_max: ...                    # [rad/s]
+
+``run_harness(scenario, out_dir=None)`` returns the summary dict (and writes
+``summary.json`` and ``timeseries.npz`` into ``out_dir`` when given).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from coop_teleop_description import config_dir, load_arm
+
+__all__ = ['run_harness', 'load_harness_scenario', 'desired_velocity', 'HarnessError']
+
+
+class HarnessError(ValueError):
+    """A harness scenario that cannot be used; the message says where and why."""
+
+
+_TOP = {'scenario', 'kind', 'description', 'duration_s', 'dt_s', 'seed', 'log_every', 'plant', 'object',
+        'arms', 'controller', 'desired', 'checks'}
+_PLANT = {'gravity', 'force_noise_std'}
+_OBJECT = {'mass', 'stiffness', 'tangential_stiffness', 'position', 'initial_squeeze_N'}
+_ARM = {'name', 'robot', 'base_xyz', 'base_rpy', 'q0', 'p0', 'q_guess', 'grasp_normal', 'contact_offset', 'task_axes'}
+_CONTROLLER = {'mode', 'nominal_error', 'regressor_geometry', 'gains'}
+_DESIRED = {'velocity', 'grasp_force_N'}
+_VELOCITY = {'type', 'value', 'radius', 'period', 'axes'}
+_CHECKS = {'storage', 'storage_rel_tol', 'final_window_s', 'f_tilde_max', 'delta_tilde_max', 'eps_max',
+           'velocity_error_max', 'sigma_max'}
+
+
+# ---------------------------------------------------------------------------- scenario
+def _keys(where, d, allowed, required=()):
+    if not isinstance(d, dict):
+        raise HarnessError(f'{where}: expected a mapping, got {type(d).__name__}')
+    unknown = set(d) - set(allowed)
+    if unknown:
+        raise HarnessError(f'{where}: unknown key(s) {sorted(unknown)}; allowed: {sorted(allowed)}')
+    missing = [k for k in required if k not in d]
+    if missing:
+        raise HarnessError(f'{where}: missing key(s) {missing}')
+
+
+def _num(where, v, lo=None, strict=False):
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise HarnessError(f'{where}: expected a finite number, got {v!r}')
+    if lo is not None and (v < lo or (strict and v == lo)):
+        raise HarnessError(f'{where}: must be {">" if strict else ">="} {lo}, got {v!r}')
+    return float(v)
+
+
+def _vec(where, v, size=3):
+    try:
+        a = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        raise HarnessError(f'{where}: expected {size} numbers, got {v!r}') from None
+    if a.shape != (size,) or not np.all(np.isfinite(a)):
+        raise HarnessError(f'{where}: expected {size} finite numbers, got {v!r}')
+    return a
+
+
+def load_harness_scenario(scenario) -> dict:
+    """Read (path / name under config/scenarios / dict), check every key, fill defaults."""
+    if isinstance(scenario, dict):
+        data = copy.deepcopy(scenario)
+        source = data.get('scenario', '<dict>')
+    else:
+        p = Path(str(scenario))
+        cands = [p, config_dir() / 'scenarios' / p]
+        cands += [c.with_suffix('.yaml') for c in cands if c.suffix == '']
+        path = next((c for c in cands if c.is_file()), None)
+        if path is None:
+            raise HarnessError(f'harness scenario {str(scenario)!r} not found (tried {[str(c) for c in cands]})')
+        try:
+            data = yaml.safe_load(path.read_text())
+        except yaml.YAMLError as e:
+            raise HarnessError(f'{path}: not valid YAML: {e}') from None
+        source = str(path)
+    _keys(source, data, _TOP, ('duration_s', 'dt_s', 'object', 'arms', 'controller', 'desired'))
+    if data.get('kind', 'harness') != 'harness':
+        raise HarnessError(f'{source}: kind must be harness, got {data.get("kind")!r}')
+    data['duration_s'] = _num('duration_s', data['duration_s'], 0, strict=True)
+    data['dt_s'] = _num('dt_s', data['dt_s'], 0, strict=True)
+    if data['dt_s'] > data['duration_s']:
+        raise HarnessError('dt_s is longer than duration_s')
+    seed = data.setdefault('seed', 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise HarnessError(f'seed must be a non-negative integer, got {seed!r}')
+    le = data.setdefault('log_every', 10)
+    if isinstance(le, bool) or not isinstance(le, int) or le < 1:
+        raise HarnessError(f'log_every must be a positive integer, got {le!r}')
+    plant = data.setdefault('plant', {}) or {}
+    _keys('plant', plant, _PLANT)
+    plant['gravity'] = _vec('plant.gravity', plant.get('gravity', [0.0, 0.0, 0.0]))
+    plant['force_noise_std'] = _num('plant.force_noise_std', plant.get('force_noise_std', 0.0), 0)
+    data['plant'] = plant
+    obj = data['object']
+    _keys('object', obj, _OBJECT, ('mass', 'stiffness', 'position'))
+    obj['mass'] = _num('object.mass', obj['mass'], 0, strict=True)
+    obj['stiffness'] = _num('object.stiffness', obj['stiffness'], 0, strict=True)
+    if 'tangential_stiffness' in obj:
+        obj['tangential_stiffness'] = _num('object.tangential_stiffness', obj['tangential_stiffness'], 0)
+    obj['position'] = _vec('object.position', obj['position'])
+    obj['initial_squeeze_N'] = _num('object.initial_squeeze_N', obj.get('initial_squeeze_N', 0.0), 0)
+    arms = data['arms']
+    if not isinstance(arms, list) or not arms:
+        raise HarnessError('arms: expected a non-empty list')
+    names = []
+    for i, a in enumerate(arms):
+        w = f'arms[{i}]'
+        _keys(w, a, _ARM, ('robot', 'grasp_normal'))
+        a.setdefault('name', f'arm{i}')
+        names.append(a['name'])
+        a['base_xyz'] = _vec(f'{w}.base_xyz', a.get('base_xyz', [0, 0, 0]))
+        a['base_rpy'] = _vec(f'{w}.base_rpy', a.get('base_rpy', [0, 0, 0]))
+        d = _vec(f'{w}.grasp_normal', a['grasp_normal'])
+        if np.linalg.norm(d) < 1e-9:
+            raise HarnessError(f'{w}.grasp_normal must be non-zero')
+        a['grasp_normal'] = d / np.linalg.norm(d)
+        if ('q0' in a) == ('p0' in a):
+            raise HarnessError(f'{w}: give exactly one of q0 or p0 (+ q_guess)')
+        if 'contact_offset' in a:
+            a['contact_offset'] = _vec(f'{w}.contact_offset', a['contact_offset'])
+    if len(set(names)) != len(names):
+        raise HarnessError(f'arm names must be distinct, got {names}')
+    ctl = data['controller']
+    _keys('controller', ctl, _CONTROLLER, ('mode',))
+    if ctl['mode'] not in ('velocity', 'torque'):
+        raise HarnessError(f"controller.mode must be velocity or torque, got {ctl['mode']!r}")
+    ne = ctl.setdefault('nominal_error', {}) or {}
+    _keys('controller.nominal_error', ne, {'kinematic', 'dynamic'})
+    ctl['nominal_error'] = {k: _num(f'controller.nominal_error.{k}', ne.get(k, 0.0), -0.9) for k in ('kinematic', 'dynamic')}
+    rg = ctl.setdefault('regressor_geometry', True)
+    if rg not in (True, 'true', 'nominal'):
+        raise HarnessError(f"controller.regressor_geometry must be true or nominal, got {rg!r}")
+    ctl['regressor_geometry'] = 'true' if rg in (True, 'true') else 'nominal'
+    ctl.setdefault('gains', {})
+    des = data['desired']
+    _keys('desired', des, _DESIRED, ('velocity',))
+    vel = des['velocity']
+    _keys('desired.velocity', vel, _VELOCITY, ('type',))
+    if vel['type'] not in ('zero', 'constant', 'circle'):
+        raise HarnessError(f"desired.velocity.type must be zero, constant or circle, got {vel['type']!r}")
+    if vel['type'] == 'constant':
+        vel['value'] = _vec('desired.velocity.value', vel.get('value'))
+    if vel['type'] == 'circle':
+        vel['radius'] = _num('desired.velocity.radius', vel.get('radius', 0.1), 0, strict=True)
+        vel['period'] = _num('desired.velocity.period', vel.get('period', 32.0), 0, strict=True)
+        ax = vel.setdefault('axes', [0, 1])
+        if not (isinstance(ax, list) and len(ax) == 2 and all(x in (0, 1, 2) for x in ax) and ax[0] != ax[1]):
+            raise HarnessError(f'desired.velocity.axes must be two distinct axis indices, got {ax!r}')
+    des['grasp_force_N'] = _num('desired.grasp_force_N', des.get('grasp_force_N', 0.0), 0)
+    checks = data.setdefault('checks', {}) or {}
+    _keys('checks', checks, _CHECKS)
+    checks.setdefault('storage', 'none')
+    if checks['storage'] not in ('V_k', 'V_d', 'none'):
+        raise HarnessError(f"checks.storage must be V_k, V_d or none, got {checks['storage']!r}")
+    checks['storage_rel_tol'] = _num('checks.storage_rel_tol', checks.get('storage_rel_tol', 1e-3), 0)
+    checks['final_window_s'] = _num('checks.final_window_s', checks.get('final_window_s', 1.0), 0, strict=True)
+    for k in _CHECKS - {'storage', 'storage_rel_tol', 'final_window_s'}:
+        if k in checks:
+            checks[k] = _num(f'checks.{k}', checks[k], 0)
+    data['checks'] = checks
+    data.setdefault('scenario', 'harness')
+    data['kind'] = 'harness'
+    return data
+
+
+def desired_velocity(spec: dict, t: float):
+    """(ṗ_o^d, p̈_o^d) at time t for a desired.velocity mapping."""
+    typ = spec['type']
+    if typ == 'zero':
+        return np.zeros(3), np.zeros(3)
+    if typ == 'constant':
+        return np.array(spec['value'], float), np.zeros(3)
+    w = 2 * math.pi / spec['period']
+    A = spec['radius'] * w
+    v, a = np.zeros(3), np.zeros(3)
+    i, j = spec['axes']
+    v[i], v[j] = -A * math.sin(w * t), A * math.cos(w * t)
+    a[i], a[j] = -A * w * math.cos(w * t), -A * w * math.sin(w * t)
+    return v, a
+
+
+# ---------------------------------------------------------------------------- set-up
+def _ik(kin, p_target, q_guess, iters=100):
+    q = np.array(q_guess, dtype=float)
+    for _ in range(iters):
+        err = p_target[list(kin.axes)] - kin.position(q)
+        if np.linalg.norm(err) < 1e-13:
+            break
+        J = kin.jacobian(q)
+        q = q + J.T @ np.linalg.solve(J @ J.T + 1e-12 * np.eye(kin.m), err)
+    if np.linalg.norm(p_target[list(kin.axes)] - kin.position(q)) > 1e-9:
+        raise HarnessError(f'IK did not reach {p_target.tolist()} from {list(q_guess)}')
+    return q
+
+
+def _build(scn):
+    from coop_teleop_sim.object_model import GraspObject
+    from coop_teleop_slave.cooperative import CooperativeArmController
+    from coop_teleop_slave.dynamics import ArmDynamics, dynamic_parameters
+    from coop_teleop_slave.kinematics import ArmKinematics
+
+    ctl = scn['controller']
+    mode = ctl['mode']
+    gravity = scn['plant']['gravity']
+    ek, ed = 1.0 + ctl['nominal_error']['kinematic'], 1.0 + ctl['nominal_error']['dynamic']
+    arms, kins, q0s, ctls, a_true, b_true, dyns = [], [], [], [], [], [], []
+    for i, spec in enumerate(scn['arms']):
+        w = f'arms[{i}]'
+        try:
+            arm = load_arm(spec['robot']).placed(spec['base_xyz'], spec['base_rpy'], name=spec['name'])
+        except ValueError as e:
+            raise HarnessError(f'{w}.robot: {e}') from None
+        axes = spec.get('task_axes')
+        kin = ArmKinematics(arm, axes)
+        if 'q0' in spec:
+            q0 = _vec(f'{w}.q0', spec['q0'], arm.n)
+        else:
+            q0 = _ik(kin, _vec(f'{w}.p0', spec['p0']), _vec(f'{w}.q_guess', spec.get('q_guess', np.zeros(arm.n)), arm.n))
+        b = arm.kinematic_parameters()
+        nominal = arm.scaled(ek, 1.0)
+        kw = dict(b_hat0=ek * b)
+        if mode == 'torque':
+            a = dynamic_parameters(arm)
+            kw['a_hat0'] = ed * a
+            kw['regressor_arm'] = arm if ctl['regressor_geometry'] == 'true' else nominal
+            dyns.append(ArmDynamics(arm, gravity=gravity))
+            a_true.append(a)
+        try:
+            c = CooperativeArmController(nominal, ctl['gains'], mode=mode, dt=scn['dt_s'], task_axes=axes,
+                                         gravity=gravity, **kw)
+        except ValueError as e:
+            raise HarnessError(f'controller for {w}: {e}') from None
+        c.reset(q0)
+        arms.append(arm)
+        kins.append(ArmKinematics(arm))   # true 3-D kinematics (plant side of the velocity mode)
+        q0s.append(q0)
+        ctls.append(c)
+        b_true.append(b)
+    p_ee = np.array([k.position(q) for k, q in zip(kins, q0s)])
+    normals = np.array([s['grasp_normal'] for s in scn['arms']])
+    o = scn['object']
+    kt = o.get('tangential_stiffness')
+    if all('contact_offset' in s for s in scn['arms']):
+        obj = GraspObject(o['mass'], o['stiffness'], [s['contact_offset'] for s in scn['arms']], normals,
+                          o['position'], tangential_stiffness=kt)
+    elif any('contact_offset' in s for s in scn['arms']):
+        raise HarnessError('give contact_offset for every arm or for none')
+    else:
+        obj = GraspObject.grasping(p_ee, normals, o['mass'], o['stiffness'], squeeze=o['initial_squeeze_N'] / o['stiffness'],
+                                   position=o['position'], tangential_stiffness=kt)
+    return dict(arms=arms, kins=kins, q0=q0s, ctls=ctls, a_true=a_true, b_true=b_true, dyns=dyns, obj=obj,
+                normals=normals)
+
+
+# ---------------------------------------------------------------------------- run
+def _storage_report(V):
+    V = np.asarray(V)
+    inc = np.diff(V)
+    pos = inc[inc > 0]
+    V0 = float(V[0]) if V[0] > 0 else 1.0
+    return {'V0': float(V[0]), 'V_end': float(V[-1]), 'V_min': float(V.min()),
+            'max_step_increase': float(inc.max()) if inc.size else 0.0,
+            'max_step_increase_rel': float(inc.max() / V0) if inc.size else 0.0,
+            'sum_increases_rel': float(pos.sum() / V0) if pos.size else 0.0,
+            'n_increasing_steps': int(pos.size)}
+
+
+def run_harness(scenario, out_dir=None) -> dict:
+    """Run one harness scenario (path, name under config/scenarios, or dict); return the summary dict.
+
+    With ``out_dir`` also writes ``summary.json`` and ``timeseries.npz`` (every ``log_every``-th
+    sample: t, f_tilde, delta_tilde, eps, sigma, velocity error, V_k, V_d, b_hat, a_hat errors).
+    """
+    from coop_teleop_slave.cooperative import desired_contact_forces
+
+    scn = load_harness_scenario(scenario)
+    wall0 = time.perf_counter()
+    B = _build(scn)
+    arms, kins, ctls, obj = B['arms'], B['kins'], B['ctls'], B['obj']
+    n_arms = len(arms)
+    dt, steps = scn['dt_s'], int(round(scn['duration_s'] / scn['dt_s']))
+    gravity = scn['plant']['gravity']
+    noise = scn['plant']['force_noise_std']
+    mode = scn['controller']['mode']
+    vel_spec, f_grasp = scn['desired']['velocity'], scn['desired']['grasp_force_N']
+    rng = np.random.default_rng(scn['seed'])
+    K = obj.K                                  # (n, 3, 3) contact stiffness matrices
+    K_inv = np.linalg.inv(K)
+    plant = None
+    if mode == 'torque':
+        from coop_teleop_sim.rigid_plant import RigidArmsPlant
+        plant = RigidArmsPlant(arms, obj, dt, gravity=gravity, force_noise_std=noise, seed=scn['seed'])
+        plant.reset(B['q0'])
+    q = [x.copy() for x in B['q0']]
+
+    log_every = scn['log_every']
+    keys = ('t', 'f_tilde', 'f_tilde_f', 'delta_tilde', 'eps', 'sigma', 'vel_err', 'p_o', 'b_err', 'a_err', 'f_meas')
+    log = {k: [] for k in keys}
+    Vk, Vd, V1 = [], [], []
+    Gk_inv = [np.linalg.inv(c.Gamma_k) if c.l else np.zeros((0, 0)) for c in ctls]
+    released_any = False
+    fd = None
+    for k in range(steps + 1):
+        t = k * dt
+        vd, ad = desired_velocity(vel_spec, t)
+        if fd is None or vel_spec['type'] == 'circle':     # f^d is constant unless p̈_o^d varies
+            fd = desired_contact_forces(B['normals'], f_grasp, obj.mass, ad, gravity)
+        if plant is not None:
+            st = plant.state
+            qs, dqs, p_ee = st.q, st.dq, np.array(st.p_ee)
+            f_true, f_meas = np.array(st.f_true), [np.asarray(x) for x in st.f_meas]
+            p_o, v_o = st.p_o, st.v_o
+            released_any |= any(st.released)
+        else:
+            qs, dqs = q, [None] * n_arms
+            p_ee = np.array([kn.position(qi) for kn, qi in zip(kins, q)])
+            f_true = obj.contact_forces(p_ee)
+            released_any |= bool(obj.released.any())
+            f_meas = [fi + rng.normal(0.0, noise, 3) if noise > 0 else fi.copy() for fi in f_true]
+            p_o, v_o = obj.position, obj.velocity
+        pst = [c.parameter_storage(b_true=b, a_true=(B['a_true'][i] if mode == 'torque' else None))
+               for i, (c, b) in enumerate(zip(ctls, B['b_true']))]
+        outs = []
+        for i, c in enumerate(ctls):
+            try:
+                outs.append(c.step(qs[i], dqs[i], p_ee[i], f_meas[i], vd, fd[i], pddot_o_d=ad))
+            except ValueError as e:
+                raise HarnessError(f't = {t:.4f} s, arm {arms[i].name}: controller step failed: {e}') from None
+        # ---- storage functions at t_k
+        delta = p_ee - obj.contact_points()
+        delta_d = np.einsum('nij,nj->ni', K_inv, fd)
+        P = obj.potentials(p_ee)
+        P_d = 0.5 * np.einsum('ni,ni->n', delta_d, fd)
+        Delta = P - P_d - np.einsum('ni,ni->n', fd, delta - delta_d)
+        ve = v_o - vd
+        filt = sum(o.filter_storage for o in outs)
+        kin_par = sum(s['kinematic'] for s in pst)
+        Vk.append(0.5 * obj.mass * ve @ ve + Delta.sum() + filt + kin_par)
+        V1.append(0.5 * obj.mass * ve @ ve + Delta.sum() + filt)
+        if mode == 'torque':
+            kinetic = sum(0.5 * o.sigma @ B['dyns'][i].mass_matrix(qs[i]) @ o.sigma for i, o in enumerate(outs))
+            Vd.append(kinetic + sum(s['dynamic'] for s in pst) + kin_par)
+        if k % log_every == 0 or k == steps:
+            log['t'].append(t)
+            log['f_tilde'].append([(f_true[i] - fd[i])[list(c.task_axes)].tolist() + [0.0] * (3 - c.m)
+                                   for i, c in enumerate(ctls)])
+            log['f_meas'].append([np.asarray(f).tolist() for f in f_meas])
+            log['f_tilde_f'].append([o.f_tilde_f.tolist() + [0.0] * (3 - len(o.f_tilde_f)) for o in outs])
+            log['delta_tilde'].append((delta - delta_d).tolist())
+            log['eps'].append([np.linalg.norm(o.eps) for o in outs])
+            log['sigma'].append([np.linalg.norm(o.sigma) if o.sigma is not None else 0.0 for o in outs])
+            log['vel_err'].append(ve.tolist())
+            log['p_o'].append(np.asarray(p_o).tolist())
+            log['b_err'].append([float(np.linalg.norm(o.b_hat - b) / max(np.linalg.norm(b), 1e-12))
+                                 for o, b in zip(outs, B['b_true'])])
+            log['a_err'].append([float(np.linalg.norm(o.a_hat - a) / np.linalg.norm(a)) if o.a_hat is not None else 0.0
+                                 for o, a in zip(outs, B['a_true'] or [None] * n_arms)])
+        if k == steps:
+            break
+        # ---- advance
+        if plant is not None:
+            plant.step([o.tau for o in outs])
+        else:
+            obj.step(dt, f_true, gravity)
+            q = [qi + dt * o.qdot_ref for qi, o in zip(q, outs)]
+    wall = time.perf_counter() - wall0
+
+    arr = {k: np.asarray(v, dtype=float) for k, v in log.items()}
+    t_arr = arr['t']
+    win = t_arr >= t_arr[-1] - scn['checks']['final_window_s']
+    half = t_arr >= t_arr[-1] / 2
+
+    def final_max(name, norm_axis=-1):
+        x = arr[name]
+        if x.ndim == 3:
+            x = np.linalg.norm(x, axis=norm_axis)
+        elif name == 'vel_err':
+            x = np.linalg.norm(x, axis=-1)
+        return float(np.abs(x[win]).max())
+
+    def rms_half(name):
+        x = arr[name]
+        if x.ndim == 3:
+            x = np.linalg.norm(x, axis=-1)
+        elif name == 'vel_err':
+            x = np.linalg.norm(x, axis=-1)
+        return float(np.sqrt(np.mean(x[half] ** 2)))
+
+    f_norm0 = np.linalg.norm(arr['f_tilde'][0], axis=-1)
+    summary = {
+        'scenario': scn['scenario'], 'mode': mode, 'n_arms': n_arms,
+        'arms': [a.name for a in arms], 'robots': [s['robot'] for s in scn['arms']],
+        'duration_s': scn['duration_s'], 'dt_s': dt, 'steps': steps,
+        'integration': ('joints: q+ = q + dt u (exact for held u); object: semi-implicit Euler'
+                        if mode == 'velocity' else 'RigidArmsPlant: Pinocchio ABA, semi-implicit Euler (arms and object)'),
+        'force_noise_std': noise, 'nominal_error': scn['controller']['nominal_error'],
+        'regressor_geometry': scn['controller']['regressor_geometry'] if mode == 'torque' else None,
+        'gains': {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in vars(ctls[0].gains).items()},
+        'desired_velocity': {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in vel_spec.items()},
+        'grasp_force_N': f_grasp,
+        'initial': {'f_tilde_norm': f_norm0.tolist(), 'b_rel_error': arr['b_err'][0].tolist(),
+                    'a_rel_error': arr['a_err'][0].tolist()},
+        'final': {  # max over the final window
+            'window_s': scn['checks']['final_window_s'],
+            'f_tilde_max': final_max('f_tilde'), 'delta_tilde_max': final_max('delta_tilde'),
+            'eps_max': float(arr['eps'][win].max()), 'sigma_max': float(arr['sigma'][win].max()),
+            'velocity_error_max': final_max('vel_err'),
+            'b_rel_error': arr['b_err'][-1].tolist(), 'a_rel_error': arr['a_err'][-1].tolist()},
+        'second_half_rms': {'f_tilde': rms_half('f_tilde'), 'delta_tilde': rms_half('delta_tilde'),
+                            'velocity_error': rms_half('vel_err'), 'eps': float(np.sqrt(np.mean(arr['eps'][half] ** 2))),
+                            'sigma': float(np.sqrt(np.mean(arr['sigma'][half] ** 2)))},
+        'storage': {'V_k': _storage_report(Vk), 'V_1': _storage_report(V1)},
+        'contact_released': bool(released_any),
+        'wall_time_s': wall, 'us_per_step': wall / max(steps, 1) * 1e6,
+    }
+    if mode == 'torque':
+        summary['storage']['V_d'] = _storage_report(Vd)
+    # checks
+    ch = scn['checks']
+    results = {}
+    if ch['storage'] != 'none':
+        rep = summary['storage'][ch['storage']]
+        results['storage_non_increasing'] = {'value': rep['sum_increases_rel'], 'limit': ch['storage_rel_tol'],
+                                             'pass': rep['sum_increases_rel'] <= ch['storage_rel_tol']}
+    for key in ('f_tilde_max', 'delta_tilde_max', 'eps_max', 'velocity_error_max', 'sigma_max'):
+        if key in ch:
+            val = summary['final'][key]
+            results[key] = {'value': val, 'limit': ch[key], 'pass': val <= ch[key]}
+    results['contact_kept'] = {'value': summary['contact_released'], 'pass': not summary['contact_released']}
+    summary['checks'] = results
+    summary['passed'] = all(r['pass'] for r in results.values())
+    if out_dir is not None:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / 'summary.json').write_text(json.dumps(summary, indent=2))
+        np.savez_compressed(out / 'timeseries.npz', V_k=np.asarray(Vk), V_d=np.asarray(Vd), V_1=np.asarray(V1),
+                            dt=dt, log_every=log_every, **arr)
+    return summary
