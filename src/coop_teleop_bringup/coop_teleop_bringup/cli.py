@@ -20,6 +20,8 @@ def main(argv: list[str] | None = None) -> int:
     p_run.add_argument('--no-progress', action='store_true')
     p_run.add_argument('--no-bag', action='store_true', help='skip the rosbag2 recording')
     p_run.add_argument('--no-plots', action='store_true')
+    p_run.add_argument('--domain-id', type=int, default=None,
+                       help='DDS domain of the run (default: a private one, so runs never hear each other)')
 
     args = parser.parse_args(argv)
     if args.command == 'run':
@@ -27,10 +29,12 @@ def main(argv: list[str] | None = None) -> int:
         from .runner import run
         try:
             summary = run(args.scenario, args.out, args.overrides, processes=args.processes,
-                          progress=not args.no_progress, plots=not args.no_plots, bag=not args.no_bag)
+                          progress=not args.no_progress, plots=not args.no_plots, bag=not args.no_bag,
+                          domain_id=args.domain_id)
         except ScenarioError as exc:
             print(f'coop-teleop: {exc}', file=sys.stderr)
             return 2
+        print(f'results: {summary["out_dir"]}')
         print(json.dumps({k: summary[k] for k in ('scenario', 'sim_time_s', 'wall_time_s', 'real_time_factor',
                                                   'passivity', 'metrics') if k in summary}, indent=2))
         return 0

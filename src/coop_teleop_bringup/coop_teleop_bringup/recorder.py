@@ -31,10 +31,8 @@ class Recorder(Node):
         self.data: dict[str, list[tuple[int, bytes]]] = {t: [] for t in self.topic_types}
         self._now = 0
         for topic, msg_type in self.topic_types.items():
-            qos = topics.TELEMETRY_QOS if msg_type.__name__ == 'Float64MultiArray' else topics.CONTROL_QOS
-            if topic in (topics.CLOCK, topics.RELAY_DONE):
-                qos = topics.CLOCK_QOS
-            self.create_subscription(msg_type, topic, lambda raw, t=topic: self._on(t, raw), qos, raw=True)
+            self.create_subscription(msg_type, topic, lambda raw, t=topic: self._on(t, raw), topics.RECORD_QOS,
+                                     raw=True)
 
     def _on(self, topic: str, raw: bytes) -> None:
         if topic == topics.CLOCK:

@@ -102,9 +102,16 @@ def _executable(name: str) -> str:
     return exe
 
 
-def start_processes(scenario_path: str, overrides: list[str], scenario: dict, log_dir: Path) -> dict:
-    """Every node as its own process via its console script."""
+def private_domain_id() -> int:
+    """A DDS domain for one run: derived from the process id, in the range ROS allows (1-101)."""
+    return 1 + os.getpid() % 101
+
+
+def start_processes(scenario_path: str, overrides: list[str], scenario: dict, log_dir: Path,
+                    domain_id: int) -> dict:
+    """Every node as its own process via its console script, all on ``domain_id``."""
     log_dir.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
     base = ['--ros-args', '-p', f'scenario_file:={scenario_path}']
     if overrides:
         base += ['-p', 'scenario_overrides:=[' + ','.join(f'"{o}"' for o in overrides) + ']']
@@ -112,12 +119,19 @@ def start_processes(scenario_path: str, overrides: list[str], scenario: dict, lo
     specs = [(key, exe, []) for key, exe in PROCESS_EXECUTABLES]
     specs += [(f'arm_{arm}', 'arm_controller_node', ['-p', f'arm:={arm}', '-r', f'__node:=arm_controller_{arm}'])
               for arm, _ in slave_arms(scenario)]
+    # the plant starts once every sim-time node and the recorder subscribe to /clock:
+    # one time source per node, plus the relay's and the recorder's own subscriptions
+    n_clock = (len(specs) - 1) + 1 + 2
     for key, exe, extra in specs:
         args = [_executable(exe)] + base + extra
+        if key == 'plant':
+            # and a moment more, for discovery of every other topic to settle
+            args += ['-p', f'expected_clock_subscribers:={n_clock}', '-p', 'start_delay_s:=1.5']
         if key != 'plant':
             args += ['-p', 'use_sim_time:=true']
         log = open(log_dir / f'{key}.log', 'w')
-        procs[key] = (subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, start_new_session=True), log)
+        procs[key] = (subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+                                       env=env), log)
     return procs
 
 
@@ -138,8 +152,15 @@ def stop_processes(procs: dict) -> dict:
 
 
 def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[str] | tuple = (),
-        processes: bool = False, progress: bool = True, plots: bool = True, bag: bool = True) -> dict:
-    """Run one scenario to the end and write its results; returns the summary."""
+        processes: bool = False, progress: bool = True, plots: bool = True, bag: bool = True,
+        extra_nodes=None, domain_id: int | None = None) -> dict:
+    """Run one scenario to the end and write its results; returns the summary.
+
+    ``extra_nodes(context)`` may return more nodes to spin with the graph
+    (tests use it to inject faults and bad input). The graph talks on
+    ``domain_id`` (default: a private domain, so that two runs on one machine
+    never hear each other; pass the ROS_DOMAIN_ID of a shell to watch a run).
+    """
     overrides = list(overrides)
     scenario = load_scenario(scenario_name, overrides)
     scenario_path = scenario['_source']
@@ -148,8 +169,9 @@ def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[s
     arms = [a for a, _ in slave_arms(scenario)]
     n_ticks = int(round(scenario['duration_s'] / scenario['dt_s']))
 
+    domain = private_domain_id() if domain_id is None else int(domain_id)
     context = Context()
-    rclpy.init(context=context)
+    rclpy.init(context=context, domain_id=domain)
     procs = {}
     try:
         from rclpy.experimental.events_executor import EventsExecutor
@@ -159,36 +181,48 @@ def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[s
         executor.add_node(recorder)
         if processes:
             nodes = {}
-            procs = start_processes(scenario_path, overrides, scenario, out / 'logs')
+            procs = start_processes(scenario_path, overrides, scenario, out / 'logs', domain)
         else:
             nodes = create_graph(scenario_path, overrides, scenario, context)
             for node in nodes.values():
                 executor.add_node(node)
+        extras = list(extra_nodes(context)) if extra_nodes else []
+        for node in extras:
+            executor.add_node(node)
         bar = Progress(n_ticks, scenario['scenario'], progress)
-        wall0 = time.monotonic()
-        last_progress = wall0
-        while True:
-            executor.spin_once(timeout_sec=0.05)
+        finished = []                    # set by the watcher: [True] done, [False] failed
+        failure = []
+
+        def watch() -> None:
+            # wall-clock watcher: progress, end of the run, dead node processes
             if processes:
                 if procs['plant'][0].poll() is not None:
-                    break
-                done = len(recorder.data[topics.CLOCK])
-                if any(p.poll() is not None for k, (p, _) in procs.items() if k != 'plant'):
-                    raise RuntimeError('a node process exited early; see ' + str(out / 'logs'))
+                    finished.append(True)
+                    return
+                dead = [k for k, (p, _) in procs.items() if k != 'plant' and p.poll() is not None]
+                if dead:
+                    failure.append(f'node process(es) {dead} exited early; see {out / "logs"}')
+                    finished.append(False)
+                    return
+                bar.update(len(recorder.data[topics.CLOCK]))
+            elif nodes['plant'].done:
+                finished.append(True)
             else:
-                if nodes['plant'].done:
-                    break
-                done = nodes['plant'].k
-            now = time.monotonic()
-            if now - last_progress > 0.2:
-                bar.update(done)
-                last_progress = now
+                bar.update(nodes['plant'].k)
+
+        monitor = rclpy.create_node('runner_monitor', context=context)
+        monitor.create_timer(0.1, watch)
+        executor.add_node(monitor)
+        wall0 = time.monotonic()
+        while not finished:
+            executor.spin_once(timeout_sec=0.1)
         wall = time.monotonic() - wall0
-        if processes:
-            # let the last telemetry arrive
-            t_end = time.monotonic() + 0.5
-            while time.monotonic() < t_end:
-                executor.spin_once(timeout_sec=0.05)
+        if failure:
+            raise RuntimeError(failure[0])
+        # let the last tick's telemetry reach the recorder
+        t_end = time.monotonic() + (0.5 if processes else 0.1)
+        while time.monotonic() < t_end:
+            executor.spin_once(timeout_sec=0.02)
         bar.update(n_ticks)
         bar.close()
         plant_stats = nodes['plant'].stats() if not processes else None
@@ -198,6 +232,8 @@ def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[s
                     if hasattr(node, 'rejections')}
         summary = summarize(recorder, scenario, wall, arms)
         summary['process_mode'] = 'processes' if processes else 'in_process'
+        summary['out_dir'] = str(out)
+        summary['domain_id'] = domain
         summary['rejections'] = counters
         if plant_stats:
             summary['plant'] = plant_stats

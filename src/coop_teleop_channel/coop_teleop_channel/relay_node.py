@@ -16,14 +16,13 @@ instead polls on a timer of the node's clock (real-time mode).
 
 from __future__ import annotations
 
-import rclpy
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from coop_teleop_description.scenario import ScenarioError, load_scenario, section
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import clock_msg, time_ns
-from coop_teleop_msgs.node_support import declare_scenario_parameters
+from coop_teleop_msgs.node_support import declare_scenario_parameters, run_node
 
 from .link import Link, LinkConfig
 
@@ -55,14 +54,14 @@ class RelayNode(Node):
         self.pubs = {}
         for direction, name, src, dst in topics.relay_routes():
             msg_type = topics.PAYLOAD_TYPES[name]
-            self.pubs[(direction, name)] = self.create_publisher(msg_type, dst, topics.CONTROL_QOS)
+            self.pubs[(direction, name)] = self.create_publisher(msg_type, dst, topics.PUBLISH_QOS)
             self.create_subscription(msg_type, src, lambda raw, d=direction, n=name: self._on_message(d, n, raw),
                                      topics.CONTROL_QOS, raw=True)
-        self.done_pub = self.create_publisher(Clock, topics.RELAY_DONE, topics.CLOCK_QOS)
+        self.done_pub = self.create_publisher(Clock, topics.RELAY_DONE, topics.PUBLISH_QOS)
         if self.poll_period_s > 0.0:
             self.create_timer(self.poll_period_s, self._on_timer)
         else:
-            self.create_subscription(Clock, topics.CLOCK, self._on_clock, topics.CLOCK_QOS)
+            self.create_subscription(Clock, topics.CLOCK, self._on_clock, topics.CONTROL_QOS)
 
     def _on_message(self, direction: str, name: str, raw: bytes) -> None:
         if self.poll_period_s > 0.0:
@@ -91,15 +90,7 @@ class RelayNode(Node):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = RelayNode()
-    try:
-        rclpy.spin(node)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(RelayNode, args)
 
 
 if __name__ == '__main__':

@@ -9,6 +9,7 @@ ROS-free.
 from __future__ import annotations
 
 import os
+import time
 from pathlib import Path
 
 from coop_teleop_msgs.energy_codec import EnergyPacketError, EnergyReceiver, EnergySender
@@ -68,7 +69,10 @@ class TankPort:
     def __init__(self, config: TankConfig, sender_id: int, peer_id: int, key: bytes | None = None,
                  max_packet_J: float = 100.0) -> None:
         self.tank = EnergyTank(config)
-        self.sender = EnergySender(sender_id, key)
+        # Sequence numbers start at the wall-clock time in ns, so a restarted
+        # node resumes above every number it used before and its packets are
+        # not taken for replays by the peer, which keeps running.
+        self.sender = EnergySender(sender_id, key, first_seq=time.time_ns())
         self.receiver = EnergyReceiver(key=key, max_energy_j=max_packet_J, allowed_senders={peer_id})
         self._pending_J = 0.0
 

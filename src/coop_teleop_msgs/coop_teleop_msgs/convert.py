@@ -153,6 +153,24 @@ def array_from_msg(m: Float64MultiArray, shape: tuple[int, ...]) -> np.ndarray:
     return _finite(a.reshape(shape), 'array')
 
 
+def effort_request_msg(stamp_ns: int, metered, gravity) -> Float64MultiArray:
+    """An arm's torque request: [stamp s, metered torque (n), gravity torque (n)].
+
+    The stamp is the tick of the joint state it answers, so the slave tank can
+    pair requests and states even when they arrive in any order (processes).
+    """
+    m_, g_ = np.ravel(metered), np.ravel(gravity)
+    if m_.size != g_.size:
+        raise ValueError('metered and gravity torques differ in size')
+    return array_msg(np.concatenate([[stamp_ns * 1e-9], m_, g_]), ('stamp_metered_gravity',))
+
+
+def effort_request_from_msg(m: Float64MultiArray, n: int) -> tuple[int, np.ndarray, np.ndarray]:
+    """(stamp ns, metered (n), gravity (n)) of an effort request; sizes and finiteness checked."""
+    a = array_from_msg(m, (1 + 2 * n,))
+    return int(round(a[0] * 1e9)), a[1:1 + n], a[1 + n:]
+
+
 # ------------------------------------------------------------------ bytes
 def bytes_msg(data: bytes) -> UInt8MultiArray:
     m = UInt8MultiArray()

@@ -61,3 +61,37 @@ class RejectionCounter:
 
     def as_dict(self) -> dict[str, int]:
         return dict(self.counts)
+
+
+def spin_until(executor, context, done=None) -> None:
+    """Spin an executor until shutdown or ``done()``; wakes at least every 0.1 s."""
+    import rclpy
+    while rclpy.ok(context=context) and not (done is not None and done()):
+        executor.spin_once(timeout_sec=0.1)
+
+
+def run_node(factory, args=None, done=None, on_exit=None) -> None:
+    """The ``main`` of every coop_teleop executable: init, build, spin, clean up.
+
+    Uses rclpy's EventsExecutor (several times faster than the
+    SingleThreadedExecutor for this graph); ``spin_once`` in a loop so an idle
+    node does not keep a core busy. ``done(node)`` ends the loop (the plant
+    when its run is over); ``on_exit(node)`` runs before the node is destroyed.
+    """
+    import rclpy
+    from rclpy.experimental.events_executor import EventsExecutor
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = factory()
+        executor = EventsExecutor()
+        executor.add_node(node)
+        spin_until(executor, node.context, (lambda: done(node)) if done else None)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if node is not None:
+            if on_exit is not None:
+                on_exit(node)
+            node.destroy_node()
+        rclpy.try_shutdown()

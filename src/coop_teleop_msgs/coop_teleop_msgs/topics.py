@@ -22,7 +22,7 @@ topic                              type                           meaning
 arms/<arm>/joint_states            sensor_msgs/JointState         q, qdot (and applied effort)
 arms/<arm>/wrench                  geometry_msgs/WrenchStamped    measured contact force f_i
 arms/<arm>/ee_position             geometry_msgs/PointStamped     measured end-effector position p_i (Remark 6)
-arms/<arm>/effort_request          std_msgs/Float64MultiArray     2 x n: [tank-metered torque; gravity torque]
+arms/<arm>/effort_request          std_msgs/Float64MultiArray     [stamp s, tank-metered torque (n), gravity (n)]
 arms/<arm>/effort_command          std_msgs/Float64MultiArray     n: approved torque (ros2_control forward command)
 object/pose, object/twist          PoseStamped / TwistStamped     object state (ground truth from the plant)
 tanks/<side>                       std_msgs/Float64MultiArray     tank telemetry, labels in TANK_FIELDS
@@ -116,16 +116,16 @@ def graph_topics(arms: list[str]) -> list[tuple[str, type]]:
     return out
 
 
-# QoS: the control loop wants the newest sample, reliably, without history
-# replay. Reliable + keep-last 10 is what lockstep needs (no sample may be lost
-# inside a process); the channel's own losses come from the link model only.
+# QoS. Everything is reliable and volatile. Publishers keep a deep history
+# (PUBLISH_QOS) so a subscriber that falls behind for a moment (the recorder
+# in another process, on a loaded machine) still gets every sample; control
+# subscriptions keep a short queue (CONTROL_QOS): in lockstep there is one
+# sample per tick, and in real time the newest matters. The channel's own
+# losses come from the link models only.
+PUBLISH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
 CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
-# Telemetry: deeper queue so a slow recorder loses nothing.
-TELEMETRY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                           reliability=ReliabilityPolicy.RELIABLE,
-                           durability=DurabilityPolicy.VOLATILE)
-CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                       reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE)
+RECORD_QOS = PUBLISH_QOS

@@ -5,7 +5,8 @@ Lockstep tick k (t_k = k dt):
 1. publish ``/clock`` = t_k;
 2. if a relay is part of the graph, wait for its ``lockstep/relay_done`` = t_k
    (the relay has then delivered every packet due at t_k);
-3. publish each arm's sensors (joint state, contact wrench, end-effector position);
+3. publish each arm's sensors (contact wrench, end-effector position, then the
+   joint state, on which the controllers run);
 4. wait for one approved ``effort_command`` per arm, apply them for one sample
    and go to k + 1.
 
@@ -19,11 +20,9 @@ on, counting the missed ticks, so a dead slave node cannot freeze the world.
 
 from __future__ import annotations
 
-import sys
 import time
 
 import numpy as np
-import rclpy
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -34,7 +33,7 @@ from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_from_msg, clock_msg, joint_state_msg,
                                       point_msg, pose_msg, time_ns, twist_msg, wrench_msg)
-from coop_teleop_msgs.node_support import RejectionCounter, declare_scenario_parameters
+from coop_teleop_msgs.node_support import RejectionCounter, declare_scenario_parameters, run_node
 
 from .world import build_world
 
@@ -62,7 +61,7 @@ class PlantNode(Node):
         self.wall_start = None
         self.wall_end = None
 
-        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS)
+        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.PUBLISH_QOS)
         self.pubs = {}
         self.commands: dict[str, np.ndarray] = {}
         self._n_joints = {}
@@ -70,17 +69,17 @@ class PlantNode(Node):
             n = len(self.world.joint_names[arm])
             self._n_joints[arm] = n
             self.pubs[arm] = (
-                self.create_publisher(JointState, topics.arm_topic(arm, 'joint_states'), topics.CONTROL_QOS),
-                self.create_publisher(WrenchStamped, topics.arm_topic(arm, 'wrench'), topics.CONTROL_QOS),
-                self.create_publisher(PointStamped, topics.arm_topic(arm, 'ee_position'), topics.CONTROL_QOS),
+                self.create_publisher(JointState, topics.arm_topic(arm, 'joint_states'), topics.PUBLISH_QOS),
+                self.create_publisher(WrenchStamped, topics.arm_topic(arm, 'wrench'), topics.PUBLISH_QOS),
+                self.create_publisher(PointStamped, topics.arm_topic(arm, 'ee_position'), topics.PUBLISH_QOS),
             )
             self.create_subscription(Float64MultiArray, topics.arm_topic(arm, 'effort_command'),
                                      lambda m, a=arm: self._on_command(a, m), topics.CONTROL_QOS)
         self.object_pubs = None
         if hasattr(self.world, 'object_state'):
-            self.object_pubs = (self.create_publisher(PoseStamped, topics.OBJECT_POSE, topics.CONTROL_QOS),
-                                self.create_publisher(TwistStamped, topics.OBJECT_TWIST, topics.CONTROL_QOS))
-        self.create_subscription(Clock, topics.RELAY_DONE, self._on_relay_done, topics.CLOCK_QOS)
+            self.object_pubs = (self.create_publisher(PoseStamped, topics.OBJECT_POSE, topics.PUBLISH_QOS),
+                                self.create_publisher(TwistStamped, topics.OBJECT_TWIST, topics.PUBLISH_QOS))
+        self.create_subscription(Clock, topics.RELAY_DONE, self._on_relay_done, topics.CONTROL_QOS)
         self._awaiting_relay = False
         self._tick_published_at = 0.0
         self._ready_since = None
@@ -145,15 +144,17 @@ class PlantNode(Node):
 
     def _publish_sensors(self) -> None:
         t = self.t_ns
-        for arm, reading in self.world.sensors().items():
-            js, wr, ee = self.pubs[arm]
-            js.publish(joint_state_msg(self.world.joint_names[arm], reading.q, reading.dq, reading.effort, t))
-            wr.publish(wrench_msg(reading.force, t))
-            ee.publish(point_msg(reading.ee_position, t))
         if self.object_pubs is not None:
             p, v = self.world.object_state()
             self.object_pubs[0].publish(pose_msg(p, t))
             self.object_pubs[1].publish(twist_msg(v, t))
+        # The joint state goes last: the controllers run on it, and the force
+        # and end-effector readings of the same tick are then already there.
+        for arm, reading in self.world.sensors().items():
+            js, wr, ee = self.pubs[arm]
+            wr.publish(wrench_msg(reading.force, t))
+            ee.publish(point_msg(reading.ee_position, t))
+            js.publish(joint_state_msg(self.world.joint_names[arm], reading.q, reading.dq, reading.effort, t))
 
     # ------------------------------------------------------------------ commands
     def _on_command(self, arm: str, msg: Float64MultiArray) -> None:
@@ -189,19 +190,10 @@ class PlantNode(Node):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = PlantNode()
-    try:
-        while rclpy.ok() and not node.done:
-            rclpy.spin_once(node, timeout_sec=0.1)
-    except KeyboardInterrupt:
-        pass
-    finally:
+    def finish(node: PlantNode) -> None:
         node.get_logger().info(f'plant stats: {node.stats()}')
         node.world.close()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    sys.exit(0)
+    run_node(PlantNode, args, done=lambda node: node.done, on_exit=finish)
 
 
 if __name__ == '__main__':

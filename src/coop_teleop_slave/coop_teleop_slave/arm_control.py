@@ -14,6 +14,8 @@ import numpy as np
 
 from coop_teleop_description.scenario import ScenarioError, section
 
+from .onedof import onedof_slave_force
+
 
 @dataclass
 class MasterCommand:
@@ -39,7 +41,7 @@ class OneDofArmController:
 
     def step(self, t_ns, q, dq, force, ee, command: MasterCommand):
         p_m = float(command.position[0]) if command.stamp_ns >= 0 else float(q[0])
-        f_s = -self.k_p * (q[0] - p_m) - self.k_v * dq[0]
+        f_s = onedof_slave_force(q[0], dq[0], p_m, self.k_p, self.k_v)     # (4.19b)
         return np.array([f_s]), np.zeros(1), np.array([p_m, f_s])
 
     def hold(self, q, dq):

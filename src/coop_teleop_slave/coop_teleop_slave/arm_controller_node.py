@@ -1,10 +1,11 @@
 """Arm controller node: one per slave arm, the transparency layer on the slave side.
 
-Runs once per received joint state (one per tick in lockstep): reads the
-arm's sensors and the newest master command delivered by the channel, calls
+Runs once per tick, when the joint state, contact force and end-effector
+position of that tick have all arrived (in any order): reads them and the
+newest master command delivered by the channel, calls
 the ROS-free controller of :mod:`coop_teleop_slave.arm_control`, and publishes
-the requested torque as a 2 x n array, row 0 the part the slave tank meters
-and saturates, row 1 the gravity compensation that passes it (Remark 4).
+the requested torque stamped with the tick: the part the slave tank meters and
+saturates, and the gravity compensation that passes it (Remark 4).
 
 Bad input (non-finite or mis-sized messages) is rejected and counted; the
 controller keeps the last good value and never publishes a non-finite torque.
@@ -13,7 +14,6 @@ controller keeps the last good value and never publishes a non-finite torque.
 from __future__ import annotations
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped, WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -21,9 +21,9 @@ from std_msgs.msg import Float64MultiArray
 
 from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
-from coop_teleop_msgs.convert import (BadMessage, array_msg, force_from_msg, joints_from_msg,
+from coop_teleop_msgs.convert import (BadMessage, array_msg, effort_request_msg, force_from_msg, joints_from_msg,
                                       linear_from_twist, position_from_point, position_from_pose, time_ns)
-from coop_teleop_msgs.node_support import RejectionCounter, declare_scenario_parameters
+from coop_teleop_msgs.node_support import RejectionCounter, declare_scenario_parameters, run_node
 
 from .arm_control import MasterCommand, build_arm_controller
 
@@ -40,14 +40,16 @@ class ArmControllerNode(Node):
         self.n = self.controller.n
         self.rejections = RejectionCounter(self)
         self.command = MasterCommand()
-        self._force = np.zeros(3)
-        self._ee = None
+        self._force = (-1, np.zeros(3))        # (stamp, f_i) of the newest good reading
+        self._ee = (-1, None)                   # (stamp, p_i)
+        self._joints = (-1, None, None)         # (stamp, q, qdot)
         self._last_t = -1
         q = topics.CONTROL_QOS
         a = self.arm
-        self.pub_request = self.create_publisher(Float64MultiArray, topics.arm_topic(a, 'effort_request'), q)
+        self.pub_request = self.create_publisher(Float64MultiArray, topics.arm_topic(a, 'effort_request'),
+                                                 topics.PUBLISH_QOS)
         self.pub_diag = self.create_publisher(Float64MultiArray, topics.arm_topic(a, 'diagnostics'),
-                                              topics.TELEMETRY_QOS)
+                                              topics.PUBLISH_QOS)
         self.create_subscription(WrenchStamped, topics.arm_topic(a, 'wrench'), self._on_wrench, q)
         self.create_subscription(PointStamped, topics.arm_topic(a, 'ee_position'), self._on_ee, q)
         self.create_subscription(PoseStamped, topics.channel_topic(topics.SLAVE_RX, 'pose'), self._on_pose, q)
@@ -67,12 +69,14 @@ class ArmControllerNode(Node):
     def _on_wrench(self, msg: WrenchStamped) -> None:
         f = self._guard('bad_wrench', force_from_msg, msg)
         if f is not None:
-            self._force = f
+            self._force = (time_ns(msg.header.stamp), f)
+            self._maybe_step()
 
     def _on_ee(self, msg: PointStamped) -> None:
         p = self._guard('bad_ee_position', position_from_point, msg)
         if p is not None:
-            self._ee = p
+            self._ee = (time_ns(msg.header.stamp), p)
+            self._maybe_step()
 
     def _on_pose(self, msg: PoseStamped) -> None:
         p = self._guard('bad_master_pose', position_from_pose, msg)
@@ -90,35 +94,33 @@ class ArmControllerNode(Node):
             self.command.grasp_force = float(f[0])
 
     def _on_joints(self, msg: JointState) -> None:
-        t = time_ns(msg.header.stamp)
-        if t <= self._last_t:
-            return  # repeated tick
         try:
             q, dq = joints_from_msg(msg, self.n)
         except BadMessage as exc:
             self.rejections.reject('bad_joint_state', str(exc))
             return
+        self._joints = (time_ns(msg.header.stamp), q, dq)
+        self._maybe_step()
+
+    def _maybe_step(self) -> None:
+        """Run once per tick, when the joint state, force and position of that tick are all in."""
+        t = self._joints[0]
+        if t <= self._last_t or self._force[0] != t or self._ee[0] != t:
+            return
         self._last_t = t
+        _, q, dq = self._joints
         try:
-            metered, gravity, diag = self.controller.step(t, q, dq, self._force, self._ee, self.command)
+            metered, gravity, diag = self.controller.step(t, q, dq, self._force[1], self._ee[1], self.command)
         except ValueError as exc:
             self.rejections.reject('controller_input', str(exc))
             metered, gravity, diag = self.controller.hold(q, dq)
-        self.pub_request.publish(array_msg(np.vstack([metered, gravity]), ('component', 'joint')))
+        self.pub_request.publish(effort_request_msg(t, metered, gravity))
         if diag is not None:
             self.pub_diag.publish(array_msg(np.concatenate([[t * 1e-9], diag])))
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = ArmControllerNode()
-    try:
-        rclpy.spin(node)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(ArmControllerNode, args)
 
 
 if __name__ == '__main__':

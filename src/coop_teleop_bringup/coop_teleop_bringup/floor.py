@@ -1,0 +1,101 @@
+"""The graph's computation in one plain Python loop, without ROS (the "floor").
+
+Same cores, same order as the lockstep graph: per tick the links deliver what
+is due, the master side runs, the plant's sensors are read, every arm
+controller runs, the shared slave tank serves them, and the plant steps. It
+is the reference the node graph is tested against (same seed, same numbers)
+and the baseline of the benchmarks: whatever the graph costs beyond this loop
+is executor and messaging.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from coop_teleop_channel.relay_node import links_from_scenario
+from coop_teleop_master.master_side import MasterSide
+from coop_teleop_sim.world import build_world
+from coop_teleop_slave.arm_control import MasterCommand, build_arm_controller
+from coop_teleop_slave.slave_side import SlaveTankSide
+
+
+def run_floor(scenario: dict) -> dict:
+    """Run the scenario; returns recorded arrays (the same quantities the graph records)."""
+    world = build_world(scenario)
+    master = MasterSide(scenario)
+    tank = SlaveTankSide(scenario)
+    links = links_from_scenario(scenario)
+    controllers = {a: build_arm_controller(scenario, a) for a, _ in tank.arms}
+    command = MasterCommand()
+    dt_ns = int(round(scenario['dt_s'] * 1e9))
+    n_ticks = int(round(scenario['duration_s'] / scenario['dt_s']))
+    rec = {'tank_master': [], 'tank_slave': [], 'master_state': [],
+           'joints': {a: [] for a in controllers}, 'commands': {a: [] for a in controllers}}
+    m2s, s2m = links['master_to_slave'], links['slave_to_master']
+    cost = {'master': 0.0, 'controllers': 0.0, 'tank': 0.0, 'plant': 0.0, 'links': 0.0}
+    wall0 = time.perf_counter()
+    try:
+        for k in range(n_ticks):
+            t = k * dt_ns
+            c0 = time.perf_counter()
+            for name, value, stamp in m2s.poll(t):          # relay, master -> slave
+                if name == 'energy':
+                    tank.port.receive(value)
+                elif name == 'pose':
+                    command.position, command.stamp_ns = value, stamp
+                elif name == 'twist':
+                    command.velocity, command.stamp_ns = value, stamp
+                elif name == 'grasp_force':
+                    command.grasp_force = value
+            for name, value, _ in s2m.poll(t):              # relay, slave -> master
+                if name == 'energy':
+                    master.port.receive(value)
+                else:
+                    master.f_env = value
+            c1 = time.perf_counter()
+            out = master.tick(t)                            # master node
+            if out.packet is not None:
+                m2s.send(t, ('energy', out.packet, t))
+            m2s.send(t, ('pose', out.position, t))
+            m2s.send(t, ('twist', out.velocity, t))
+            m2s.send(t, ('grasp_force', float(out.grasp_force), t))
+            rec['tank_master'].append(out.telemetry)
+            rec['master_state'].append(np.concatenate([[t * 1e-9], out.state]))
+            master.advance()
+            c2 = time.perf_counter()
+            readings = world.sensors()                      # plant publishes sensors
+            requests, q, dq, forces = {}, {}, {}, {}
+            for a, ctrl in controllers.items():             # arm controller nodes
+                r = readings[a]
+                metered, gravity, _ = ctrl.step(t, r.q, r.dq, r.force, r.ee_position, command)
+                requests[a] = np.vstack([metered, gravity])
+                q[a], dq[a], forces[a] = r.q, r.dq, r.force
+                rec['joints'][a].append(np.concatenate([[t * 1e-9], r.q, r.dq, r.effort]))
+            c3 = time.perf_counter()
+            served = tank.serve(t, q, dq, requests, forces)  # slave tank node
+            if served.packet is not None:
+                s2m.send(t, ('energy', served.packet, t))
+            s2m.send(t, ('reflected_force', served.reflected_force, t))
+            rec['tank_slave'].append(served.telemetry)
+            for a, cmd in served.commands.items():
+                rec['commands'][a].append(cmd)
+            c4 = time.perf_counter()
+            world.step(served.commands)                     # plant steps
+            c5 = time.perf_counter()
+            cost['links'] += c1 - c0
+            cost['master'] += c2 - c1
+            cost['controllers'] += c3 - c2
+            cost['tank'] += c4 - c3
+            cost['plant'] += c5 - c4
+    finally:
+        world.close()
+    wall = time.perf_counter() - wall0
+    out = {'tank_master': np.array(rec['tank_master']), 'tank_slave': np.array(rec['tank_slave']),
+           'master_state': np.array(rec['master_state']),
+           'joints': {a: np.array(v) for a, v in rec['joints'].items()},
+           'commands': {a: np.array(v) for a, v in rec['commands'].items()},
+           'wall_time_s': wall, 'ticks': n_ticks,
+           'cost_per_tick_us': {k: v / n_ticks * 1e6 for k, v in cost.items()}}
+    return out

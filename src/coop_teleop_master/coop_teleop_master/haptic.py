@@ -1,0 +1,140 @@
+"""The simulated haptic master of the cooperative transport (thesis 2.2.1, 4.1.4), ROS-free.
+
+Device: a Cartesian 3-DOF point mass (a haptic handle with its gravity
+compensated), m_m pddot + b_m pdot = f_op + f_m (the Cartesian form of (2.5)
+with g_m compensated as in (2.6)).
+
+Virtual plane (2.2.1, Fig. 2.2): the plane through ``plane_point`` with unit
+normal v_m pointing towards the operator. The penetration of the handle,
+max(0, (plane_point - p) . v_m), sets the desired grasp force with a spring,
+f_h = k_plane x penetration. The reflected force f_e from the slaves is
+applied along v_m, tau_m = J^T f_e v_m (2.6) (J = I for a Cartesian device).
+
+Operator (4.1.4: "the operator actions is modeled with a PI controller"): the
+hand tracks a reference handle position with a PID law. The reference moves
+in the plane with the desired object velocity of 4.1.4,
+pdot^ref = (0.1 pi / 16)[-sin(pi t / 16), cos(pi t / 16), 0] / velocity_scale,
+and sits at the depth that asks for ``grasp_force_N`` (ramped in over
+``grasp_ramp_s`` from the initial grasp force), so the operator keeps pressing
+however hard the reflected force pushes back.
+
+What is sent to the slaves: the in-plane handle velocity (the desired object
+velocity, (2.2.1)) and f_h.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from coop_teleop_description.scenario import ScenarioError, section
+
+MASTER_KEYS = {'mass', 'damping', 'plane_point', 'plane_normal', 'plane_stiffness', 'operator'}
+OPERATOR_MODEL_KEYS = {'kp', 'kd', 'ki', 'speed', 'omega', 'grasp_force_N', 'grasp_ramp_s', 'initial_grasp_N'}
+
+
+def _unit(v, what: str) -> np.ndarray:
+    a = np.asarray(v, dtype=float)
+    n = float(np.linalg.norm(a))
+    if a.shape != (3,) or not math.isfinite(n) or n == 0.0:
+        raise ScenarioError(f'{what} must be a non-zero 3-vector, got {v!r}')
+    return a / n
+
+
+class HapticMaster:
+    """Device + virtual plane + operator; the interface of :class:`~.onedof.OneDofMaster`."""
+
+    def __init__(self, mass=0.5, damping=2.0, plane_point=(0.0, 0.0, 0.0), plane_normal=(0.0, 0.0, 1.0),
+                 plane_stiffness=500.0, kp=2000.0, kd=100.0, ki=4000.0, speed=0.1 * math.pi / 16,
+                 omega=math.pi / 16, grasp_force_N=10.0, grasp_ramp_s=2.0, initial_grasp_N=0.0,
+                 velocity_scale=1.0, force_scale=1.0) -> None:
+        for name, v in (('mass', mass), ('plane_stiffness', plane_stiffness), ('velocity_scale', velocity_scale)):
+            if not (math.isfinite(v) and v > 0):
+                raise ScenarioError(f'master.{name} must be > 0, got {v!r}')
+        for name, v in (('damping', damping), ('kp', kp), ('kd', kd), ('ki', ki), ('grasp_force_N', grasp_force_N),
+                        ('grasp_ramp_s', grasp_ramp_s), ('initial_grasp_N', initial_grasp_N),
+                        ('force_scale', force_scale)):
+            if not (math.isfinite(v) and v >= 0):
+                raise ScenarioError(f'master.{name} must be >= 0, got {v!r}')
+        self.mass, self.damping = float(mass), float(damping)
+        self.plane_point = np.asarray(plane_point, dtype=float)
+        self.normal = _unit(plane_normal, 'master.plane_normal')
+        self.k_plane = float(plane_stiffness)
+        self.kp, self.kd, self.ki = float(kp), float(kd), float(ki)
+        self.speed, self.omega = float(speed), float(omega)
+        self.grasp_force = float(grasp_force_N)
+        self.ramp = float(grasp_ramp_s)
+        self.initial_grasp = float(initial_grasp_N)
+        self.velocity_scale, self.force_scale = float(velocity_scale), float(force_scale)
+        self.t = 0.0
+        self.p = self._reference(0.0)[0]
+        self.v = np.zeros(3)
+        self._integral = np.zeros(3)
+        self.last_operator_force = np.zeros(3)
+
+    @classmethod
+    def from_scenario(cls, scenario: dict) -> 'HapticMaster':
+        cfg = dict(section(scenario, 'master', MASTER_KEYS))
+        op = dict(cfg.pop('operator', None) or {})
+        unknown = sorted(set(op) - OPERATOR_MODEL_KEYS)
+        if unknown:
+            raise ScenarioError(f'master.operator: unknown key(s) {unknown}; known: {sorted(OPERATOR_MODEL_KEYS)}')
+        scaling = section(scenario, 'operator')
+        op.setdefault('initial_grasp_N', float((scenario.get('object') or {}).get('initial_squeeze_N', 0.0)))
+        return cls(**cfg, **op, velocity_scale=float(scaling.get('velocity_scale', 1.0)),
+                   force_scale=float(scaling.get('force_scale', 1.0)))
+
+    # ------------------------------------------------------------------ operator
+    def _target_grasp(self, t: float) -> float:
+        if self.ramp <= 0.0 or t >= self.ramp:
+            return self.grasp_force
+        s = t / self.ramp
+        s = s * s * (3.0 - 2.0 * s)               # smooth step
+        return self.initial_grasp + (self.grasp_force - self.initial_grasp) * s
+
+    def _reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Reference handle position and velocity of the operator at time t."""
+        a = self.speed / self.velocity_scale
+        w = self.omega
+        # in-plane circle (4.1.4) in the plane's x-y, starting at the plane point
+        p = np.array([a / w * (math.cos(w * t) - 1.0), a / w * math.sin(w * t), 0.0])
+        v = np.array([-a * math.sin(w * t), a * math.cos(w * t), 0.0])
+        depth = self._target_grasp(t) / self.k_plane
+        return self.plane_point + p - depth * self.normal, v
+
+    def operator_force(self) -> np.ndarray:
+        p_ref, v_ref = self._reference(self.t)
+        e = p_ref - self.p
+        return self.kp * e + self.kd * (v_ref - self.v) + self.ki * self._integral
+
+    # ------------------------------------------------------------------ interface
+    @property
+    def position(self) -> np.ndarray:
+        return self.p.copy()
+
+    @property
+    def velocity(self) -> np.ndarray:
+        return self.v.copy()
+
+    def penetration(self) -> float:
+        return max(0.0, float((self.plane_point - self.p) @ self.normal))
+
+    def reflect(self, f_e: np.ndarray) -> np.ndarray:
+        """tau_m = f_e v_m  (2.6): the slaves' grasp force pushes the handle out of the plane."""
+        return self.force_scale * float(np.asarray(f_e)[0]) * self.normal
+
+    def outputs(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """(position, in-plane velocity = desired object velocity, f_h = k_plane x penetration)."""
+        v_plane = self.v - float(self.v @ self.normal) * self.normal
+        return self.p.copy(), self.velocity_scale * v_plane, self.k_plane * self.penetration()
+
+    def step(self, actuator_force: np.ndarray, dt: float) -> None:
+        f_op = self.operator_force()
+        self.last_operator_force = f_op
+        p_ref, _ = self._reference(self.t)
+        self._integral += (p_ref - self.p) * dt
+        a = (f_op + np.asarray(actuator_force, dtype=float) - self.damping * self.v) / self.mass
+        self.v = self.v + a * dt
+        self.p = self.p + self.v * dt
+        self.t += dt

@@ -1,0 +1,141 @@
+"""The arm controller of the cooperative transport, as the arm controller node uses it (ROS-free).
+
+Wraps :class:`~coop_teleop_slave.cooperative.CooperativeArmController` with
+what the node graph adds around the control law:
+
+* the arm's *nominal* model, built from the robot file and the scenario's
+  ``controller.nominal_error`` (4.1.4: kinematic and dynamic parameters 10 %
+  high); the plant's true parameters are never read;
+* the desired contact force of this arm from the delivered grasp force,
+  (3.21) via :func:`desired_contact_forces`;
+* what the slave side does not trust from the wire: the commanded velocity
+  and grasp force are limited to configured bounds, and a command older than
+  ``command_timeout_s`` (lost link) makes the desired velocity zero;
+* operator scaling: master velocity x ``operator.velocity_scale``, grasp force
+  x ``operator.grasp_scale``;
+* the torque split of Remark 4: the estimated gravity torque g^(q) = Y(q,0,0,0) a^
+  goes around the slave tank, the rest through it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from coop_teleop_description import load_arm
+from coop_teleop_description.scenario import ScenarioError, section
+
+from .cooperative import CooperativeArmController, CooperativeGains, desired_contact_forces
+
+CONTROLLER_KEYS = {'mode', 'gains', 'nominal_error', 'command_timeout_s', 'max_velocity',
+                   'max_grasp_force_N', 'hold_damping'}
+OPERATOR_KEYS = {'velocity_scale', 'force_scale', 'grasp_scale'}
+
+
+def diagnostics_layout(n: int, m: int, n_b: int, n_a: int) -> list[tuple[str, int]]:
+    """Names and sizes of the blocks of an arm's diagnostics array (after the stamp)."""
+    return [('sigma', n), ('eps', m), ('f_tilde', m), ('f_tilde_f', m), ('pdot_o_d', m), ('f_d', m),
+            ('b_hat', n_b), ('a_hat', n_a), ('command_age_s', 1)]
+
+
+class TransportArmController:
+    def __init__(self, controller: CooperativeArmController, arm_index: int, normals: np.ndarray,
+                 object_mass: float, gravity, command_timeout_s: float = 0.5, max_velocity: float = 0.5,
+                 max_grasp_force_N: float = 50.0, velocity_scale: float = 1.0, grasp_scale: float = 1.0,
+                 hold_damping: float = 5.0) -> None:
+        self.ctrl = controller
+        self.n = controller.n
+        self.index = arm_index
+        self.normals = np.asarray(normals, dtype=float)
+        self.object_mass = float(object_mass)
+        self.gravity = np.asarray(gravity, dtype=float)
+        self.command_timeout_ns = int(command_timeout_s * 1e9)
+        self.max_velocity = float(max_velocity)
+        self.max_grasp = float(max_grasp_force_N)
+        self.velocity_scale = float(velocity_scale)
+        self.grasp_scale = float(grasp_scale)
+        self.hold_damping = float(hold_damping)
+        self.last_output = None
+        n_a = 0 if controller.a_hat is None else controller.a_hat.size
+        self.layout = diagnostics_layout(self.n, controller.m, controller.l, n_a)
+
+    @classmethod
+    def from_scenario(cls, scenario: dict, arm: str) -> 'TransportArmController':
+        arms = scenario.get('arms') or []
+        names = [a.get('name') for a in arms]
+        if arm not in names:
+            raise ScenarioError(f'arm {arm!r} is not in the scenario (arms: {names})')
+        index = names.index(arm)
+        spec = arms[index]
+        cfg = section(scenario, 'controller', CONTROLLER_KEYS)
+        op = section(scenario, 'operator', OPERATOR_KEYS)
+        err = dict(cfg.get('nominal_error') or {})
+        unknown = sorted(set(err) - {'kinematic', 'dynamic'})
+        if unknown:
+            raise ScenarioError(f'controller.nominal_error: unknown key(s) {unknown}')
+        nominal = load_arm(spec['robot']).placed(spec.get('base_xyz', (0, 0, 0)), spec.get('base_rpy', (0, 0, 0)),
+                                                 name=arm)
+        nominal = nominal.scaled(1.0 + float(err.get('kinematic', 0.0)), 1.0 + float(err.get('dynamic', 0.0)))
+        gravity = (scenario.get('plant') or {}).get('gravity', (0.0, 0.0, -9.81))
+        try:
+            gains = CooperativeGains.from_dict(cfg.get('gains'))
+            ctrl = CooperativeArmController(nominal, gains, mode=cfg.get('mode', 'torque'),
+                                            dt=float(scenario['dt_s']), task_axes=spec.get('task_axes'),
+                                            gravity=gravity)
+        except ValueError as exc:
+            raise ScenarioError(f'controller for arm {arm!r}: {exc}') from exc
+        normals = np.array([a.get('grasp_normal', (1.0, 0.0, 0.0)) for a in arms], dtype=float)
+        obj = section(scenario, 'object')
+        for key in ('command_timeout_s', 'max_velocity', 'max_grasp_force_N', 'hold_damping'):
+            if key in cfg and not (isinstance(cfg[key], (int, float)) and cfg[key] >= 0):
+                raise ScenarioError(f'controller.{key} must be a number >= 0, got {cfg[key]!r}')
+        return cls(ctrl, index, normals, float(obj.get('mass', 1.0)), gravity,
+                   command_timeout_s=float(cfg.get('command_timeout_s', 0.5)),
+                   max_velocity=float(cfg.get('max_velocity', 0.5)),
+                   max_grasp_force_N=float(cfg.get('max_grasp_force_N', 50.0)),
+                   velocity_scale=float(op.get('velocity_scale', 1.0)),
+                   grasp_scale=float(op.get('grasp_scale', 1.0)),
+                   hold_damping=float(cfg.get('hold_damping', 5.0)))
+
+    # ------------------------------------------------------------------ helpers
+    def desired(self, t_ns: int, command) -> tuple[np.ndarray, float, float]:
+        """(pdot_o^d, grasp force, command age) after scaling, bounds and the link-loss rule."""
+        if command.stamp_ns < 0:
+            return np.zeros(3), 0.0, -1.0          # nothing received yet (age -1)
+        age_ns = t_ns - command.stamp_ns
+        v = self.velocity_scale * np.asarray(command.velocity, dtype=float)
+        speed = float(np.linalg.norm(v))
+        if speed > self.max_velocity:
+            v = v * (self.max_velocity / speed)
+        if age_ns > self.command_timeout_ns:
+            v = np.zeros(3)                    # lost link: the velocity command falls to zero
+        grasp = min(max(self.grasp_scale * float(command.grasp_force), 0.0), self.max_grasp)
+        return v, grasp, age_ns * 1e-9
+
+    def gravity_torque(self, q) -> np.ndarray:
+        """g^(q) = Y(q, 0, 0, 0) a^ of the nominal model (zero in velocity mode)."""
+        if self.ctrl.dyn is None:
+            return np.zeros(self.n)
+        z = np.zeros(self.n)
+        return self.ctrl.dyn.torque_regressor(q, z, z) @ self.ctrl.a_hat
+
+    # ------------------------------------------------------------------ one tick
+    def step(self, t_ns, q, dq, force, ee, command):
+        if ee is None:
+            raise ValueError('no end-effector position measured yet')
+        v, grasp, age = self.desired(t_ns, command)
+        f_d = desired_contact_forces(self.normals, grasp, self.object_mass, None, self.gravity)[self.index]
+        gravity = self.gravity_torque(q)
+        out = self.ctrl.step(q, dq, ee, force, v, f_d)
+        self.last_output = out
+        ax = list(self.ctrl.task_axes)
+        diag = np.concatenate([out.sigma if out.sigma is not None else np.zeros(self.n), out.eps, out.f_tilde,
+                               out.f_tilde_f, v[ax], f_d[ax], out.b_hat,
+                               out.a_hat if out.a_hat is not None else [], [age]])
+        if out.tau is None:
+            raise ValueError('velocity-mode controllers drive position-controlled arms (hardware bridge), '
+                             'not the torque-controlled plant')
+        return out.tau - gravity, gravity, diag
+
+    def hold(self, q, dq):
+        """Safe request when this tick's inputs cannot be used: damping plus gravity compensation."""
+        return -self.hold_damping * np.asarray(dq, dtype=float), self.gravity_torque(q), None
