@@ -40,12 +40,14 @@ controller:                 # per-arm adaptive cascade controller (Table 3.2 + 3
   mode: torque
   nominal_error: {kinematic: 0.10, dynamic: 0.10}   # nominal model 10 % high (4.1.4)
   gains:                    # Table 4.2 names: K_v, lambda_k, K_d, Lambda_d = Gamma_d, Lambda_k = Gamma_k
-    K_v: 0.01
-    lambda_k: 1.0
-    K_d: 20.0
-    lambda_d: 1.0
-    Gamma_k: 100.0
-    Gamma_d: 100.0
+    K_v: 0.01               # Table 4.2
+    lambda_k: 20.0          # Table 4.2 has 1 rad/s: the force loop rings; 4 k K_v is critically damped
+    K_d: 5.0                # Table 4.2 has 20: a sampled damper needs dt K_d / min eig(M) < 2, and
+                            #   min eig(M) of planar3 is ~0.010 kg m^2, so 20 at 1 kHz diverges
+    lambda_d: 1.0           # only the q_d diagnostic of the cascade (3.49)
+    Gamma_k: 100.0          # Table 4.2 (the torque-mode law (3.42) has no W^T f~ term)
+    Gamma_d: 100.0          # Table 4.2
+    kinematic_law: composite
   command_timeout_s: 0.5    # no master command for this long (lost link): desired velocity -> 0
   max_velocity: 0.2         # bound on the commanded object speed [m/s] (the slaves never trust the wire)
   max_grasp_force_N: 40.0   # bound on the commanded grasp force
@@ -71,5 +73,10 @@ channel:
   slave_to_master: {delay_s: 0.05}
 tanks:
   enabled: true
-  master: {initial_J: 5.0, desired_J: 2.0, beta: 0.01, alpha: 20.0, limit: 20.0}   # H_d, beta, alpha (Table 4.2)
-  slave:  {initial_J: 0.0, desired_J: 2.0, beta: 0.01, limit: 50.0}               # limit: joint torque [N m]
+  # H_d, beta, alpha of Table 4.2; SETP every 10 samples (100 Hz) so that with 50 ms of
+  # delay 5 % of the energy is in flight instead of half of it (see TankConfig.exchange_every)
+  master: {initial_J: 5.0, desired_J: 2.0, beta: 0.01, alpha: 20.0, limit: 20.0, exchange_every: 10}
+  # the slave tank starts at its desired level too (the thesis gives only the master's 5 J):
+  # an empty slave tank would leave the arms torque-free until energy arrives, and the
+  # preloaded grasp would open in that time
+  slave:  {initial_J: 2.0, desired_J: 2.0, beta: 0.01, limit: 50.0, exchange_every: 10}   # limit [N m]

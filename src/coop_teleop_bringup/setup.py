@@ -16,7 +16,7 @@ setup(
     + [(os.path.join('share', PACKAGE, os.path.dirname(f)), [f])
        for f in glob.glob('config/**/*.yaml', recursive=True)]
     + [(os.path.join('share', PACKAGE, 'launch'), glob.glob('launch/*.launch.py'))],
-    install_requires=['setuptools', 'numpy', 'pyyaml', 'matplotlib', 'mcap', 'mcap-ros2-support'],
+    install_requires=['setuptools', 'numpy', 'pyyaml', 'matplotlib', 'rosbags'],
     zip_safe=True,
     maintainer='coop_teleop maintainers',
     maintainer_email='maintainers@coop-teleop.org',

@@ -3,7 +3,7 @@
 <package format="3">
   <name>coop_teleop_msgs</name>
   <version>0.1.0</version>
-  <description>Topic names, QoS profiles, the energy-packet codec and numpy<->message conversions for coop_teleop.</description>
+  <description>Topic names, QoS profiles, the energy-packet codec and numpy/message conversions for coop_teleop.</description>
   <maintainer email="maintainers@coop-teleop.org">coop_teleop maintainers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>rclpy</exec_depend>
@@ -12,6 +12,8 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

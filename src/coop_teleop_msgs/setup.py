@@ -17,7 +17,7 @@ setup(
     zip_safe=True,
     maintainer='coop_teleop maintainers',
     maintainer_email='maintainers@coop-teleop.org',
-    description='Topic names, QoS profiles, the energy-packet codec and numpy<->message conversions for coop_teleop.',
+    description='Topic names, QoS profiles, the energy-packet codec and numpy/message conversions for coop_teleop.',
     license='Apache-2.0',
     entry_points={'console_scripts': []},
 )

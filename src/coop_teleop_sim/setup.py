@@ -13,7 +13,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
     ],
-    install_requires=['setuptools', 'numpy', 'pybullet'],
+    install_requires=['setuptools', 'numpy', 'pybullet', 'pin'],
     zip_safe=True,
     maintainer='coop_teleop maintainers',
     maintainer_email='maintainers@coop-teleop.org',

@@ -123,3 +123,110 @@ def onedof_metrics(series: dict, scenario: dict) -> dict:
         'slave_position_max_m': float(q[:, 0].max()),
         'slave_position_min_m': float(q[:, 0].min()),
     }
+
+
+def diagnostics_blocks(diag: np.ndarray, layout: list[tuple[str, int]]) -> dict[str, np.ndarray]:
+    """Split an arm's diagnostics rows (stamp first) into named blocks (see transport_control)."""
+    out = {'t': diag[:, 0]}
+    col = 1
+    for name, size in layout:
+        out[name] = diag[:, col:col + size]
+        col += size
+    return out
+
+
+def _windows(t: np.ndarray, first_s: float = 5.0, last_s: float = 20.0):
+    return t <= t[0] + first_s, t >= t[-1] - last_s
+
+
+def _rms(x: np.ndarray) -> float:
+    """RMS over time of a scalar series (N,) or of the norm of a vector series (N, k)."""
+    x = np.asarray(x, dtype=float)
+    if x.size == 0:
+        return float('nan')
+    sq = x ** 2 if x.ndim == 1 else np.sum(x ** 2, axis=1)
+    return float(np.sqrt(np.mean(sq)))
+
+
+def transport_series(messages, scenario: dict, arms: list[str]) -> dict:
+    """Everything the transport metrics and figures need, from recorded messages.
+
+    ``messages(topic)`` returns [(t_ns, msg)] for a topic (a Recorder or a bag reader).
+    """
+    from coop_teleop_description import load_arm
+    from coop_teleop_slave.transport_control import TransportArmController
+    series = {'object': vector_series(messages(topics.OBJECT_POSE), 'position'),
+              'object_velocity': vector_series(messages(topics.OBJECT_TWIST), 'linear'),
+              'tank_master': array_series(messages(topics.tank_topic('master'))),
+              'tank_slave': array_series(messages(topics.tank_topic('slave'))),
+              'master_state': array_series(messages(topics.MASTER_STATE)), 'arms': {}}
+    for i, arm in enumerate(arms):
+        ctrl = TransportArmController.from_scenario(scenario, arm)
+        diag = array_series(messages(topics.arm_topic(arm, 'diagnostics')))
+        series['arms'][arm] = {
+            'diag': diagnostics_blocks(diag, ctrl.layout) if diag.size else None,
+            'ee': vector_series(messages(topics.arm_topic(arm, 'ee_position')), 'point'),
+            'force': vector_series(messages(topics.arm_topic(arm, 'wrench')), 'force'),
+            'joints': joint_series(messages(topics.arm_topic(arm, 'joint_states'))),
+            'normal': np.asarray(scenario['arms'][i]['grasp_normal'], dtype=float),
+            'task_axes': list(ctrl.ctrl.task_axes),
+            'b_true': load_arm(scenario['arms'][i]['robot']).kinematic_parameters(),
+        }
+    return series
+
+
+def normal_deformation(series: dict, scenario: dict, arm: str) -> tuple[np.ndarray, np.ndarray]:
+    """(t, delta_i . d_i) of one contact from the end-effector and object positions.
+
+    The contact point moves with the object (3.1)-(3.2), so
+    delta_i(t) = delta_i(0) + [p_i(t) - p_o(t)] - [p_i(0) - p_o(0)], and the
+    initial normal deformation is the scenario's initial squeeze.
+    """
+    obj = scenario.get('object') or {}
+    squeeze0 = float(obj.get('initial_squeeze_N', 0.0)) / float(obj.get('stiffness', 500.0))
+    t_o, p_o = series['object']
+    t_e, p_e = series['arms'][arm]['ee']
+    n = min(len(t_o), len(t_e))
+    rel = p_e[:n] - p_o[:n]
+    d = series['arms'][arm]['normal']
+    d = d / np.linalg.norm(d)
+    return t_e[:n], squeeze0 + (rel - rel[0]) @ d
+
+
+def transport_metrics(series: dict, scenario: dict) -> dict:
+    """The headline metrics of the transport scenario (README, "Reading the results")."""
+    arms = list(series['arms'])
+    first = {}
+    v_err, f_err, eps_max, min_def, released = [], [], [], [], False
+    t_ref = None
+    for arm in arms:
+        d = series['arms'][arm]['diag']
+        if d is None:
+            raise ValueError(f'no diagnostics recorded for arm {arm}')
+        t = d['t']
+        t_ref = t if t_ref is None else t_ref
+        f_err.append(np.linalg.norm(d['f_tilde'], axis=1))
+        eps_max.append(np.linalg.norm(d['eps'], axis=1))
+        td, dn = normal_deformation(series, scenario, arm)
+        min_def.append(float(dn.min()))
+        released = released or bool(np.any(dn <= 0.0))
+    # object velocity error: plant ground truth against the desired velocity the slaves apply
+    t_v, v_o = series['object_velocity']
+    d0 = series['arms'][arms[0]]['diag']
+    axes = series['arms'][arms[0]]['task_axes']
+    n = min(len(t_v), len(d0['t']))
+    verr = v_o[:n][:, axes] - d0['pdot_o_d'][:n]
+    t = d0['t'][:n]
+    w_first, w_last = _windows(t)
+    ferr = np.max(np.vstack([f[:n] for f in f_err]), axis=0)      # worst arm at each tick
+    emax = np.max(np.vstack([e[:n] for e in eps_max]), axis=0)
+    desired_speed = float(np.linalg.norm(d0['pdot_o_d'][w_last], axis=1).mean()) if np.any(w_last) else 0.0
+    return {
+        'object_velocity_error_rms': {'first_5s': _rms(verr[w_first]), 'last_20s': _rms(verr[w_last])},
+        'grasp_force_error_rms': {'first_5s': _rms(ferr[w_first]), 'last_20s': _rms(ferr[w_last])},
+        'prediction_error_max': {'first_5s': float(emax[w_first].max()), 'last_20s': float(emax[w_last].max())},
+        'min_contact_deformation_m': float(min(min_def)),
+        'contact_released': released,
+        'desired_speed_mean_last_20s': desired_speed,
+        'grasp_force_desired_N': float(np.linalg.norm(series['arms'][arms[0]]['diag']['f_d'][-1])),
+    }

@@ -23,7 +23,14 @@ def main(argv: list[str] | None = None) -> int:
     p_run.add_argument('--domain-id', type=int, default=None,
                        help='DDS domain of the run (default: a private one, so runs never hear each other)')
 
+    p_plot = sub.add_parser('plot', help="redraw a run's figures from its rosbag2 folder")
+    p_plot.add_argument('bag', help='bag folder of a run (runs/<name>/bag)')
+    p_plot.add_argument('--scenario', help="scenario YAML (default: 'scenario_file' of summary.json beside the bag)")
+    p_plot.add_argument('--out', help="folder for the PNGs (default: the bag's parent folder)")
+
     args = parser.parse_args(argv)
+    if args.command == 'plot':
+        return _plot(args)
     if args.command == 'run':
         from coop_teleop_description.scenario import ScenarioError
         from .runner import run
@@ -39,6 +46,25 @@ def main(argv: list[str] | None = None) -> int:
                                                   'passivity', 'metrics') if k in summary}, indent=2))
         return 0
     return 1
+
+
+def _plot(args) -> int:
+    from pathlib import Path
+    from coop_teleop_description.scenario import ScenarioError
+    from .bagio import open_bag
+    from .plots import plot_run
+    try:
+        bag = open_bag(args.bag)
+        scenario = bag.scenario(args.scenario)
+        arms = bag.arms_for(scenario)
+        out = Path(args.out) if args.out else bag.path.parent
+        paths = plot_run(out, bag, scenario, arms)
+    except (ScenarioError, FileNotFoundError) as exc:
+        print(f'coop-teleop: {exc}', file=sys.stderr)
+        return 2
+    for path in paths:
+        print(path)
+    return 0
 
 
 if __name__ == '__main__':

@@ -64,15 +64,18 @@ def plot_onedof(out: Path, series: dict, scenario: dict) -> list[Path]:
 
 
 def plot_run(out: Path, recorder, scenario: dict, arms: list[str]) -> list[Path]:
-    tm = analysis.array_series(recorder.messages(topics.tank_topic('master')))
-    ts = analysis.array_series(recorder.messages(topics.tank_topic('slave')))
+    """Every figure of a run; ``recorder``: a Recorder or a callable ``messages(topic)`` (a bag)."""
+    messages = recorder if callable(recorder) else recorder.messages
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     if scenario['kind'] == 'onedof':
         series = {
-            'slave_joints': analysis.joint_series(recorder.messages(topics.arm_topic('slave', 'joint_states'))),
-            'slave_force': analysis.vector_series(recorder.messages(topics.arm_topic('slave', 'wrench')), 'force'),
-            'master_state': analysis.array_series(recorder.messages(topics.MASTER_STATE)),
-            'tank_master': tm, 'tank_slave': ts,
+            'slave_joints': analysis.joint_series(messages(topics.arm_topic('slave', 'joint_states'))),
+            'slave_force': analysis.vector_series(messages(topics.arm_topic('slave', 'wrench')), 'force'),
+            'master_state': analysis.array_series(messages(topics.MASTER_STATE)),
+            'tank_master': analysis.array_series(messages(topics.tank_topic('master'))),
+            'tank_slave': analysis.array_series(messages(topics.tank_topic('slave'))),
         }
         return plot_onedof(out, series, scenario)
     from .transport_plots import plot_transport
-    return plot_transport(out, recorder, scenario, arms)
+    return plot_transport(out, messages, scenario, arms)

@@ -268,6 +268,9 @@ def summarize(recorder: Recorder, scenario: dict, wall_time_s: float, arms: list
         series = {'slave_joints': analysis.joint_series(recorder.messages(topics.arm_topic('slave', 'joint_states'))),
                   'master_state': analysis.array_series(recorder.messages(topics.MASTER_STATE))}
         summary['metrics'] = analysis.onedof_metrics(series, scenario)
+    else:
+        summary['metrics'] = analysis.transport_metrics(
+            analysis.transport_series(recorder.messages, scenario, arms), scenario)
     return summary
 
 

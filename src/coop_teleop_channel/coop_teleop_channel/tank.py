@@ -48,6 +48,9 @@ class TankConfig:
     limit:       command magnitude limit tau_lim of the second saturation (force or torque) [f_lm, f_ls].
     enabled:     False gives the tank-less cases: commands pass, energy is only metered.
     budget_fraction: at most this fraction of the level may be spent in one predicted sample.
+    exchange_every: SETP sends every this many samples (1 = every sample). The fraction beta is
+                 per exchange; with a delay of D samples about beta D / exchange_every of the
+                 energy is in flight, so a slow exchange keeps more of it in the tanks.
     """
 
     initial_J: float = 0.0
@@ -57,6 +60,7 @@ class TankConfig:
     limit: float = math.inf
     enabled: bool = True
     budget_fraction: float = 0.5
+    exchange_every: int = 1
 
     def __post_init__(self) -> None:
         for name in ('initial_J', 'desired_J', 'beta', 'alpha', 'limit', 'budget_fraction'):
@@ -73,6 +77,10 @@ class TankConfig:
         if not 0.0 < self.budget_fraction <= 1.0:
             raise ValueError(f'tank parameter budget_fraction must be in (0, 1], got {self.budget_fraction!r}')
         self.enabled = bool(self.enabled)
+        if isinstance(self.exchange_every, bool) or int(self.exchange_every) != self.exchange_every \
+                or self.exchange_every < 1:
+            raise ValueError(f'tank parameter exchange_every must be an integer >= 1, got {self.exchange_every!r}')
+        self.exchange_every = int(self.exchange_every)
 
     @classmethod
     def from_dict(cls, values: dict) -> 'TankConfig':
@@ -144,7 +152,8 @@ class EnergyTank:
         led.received += received_J
         led.harvested += harvested_J
         level = self.level + received_J - metered_J + harvested_J        # (2.12)
-        sent = self.config.beta * level if level > 0.0 else 0.0           # (2.13), E^- = beta E
+        exchange = (led.samples - 1) % self.config.exchange_every == 0
+        sent = self.config.beta * level if (level > 0.0 and exchange) else 0.0   # (2.13), E^- = beta E
         led.sent += sent
         self.level = level - sent                                         # E(k+1 bar)
         led.min_level = min(led.min_level, self.level)

@@ -183,6 +183,13 @@ class PlantNode(Node):
             return
         self._publish_tick()
 
+    def flush(self, timeout_s: float = 2.0) -> None:
+        """Wait until every subscriber acknowledged what was published (before the process exits)."""
+        from rclpy.duration import Duration
+        pubs = [self.clock_pub] + [p for trio in self.pubs.values() for p in trio] + list(self.object_pubs or ())
+        for pub in pubs:
+            pub.wait_for_all_acked(Duration(seconds=timeout_s))
+
     def stats(self) -> dict:
         wall = (self.wall_end or time.monotonic()) - (self.wall_start or time.monotonic())
         return {'ticks': self.k, 'missed_ticks': self.missed_ticks, 'republished_ticks': self.republished,
@@ -192,6 +199,7 @@ class PlantNode(Node):
 def main(args=None) -> None:
     def finish(node: PlantNode) -> None:
         node.get_logger().info(f'plant stats: {node.stats()}')
+        node.flush()
         node.world.close()
     run_node(PlantNode, args, done=lambda node: node.done, on_exit=finish)
 

@@ -122,6 +122,9 @@ class TransportArmController:
     def step(self, t_ns, q, dq, force, ee, command):
         if ee is None:
             raise ValueError('no end-effector position measured yet')
+        if command.stamp_ns < 0:
+            # nothing from the master yet: hold, do not squeeze or let go on a guess
+            return self.hold(q, dq)
         v, grasp, age = self.desired(t_ns, command)
         f_d = desired_contact_forces(self.normals, grasp, self.object_mass, None, self.gravity)[self.index]
         gravity = self.gravity_torque(q)
