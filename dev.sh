@@ -11,7 +11,7 @@ set -euo pipefail
 cd "$(dirname "$0")"
 ROOT=$(pwd)
 VENV=${COOP_TELEOP_VENV:-$ROOT/.venv}
-DEMO_SCENARIO=${COOP_TELEOP_DEMO:-onedof_case4}
+DEMO_SCENARIO=${COOP_TELEOP_DEMO:-transport_base}
 
 die() { echo "dev.sh: $*" >&2; exit 1; }
 

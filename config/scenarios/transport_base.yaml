@@ -66,8 +66,8 @@ master:                     # simulated haptic master (coop_teleop_master.haptic
     kp: 2000.0
     kd: 100.0
     ki: 4000.0
-    grasp_force_N: 10.0     # what the operator asks for
-    grasp_ramp_s: 2.0
+    grasp_force_N: 10.0     # what the operator asks for, from t = 0 (a step: the grasp starts at 2 N)
+    grasp_ramp_s: 0.0
 channel:
   master_to_slave: {delay_s: 0.05}
   slave_to_master: {delay_s: 0.05}

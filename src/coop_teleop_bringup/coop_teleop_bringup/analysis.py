@@ -211,15 +211,18 @@ def transport_metrics(series: dict, scenario: dict) -> dict:
         min_def.append(float(dn.min()))
         released = released or bool(np.any(dn <= 0.0))
     # object velocity error: plant ground truth against the desired velocity the slaves apply
+    # paired by time stamp: the diagnostics start when the first master command arrives
     t_v, v_o = series['object_velocity']
     d0 = series['arms'][arms[0]]['diag']
     axes = series['arms'][arms[0]]['task_axes']
-    n = min(len(t_v), len(d0['t']))
-    verr = v_o[:n][:, axes] - d0['pdot_o_d'][:n]
-    t = d0['t'][:n]
+    t = d0['t']
+    idx = np.searchsorted(np.round(t_v, 9), np.round(t, 9))
+    ok = (idx < len(t_v)) & (np.abs(t_v[np.minimum(idx, len(t_v) - 1)] - t) < 1e-9)
+    t, idx = t[ok], idx[ok]
+    verr = v_o[idx][:, axes] - d0['pdot_o_d'][ok]
     w_first, w_last = _windows(t)
-    ferr = np.max(np.vstack([f[:n] for f in f_err]), axis=0)      # worst arm at each tick
-    emax = np.max(np.vstack([e[:n] for e in eps_max]), axis=0)
+    ferr = np.max(np.vstack([f[ok] for f in f_err]), axis=0)      # worst arm at each tick
+    emax = np.max(np.vstack([e[ok] for e in eps_max]), axis=0)
     desired_speed = float(np.linalg.norm(d0['pdot_o_d'][w_last], axis=1).mean()) if np.any(w_last) else 0.0
     return {
         'object_velocity_error_rms': {'first_5s': _rms(verr[w_first]), 'last_20s': _rms(verr[w_last])},

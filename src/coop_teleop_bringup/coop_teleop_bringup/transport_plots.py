@@ -50,6 +50,33 @@ def _stamp_index(t_ref: np.ndarray, t: np.ndarray):
     return ia, ib
 
 
+def _window_s(t: np.ndarray) -> float:
+    """Averaging window of the running means: 0.1 s, longer for long runs (1/200 of the run)."""
+    return max(0.1, (float(t[-1] - t[0]) if len(t) > 1 else 0.0) / 200.0)
+
+
+def _running_mean(t: np.ndarray, x: np.ndarray, window_s: float) -> np.ndarray:
+    """Centred running mean of x over window_s (shorter windows at the ends)."""
+    if len(t) < 3:
+        return x
+    dt = float(np.median(np.diff(t))) or 1e-3
+    w = max(1, int(round(window_s / dt)))
+    c = np.concatenate([[0.0], np.cumsum(x)])
+    i = np.arange(len(x))
+    lo = np.clip(i - w // 2, 0, len(x))
+    hi = np.clip(i + w - w // 2, 0, len(x))
+    return (c[hi] - c[lo]) / (hi - lo)
+
+
+def _noisy(ax, t, x, n: int, label: str, log: bool = False) -> None:
+    """A noisy norm: the raw samples faint, their running mean on top (same colour)."""
+    plot = ax.semilogy if log else ax.plot
+    win = _window_s(t)
+    line, = plot(t, np.where(x > 0, x, np.nan) if log else x, _style(n), lw=0.6, alpha=0.35)
+    plot(t, _running_mean(t, x, win), _style(n), lw=1.6, color=line.get_color(),
+         label=f'{label} ({1e3 * win:.0f} ms mean; raw faint)')
+
+
 def _style(i: int) -> str:
     return ARM_STYLES[i % len(ARM_STYLES)]
 
@@ -169,7 +196,7 @@ def plot_errors(path: Path, series: dict, scenario: dict) -> Path:
         ft = d['f_tilde']
         for c, k in enumerate(s['task_axes']):
             a_c.plot(d['t'], ft[:, c], _style(n), lw=0.8, color=f'C{c}', label=fr'{arm}: $\tilde f_{AXIS[k]}$')
-        a_n.plot(d['t'], np.linalg.norm(ft, axis=1), _style(n), lw=0.8, label=fr'{arm}: $|\tilde f|$')
+        _noisy(a_n, d['t'], np.linalg.norm(ft, axis=1), n, fr'{arm}: $|\tilde f|$')
     if any_f:
         a_c.axhline(0.0, color='k', lw=0.6)
         for a in (a_g, a_c, a_n):
@@ -201,11 +228,11 @@ def plot_adaptation(path: Path, series: dict, scenario: dict) -> Path:
             continue
         t = d['t']
         if d['sigma'].shape[1]:
-            a_s.plot(t, np.linalg.norm(d['sigma'], axis=1), _style(n), lw=1, label=f'{arm}')
+            _noisy(a_s, t, np.linalg.norm(d['sigma'], axis=1), n, arm)
             have['sigma'] = True
         eps = np.linalg.norm(d['eps'], axis=1)
         if np.any(eps > 0):
-            a_e.semilogy(t, np.where(eps > 0, eps, np.nan), _style(n), lw=0.8, label=f'{arm}')
+            _noisy(a_e, t, eps, n, arm, log=True)
             have['eps'] = True
         b_true = np.asarray(series['arms'][arm].get('b_true', []), dtype=float)
         if d['b_hat'].shape[1] and b_true.size == d['b_hat'].shape[1]:
@@ -243,9 +270,8 @@ def plot_adaptation(path: Path, series: dict, scenario: dict) -> Path:
 
 
 # ----------------------------------------------------------------------------- (c) energy
-def _master_side(messages, scenario: dict):
-    """(t, penetration [m], f* along the plane normal [N]) from master/state, or None."""
-    ms = analysis.array_series(messages(topics.MASTER_STATE))
+def _master_side(ms: np.ndarray, scenario: dict):
+    """(t, penetration [m], f* along the plane normal [N]) from the master/state rows, or None."""
     if ms.size == 0 or (ms.shape[1] - 1) != 15:       # [t, p, v, f_cmd, f*, f_LC], 3 each
         return None
     mcfg = scenario.get('master') or {}
@@ -287,13 +313,21 @@ def plot_energy(path: Path, series: dict, scenario: dict, messages) -> Path:
         for s, hd in desired.items():
             if hd is not None:
                 a_lvl.axhline(float(hd), color=colors[s], lw=0.8, ls=':', label=f'$H_d$ ({s})')
+    if tm.size and ts.size:
+        # energy sent by one tank and not (yet) received by the other: in flight or lost
+        im, i_s = _stamp_index(tm[:, 0], ts[:, 0])
+        t = tm[im, 0]
+        a_work.plot(t, tm[im, F['sent_J']] - ts[i_s, F['received_J']], ':', color='C2', lw=1.5,
+                    label='channel m->s: sent - received (in flight or lost)')
+        a_work.plot(t, ts[i_s, F['sent_J']] - tm[im, F['received_J']], ':', color='C3', lw=1.5,
+                    label='channel s->m: sent - received (in flight or lost)')
     a_lvl.axhline(0.0, color='k', lw=0.6)
     a_lvl.set_title('tank levels')
     a_lvl.set_ylabel('energy [J]')
     a_cum.set_title('energy packets: cumulative sent and received (SETP)')
     a_cum.set_ylabel('energy [J]')
     a_work.axhline(0.0, color='k', lw=0.6)
-    a_work.set_title('work out of each tank (tank-metered commands, cumulative)')
+    a_work.set_title('work out of each tank (metered, cumulative), channel balance')
     a_work.set_ylabel('energy [J]')
     a_sat.set_title('saturation: command scale, shaded = saturated')
     a_sat.set_ylabel('scale [-] (1 = unchanged)')
@@ -304,7 +338,7 @@ def plot_energy(path: Path, series: dict, scenario: dict, messages) -> Path:
             _no_data(a, 'tank telemetry')
 
     # master side: grasp force f_h (= plane stiffness x penetration) and the reflected force
-    side = _master_side(messages, scenario)
+    side = _master_side(series['master_state'], scenario)
     gf = messages(topics.channel_topic(topics.MASTER_TX, 'grasp_force'))
     rf = messages(topics.channel_topic(topics.MASTER_RX, 'reflected_force'))
     k_plane = float((scenario.get('master') or {}).get('plane_stiffness', 0.0))
@@ -331,7 +365,7 @@ def plot_energy(path: Path, series: dict, scenario: dict, messages) -> Path:
         a_f.legend(fontsize=8, loc='lower right')
     else:
         _no_data(a_f, 'reflected force')
-    a_f.set_title('master: reflected force $f_e$ and force $f^*$ applied to the handle')
+    a_f.set_title('master: reflected force $f_e$ and handle force $f^*$')
     a_f.set_ylabel('force [N]')
     for a in ax.ravel():
         a.set_xlabel('time [s]')

@@ -32,7 +32,7 @@ Two implementation choices go beyond the thesis text and are documented here:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
@@ -212,6 +212,18 @@ class EnergyTank:
         if math.isfinite(cfg.limit):
             f = np.clip(f, -cfg.limit, cfg.limit)
         return f
+
+    # ------------------------------------------------------------------ run-time settings
+    RUNTIME = ('desired_J', 'beta', 'alpha', 'limit')
+
+    def reconfigure(self, dry_run: bool = False, **changes) -> None:
+        """Change E_d, beta, alpha or the limit while running (validated; the level is kept)."""
+        bad = sorted(set(changes) - set(self.RUNTIME))
+        if bad:
+            raise ValueError(f'cannot change {bad} at run time; changeable: {self.RUNTIME}')
+        new = replace(self.config, **{k: float(v) for k, v in changes.items()})   # validates
+        if not dry_run:
+            self.config = new
 
     # ------------------------------------------------------------------ checks
     def balance_error(self) -> float:

@@ -7,6 +7,11 @@ saturates the reflected force (2.15)-(2.17), adds the level-controller damping
 (2.14)/(2.18), publishes the master's motion and desired grasp force towards
 the slaves, and advances the device model.
 
+Run-time parameters (validated; a refused value changes nothing):
+``tank.desired_J``, ``tank.beta``, ``tank.alpha``, ``tank.limit``,
+``velocity_scale``, ``force_scale`` (transport master), ``clutch_ramp_s``.
+Clutch: the std_srvs/SetBool service ``master/clutch`` (false = disengage).
+
 Trigger: in lockstep with a relay the node runs on ``lockstep/relay_done``
 (after the relay delivered everything due now); without a relay, set
 ``trigger_topic`` to ``/clock``.
@@ -19,13 +24,15 @@ from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, UInt8MultiArray
+from std_srvs.srv import SetBool
 
 from coop_teleop_channel.tank_port import EnergyPacketError
 from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, bytes_msg, force_from_msg,
                                       pose_msg, time_ns, twist_msg, wrench_msg)
-from coop_teleop_msgs.node_support import RejectionCounter, declare_scenario_parameters, run_node
+from coop_teleop_msgs.node_support import (RejectionCounter, declare_runtime_parameters,
+                                           declare_scenario_parameters, run_node)
 
 from .master_side import MasterSide
 
@@ -39,6 +46,8 @@ class MasterNode(Node):
         self.side = MasterSide(self.scenario)
         self.rejections = RejectionCounter(self)
         self._last_t = -1
+        declare_runtime_parameters(self, self.side.runtime_parameters(), self.side.set_parameter)
+        self.create_service(SetBool, topics.MASTER_CLUTCH, self._on_clutch)
 
         q, pq = topics.CONTROL_QOS, topics.PUBLISH_QOS
         self.pub_pose = self.create_publisher(PoseStamped, topics.channel_topic(topics.MASTER_TX, 'pose'), pq)
@@ -52,6 +61,13 @@ class MasterNode(Node):
         self.create_subscription(UInt8MultiArray, topics.channel_topic(topics.MASTER_RX, 'energy'),
                                  self._on_energy, q)
         self.create_subscription(Clock, trigger, self._on_tick, topics.CONTROL_QOS)
+
+    def _on_clutch(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        self.side.set_clutch(request.data)
+        response.success = True
+        response.message = 'engaged' if request.data else 'disengaged: slaves hold, re-index freely'
+        self.get_logger().info(f'clutch {response.message}')
+        return response
 
     def _on_reflected(self, msg: WrenchStamped) -> None:
         try:

@@ -37,10 +37,24 @@ class MasterOutput:
 
 
 class MasterSide:
-    def __init__(self, scenario: dict) -> None:
+    """One sample of the master side, with a clutch.
+
+    Clutch: while disengaged the operator can re-index the handle: nothing is
+    reflected to it, the slaves are sent zero velocity and the grasp force
+    they last received (so they hold the object), and the tank keeps running.
+    On re-engaging, the sent velocity and grasp force blend from those held
+    values to the live ones over ``clutch_ramp_s``, so nothing jumps.
+    """
+
+    def __init__(self, scenario: dict, clutch_ramp_s: float = 1.0) -> None:
         self.dt = float(scenario['dt_s'])
         self.model = build_master_model(scenario)
         self.port = TankPort.for_side(scenario, 'master')
+        self.engaged = True
+        self.clutch_ramp_s = float(clutch_ramp_s)
+        self._blend = 1.0                   # 0 -> 1 after re-engaging
+        self._held_grasp = None             # grasp force sent when the clutch opened
+        self._sent_grasp = 0.0
         n = self.model.position.size
         self.f_env = np.zeros(3)            # newest reflected force delivered by the channel
         self._f_star = np.zeros(n)          # saturated reflected force held over the last sample
@@ -56,12 +70,59 @@ class MasterSide:
         metered = tank.meter(self._f_star, dp)              # (2.10)
         harvested = -tank.meter(self._f_lc, dp)             # taken from the operator by the LC
         packet = self.port.tick(t_ns, metered, harvested)   # (2.12), (2.13)
-        f_cmd = model.reflect(self.f_env)                   # transparency layer, e.g. (2.6)/(4.19a)
+        f_cmd = model.reflect(self.f_env) if self.engaged else np.zeros_like(v)   # e.g. (2.6)/(4.19a)
         self._f_star = tank.saturate(f_cmd, v, self.dt)     # (2.15)-(2.17)
         self._f_lc = tank.level_controller(v)               # (2.14)
-        position, velocity, grasp = model.outputs()
+        position, velocity, grasp = self._clutched(*model.outputs())
         state = np.concatenate([p, v, f_cmd, self._f_star, self._f_lc])
         return MasterOutput(packet, position, velocity, grasp, state, self.port.telemetry(t_ns))
+
+    def _clutched(self, position, velocity, grasp):
+        if not self.engaged:
+            return position, np.zeros_like(velocity), self._held_grasp
+        if self._blend < 1.0:
+            self._blend = min(1.0, self._blend + self.dt / max(self.clutch_ramp_s, self.dt))
+            velocity = self._blend * velocity
+            grasp = self._held_grasp + self._blend * (grasp - self._held_grasp)
+        self._sent_grasp = grasp
+        return position, velocity, grasp
+
+    def set_clutch(self, engaged: bool) -> None:
+        """Open (False) or close (True) the clutch; see the class docstring."""
+        engaged = bool(engaged)
+        if engaged == self.engaged:
+            return
+        if not engaged:
+            self._held_grasp = self._sent_grasp
+        else:
+            self._blend = 0.0
+        self.engaged = engaged
+
+    def runtime_parameters(self) -> dict:
+        """Parameters that may change while running, with their current values."""
+        cfg = self.port.tank.config
+        out = {f'tank.{k}': float(getattr(cfg, k)) for k in self.port.tank.RUNTIME}
+        for name in ('velocity_scale', 'force_scale'):
+            if hasattr(self.model, name):
+                out[name] = float(getattr(self.model, name))
+        out['clutch_ramp_s'] = self.clutch_ramp_s
+        return out
+
+    def set_parameter(self, name: str, value, dry_run: bool = False) -> None:
+        """Validate (and unless dry_run apply) one run-time parameter; ValueError says why not."""
+        value = float(value)
+        if name.startswith('tank.'):
+            self.port.tank.reconfigure(dry_run=dry_run, **{name[5:]: value})
+            return
+        if name not in self.runtime_parameters():
+            raise ValueError(f'unknown parameter {name!r}')
+        if not (np.isfinite(value) and value > 0.0):
+            raise ValueError(f'must be a finite number > 0, got {value!r}')
+        if not dry_run:
+            if name == 'clutch_ramp_s':
+                self.clutch_ramp_s = value
+            else:
+                setattr(self.model, name, value)
 
     def advance(self) -> None:
         """Move the device over one sample under tau*_m = tau^_m* + tau_LC  (2.18)."""

@@ -95,3 +95,30 @@ def run_node(factory, args=None, done=None, on_exit=None) -> None:
                 on_exit(node)
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def declare_runtime_parameters(node: Node, values: dict, apply) -> None:
+    """Declare parameters that may change while the graph runs, validated on every set.
+
+    ``values`` maps parameter name -> initial value; ``apply(name, value)``
+    applies one change and raises ValueError (with the reason) to refuse it,
+    in which case nothing of that request is applied.
+    """
+    from rcl_interfaces.msg import SetParametersResult
+    for name, value in values.items():
+        node.declare_parameter(name, value, ParameterDescriptor(description='changeable at run time'))
+
+    def on_set(params):
+        for p in params:
+            if p.name in values:
+                try:
+                    apply(p.name, p.value, dry_run=True)
+                except (TypeError, ValueError) as exc:
+                    return SetParametersResult(successful=False, reason=f'{p.name}: {exc}')
+        for p in params:
+            if p.name in values:
+                apply(p.name, p.value, dry_run=False)
+                node.get_logger().info(f'parameter {p.name} set to {p.value!r}')
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(on_set)

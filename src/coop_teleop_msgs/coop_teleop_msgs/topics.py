@@ -56,6 +56,7 @@ PAYLOAD_TYPES = {'pose': PoseStamped, 'twist': TwistStamped, 'grasp_force': Wren
                  'energy': UInt8MultiArray, 'reflected_force': WrenchStamped}
 
 RELAY_DONE = f'{PREFIX}/lockstep/relay_done'
+MASTER_CLUTCH = f'{PREFIX}/master/clutch'    # std_srvs/SetBool service: false disengages the master
 MASTER_STATE = f'{PREFIX}/master/state'      # [t, p, v, f_cmd, f*, f_LC], each of the port size n
 OBJECT_POSE = f'{PREFIX}/object/pose'
 OBJECT_TWIST = f'{PREFIX}/object/twist'

@@ -7,6 +7,10 @@ the ROS-free controller of :mod:`coop_teleop_slave.arm_control`, and publishes
 the requested torque stamped with the tick: the part the slave tank meters and
 saturates, and the gravity compensation that passes it (Remark 4).
 
+Run-time parameters of the transport controller (validated):
+``gains.K_v``, ``gains.lambda_k``, ``gains.K_d``, ``velocity_scale``,
+``grasp_scale``, ``max_velocity``, ``max_grasp_force_N``.
+
 Bad input (non-finite or mis-sized messages) is rejected and counted; the
 controller keeps the last good value and never publishes a non-finite torque.
 """
@@ -23,7 +27,8 @@ from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_msg, effort_request_msg, force_from_msg, joints_from_msg,
                                       linear_from_twist, position_from_point, position_from_pose, time_ns)
-from coop_teleop_msgs.node_support import RejectionCounter, declare_scenario_parameters, run_node
+from coop_teleop_msgs.node_support import (RejectionCounter, declare_runtime_parameters,
+                                           declare_scenario_parameters, run_node)
 
 from .arm_control import MasterCommand, build_arm_controller
 
@@ -39,6 +44,8 @@ class ArmControllerNode(Node):
         self.controller = build_arm_controller(self.scenario, self.arm)
         self.n = self.controller.n
         self.rejections = RejectionCounter(self)
+        if hasattr(self.controller, 'runtime_parameters'):
+            declare_runtime_parameters(self, self.controller.runtime_parameters(), self.controller.set_parameter)
         self.command = MasterCommand()
         self._force = (-1, np.zeros(3))        # (stamp, f_i) of the newest good reading
         self._ee = (-1, None)                   # (stamp, p_i)

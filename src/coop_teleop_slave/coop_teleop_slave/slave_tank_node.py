@@ -9,6 +9,9 @@ compensation after the saturation (Remark 4: an empty tank leaves the arms
 holding their pose), and publishes the approved commands. It is also the slave
 side's sender of the reflected force f_e towards the master.
 
+Run-time parameters (validated): ``tank.desired_J``, ``tank.beta``,
+``tank.alpha``, ``tank.limit``.
+
 Order of publication within a tick: energy packet and reflected force first,
 approved commands last, so that in lockstep the relay has the slave side's
 messages of tick k before the plant moves on to k + 1.
@@ -27,7 +30,8 @@ from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, bytes_msg, effort_request_from_msg,
                                       force_from_msg, joints_from_msg, time_ns, wrench_msg)
-from coop_teleop_msgs.node_support import RejectionCounter, declare_scenario_parameters, run_node
+from coop_teleop_msgs.node_support import (RejectionCounter, declare_runtime_parameters,
+                                           declare_scenario_parameters, run_node)
 
 from .slave_side import SlaveTankSide
 
@@ -40,6 +44,10 @@ class SlaveTankNode(Node):
         self.side = SlaveTankSide(self.scenario)
         self.arms = self.side.arms
         self.rejections = RejectionCounter(self)
+        tank = self.side.port.tank
+        declare_runtime_parameters(
+            self, {f'tank.{k}': float(getattr(tank.config, k)) for k in tank.RUNTIME},
+            lambda name, value, dry_run=False: tank.reconfigure(dry_run=dry_run, **{name[5:]: value}))
         self._states: dict[int, dict] = {}      # tick -> arm -> (q, qdot)
         self._requests: dict[int, dict] = {}    # tick -> arm -> 2 x n request
         self._force = {a: np.zeros(3) for a, _ in self.arms}

@@ -139,6 +139,44 @@ class TransportArmController:
                              'not the torque-controlled plant')
         return out.tau - gravity, gravity, diag
 
+    # ------------------------------------------------------------------ run-time settings
+    SCALARS = ('velocity_scale', 'grasp_scale', 'max_velocity', 'max_grasp_force_N')
+    GAINS = ('K_v', 'lambda_k', 'K_d')
+
+    def runtime_parameters(self) -> dict:
+        out = {name: float(getattr(self, name if name != 'max_grasp_force_N' else 'max_grasp'))
+               for name in self.SCALARS}
+        c = self.ctrl
+        out['gains.K_v'] = float(c.K_v[0, 0])
+        out['gains.lambda_k'] = float(c.lambda_k)
+        if c.dyn is not None:
+            out['gains.K_d'] = float(c.K_d[0, 0])
+        return out
+
+    def set_parameter(self, name: str, value, dry_run: bool = False) -> None:
+        """Validate (and unless dry_run apply) one run-time parameter; ValueError says why not."""
+        value = float(value)
+        if name not in self.runtime_parameters():
+            raise ValueError(f'unknown parameter {name!r}')
+        if not np.isfinite(value) or value < 0.0 or (value == 0.0 and name != 'max_velocity'):
+            raise ValueError(f'must be a finite number > 0, got {value!r}')
+        if dry_run:
+            return
+        c = self.ctrl
+        if name == 'gains.K_v':                   # (3.19); lambda_l of (3.27) follows K_v = lambda_l lambda_k
+            c.K_v = value * np.eye(c.m)
+            c.Lambda_l = c.K_v / c.lambda_k
+        elif name == 'gains.lambda_k':            # (3.20)
+            c.lambda_k = value
+            c._filter_decay = float(np.exp(-value * c.dt))
+            c.Lambda_l = c.K_v / value
+        elif name == 'gains.K_d':                 # (3.40)
+            c.K_d = value * np.eye(c.n)
+        elif name == 'max_grasp_force_N':
+            self.max_grasp = value
+        else:
+            setattr(self, name, value)
+
     def hold(self, q, dq):
         """Safe request when this tick's inputs cannot be used: damping plus gravity compensation."""
         return -self.hold_damping * np.asarray(dq, dtype=float), self.gravity_torque(q), None

@@ -1,0 +1,127 @@
+"""The single-master/two-slave transport (thesis 4.1.4) through the real node graph.
+
+Shortened runs in one process on sim time: the graph equals the ROS-free loop,
+the grasp holds and settles, the energy balance holds, the clutch and the
+run-time parameters work through ROS (a service and the parameter services).
+The full 80 s figures are in the README and the issue notes.
+"""
+
+import numpy as np
+import pytest
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import SetBool
+
+from coop_teleop_bringup.floor import run_floor
+from coop_teleop_bringup.runner import run
+from coop_teleop_description.scenario import load_scenario
+from coop_teleop_msgs import topics
+from coop_teleop_msgs.convert import time_ns
+
+DESIRED_SPEED = 0.1 * np.pi / 16
+
+
+def csv(path):
+    return np.loadtxt(path, delimiter=',', skiprows=1, ndmin=2)
+
+
+def test_graph_in_one_process_equals_the_ros_free_loop(tmp_path):
+    overrides = ['duration_s=1.0']
+    run('transport_base', tmp_path, overrides, progress=False, plots=False, bag=False)
+    floor = run_floor(load_scenario('transport_base', overrides))
+    for side in ('master', 'slave'):
+        np.testing.assert_array_equal(csv(tmp_path / f'timeseries/tank_{side}.csv'), floor[f'tank_{side}'])
+    for arm in ('right', 'left'):
+        np.testing.assert_array_equal(csv(tmp_path / f'timeseries/arm_{arm}_joints.csv'), floor['joints'][arm])
+
+
+@pytest.fixture(scope='module')
+def short_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp('transport')
+    summary = run('transport_base', out, ['duration_s=8'], progress=False, plots=True, bag=True)
+    return out, summary
+
+
+def test_short_transport_keeps_the_grasp_and_the_energy_balance(short_run):
+    out, s = short_run
+    m, p = s['metrics'], s['passivity']
+    assert not m['contact_released'] and m['min_contact_deformation_m'] > 0.0
+    assert p['max_created_J'] <= 1e-9
+    assert min(p['min_tank_level_J'].values()) >= 0.0
+    assert p['energy_received_J']['slave'] <= p['energy_sent_J']['master'] + 1e-12
+    assert s['plant']['missed_ticks'] == 0
+    for key in ('object_velocity_error_rms', 'grasp_force_error_rms', 'prediction_error_max'):
+        assert set(m[key]) == {'first_5s', 'last_20s'}
+
+
+def test_short_transport_settles(short_run):
+    """After 6 s: force and velocity errors near the noise floor (0.1 N sensor noise)."""
+    out, s = short_run
+    for arm in ('right', 'left'):
+        d = csv(out / f'timeseries/arm_{arm}_diagnostics.csv')
+        t = d[:, 0]
+        late = t >= 6.0
+        f_tilde = np.linalg.norm(d[:, 6:8], axis=1)           # blocks: sigma 3, eps 2, f_tilde 2, f_tilde_f 2, ...
+        assert np.sqrt(np.mean(f_tilde[late] ** 2)) < 1.0     # 10 % of the 10 N grasp
+        assert f_tilde[t <= 1.0].max() > 3 * np.sqrt(np.mean(f_tilde[late] ** 2))   # there was a transient
+    assert s['metrics']['object_velocity_error_rms']['last_20s'] < 0.25 * DESIRED_SPEED
+
+
+class Operator(Node):
+    """Works the clutch and the run-time parameters through ROS at given sim times."""
+
+    def __init__(self, context):
+        super().__init__('test_operator', context=context)
+        self.clutch = self.create_client(SetBool, topics.MASTER_CLUTCH)
+        self.master_params = AsyncParameterClient(self, 'master')
+        self.arm_params = AsyncParameterClient(self, 'arm_controller_right')
+        self.results = {}
+        self.create_subscription(Clock, topics.CLOCK, self.on_clock, topics.CONTROL_QOS)
+        self.done = set()
+
+    def once(self, key, t, now, fn):
+        if now >= t and key not in self.done:
+            self.done.add(key)
+            self.results[key] = fn()
+
+    def on_clock(self, msg):
+        now = time_ns(msg.clock) * 1e-9
+        self.once('open', 1.0, now, lambda: self.clutch.call_async(SetBool.Request(data=False)))
+        self.once('close', 2.5, now, lambda: self.clutch.call_async(SetBool.Request(data=True)))
+        self.once('bad_beta', 0.5, now, lambda: self.master_params.set_parameters(
+            [Parameter('tank.beta', Parameter.Type.DOUBLE, 2.0)]))
+        self.once('good_ed', 0.5, now, lambda: self.master_params.set_parameters(
+            [Parameter('tank.desired_J', Parameter.Type.DOUBLE, 1.5)]))
+        self.once('bad_kv', 0.5, now, lambda: self.arm_params.set_parameters(
+            [Parameter('gains.K_v', Parameter.Type.DOUBLE, -1.0)]))
+
+
+def test_clutch_holds_the_slaves_and_re_engages_without_a_jump_and_parameters_are_validated(tmp_path):
+    ops = []
+
+    def extra(context):
+        ops.append(Operator(context))
+        return ops
+
+    summary = run('transport_base', tmp_path, ['duration_s=4'], progress=False, plots=False, bag=False,
+                  extra_nodes=extra)
+    op = ops[0]
+    for key in ('open', 'close', 'bad_beta', 'good_ed', 'bad_kv'):
+        assert op.results[key].done(), key
+    assert op.results['open'].result().success and op.results['close'].result().success
+    assert not op.results['bad_beta'].result().results[0].successful
+    assert op.results['good_ed'].result().results[0].successful
+    assert not op.results['bad_kv'].result().results[0].successful
+    tank = csv(tmp_path / 'timeseries/tank_master.csv')
+    assert tank.shape[0] == 4000                                  # the tank kept running every tick
+    d = csv(tmp_path / 'timeseries/arm_right_diagnostics.csv')
+    t, v_d, f_d = d[:, 0], d[:, 10:12], d[:, 12:14]               # pdot_o_d and f_d blocks
+    held = (t > 1.1) & (t < 2.5)                                  # after the 50 ms of delay
+    assert np.abs(v_d[held]).max() == 0.0                         # slaves told to hold still
+    assert np.ptp(f_d[held, 0]) < 1e-9                            # and to keep squeezing as before
+    steps = np.abs(np.diff(v_d, axis=0)).max(axis=1)
+    assert steps[t[1:] > 2.5].max() < 1e-4                        # re-engaging blends in: no jump
+    assert not summary['metrics']['contact_released']
+    assert summary['passivity']['max_created_J'] <= 1e-9
