@@ -28,9 +28,15 @@ def main(argv: list[str] | None = None) -> int:
     p_plot.add_argument('--scenario', help="scenario YAML (default: 'scenario_file' of summary.json beside the bag)")
     p_plot.add_argument('--out', help="folder for the PNGs (default: the bag's parent folder)")
 
+    p_h = sub.add_parser('harness', help='run a chapter 3 scenario in the ROS-free closed-loop harness')
+    p_h.add_argument('scenario', help='harness scenario YAML (e.g. harness_dynamic)')
+    p_h.add_argument('--out', help='results folder (default runs/<scenario>-<time>)')
+
     args = parser.parse_args(argv)
     if args.command == 'plot':
         return _plot(args)
+    if args.command == 'harness':
+        return _harness(args)
     if args.command == 'run':
         from coop_teleop_description.scenario import ScenarioError
         from .runner import run
@@ -46,6 +52,23 @@ def main(argv: list[str] | None = None) -> int:
                                                   'passivity', 'metrics') if k in summary}, indent=2))
         return 0
     return 1
+
+
+def _harness(args) -> int:
+    from datetime import datetime
+    from pathlib import Path
+    from coop_teleop_description.scenario import ScenarioError
+    from .harness import run_harness
+    out = Path(args.out) if args.out else Path('runs') / (
+        f'{Path(args.scenario).stem}-{datetime.now().strftime("%Y%m%d-%H%M%S")}')
+    try:
+        summary = run_harness(args.scenario, out)
+    except (ScenarioError, ValueError, FileNotFoundError) as exc:
+        print(f'coop-teleop: {exc}', file=sys.stderr)
+        return 2
+    print(f'results: {out}')
+    print(json.dumps(summary, indent=2, default=float))
+    return 0
 
 
 def _plot(args) -> int:
