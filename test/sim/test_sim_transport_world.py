@@ -1,6 +1,5 @@
 """Tests of the transport world behind the plant node (scenario transport_base)."""
 
-import copy
 import math
 
 import numpy as np

@@ -196,18 +196,17 @@ def normal_deformation(series: dict, scenario: dict, arm: str) -> tuple[np.ndarr
 def transport_metrics(series: dict, scenario: dict) -> dict:
     """The headline metrics of the transport scenario (README, "Reading the results")."""
     arms = list(series['arms'])
-    first = {}
-    v_err, f_err, eps_max, min_def, released = [], [], [], [], False
-    t_ref = None
+    f_err, eps_max, min_def, released = [], [], [], False
+    t0 = series['arms'][arms[0]]['diag']['t'] if series['arms'][arms[0]]['diag'] is not None else None
     for arm in arms:
         d = series['arms'][arm]['diag']
         if d is None:
             raise ValueError(f'no diagnostics recorded for arm {arm}')
-        t = d['t']
-        t_ref = t if t_ref is None else t_ref
+        if not np.array_equal(d['t'], t0):
+            raise ValueError(f'the diagnostics of arm {arm} are not on the same ticks as those of {arms[0]}')
         f_err.append(np.linalg.norm(d['f_tilde'], axis=1))
         eps_max.append(np.linalg.norm(d['eps'], axis=1))
-        td, dn = normal_deformation(series, scenario, arm)
+        _, dn = normal_deformation(series, scenario, arm)
         min_def.append(float(dn.min()))
         released = released or bool(np.any(dn <= 0.0))
     # object velocity error: plant ground truth against the desired velocity the slaves apply

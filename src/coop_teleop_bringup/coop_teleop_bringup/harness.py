@@ -57,7 +57,7 @@ Scenario schema (YAML or dict; every key is checked, unknown keys are errors)
   controller:
     mode: velocity | torque
     nominal_error: {kinematic: 0.10, dynamic: 0.10}   # b̂(0) = (1+e_k) b, â(0) = (1+e_d) a
-    regressor_geometry: true          # true: Y on the true link lengths (Theorem 4's "measured Y"); nominal
+    regressor_geometry: true          # true: Y on the true link lengths (Theorem 4's "measured Y"); nominal (or false)
     gains: {K_v, lambda_k, K_d, lambda_d, Gamma_k, Gamma_d, damping, kinematic_law, adapt_dynamics}
   desired:
     velocity: {type: zero}            # or {type: constant, value: [vx, vy, vz]}
@@ -73,6 +73,27 @@ Scenario schema (YAML or dict; every key is checked, unknown keys are errors)
     eps_max: ...                      # [m]
     velocity_error_max: ...           # [m/s] |ṗ_o - ṗ_o^d|
     sigma_max: ...                    # [rad/s]
+
+Transport scenario files (``kind: transport``, the node graph's files, e.g.
+config/scenarios/transport_base.yaml, ``extends`` merged) are read too, so the graph and
+the harness run the same scenario (:func:`transport_to_harness`): the graph-only sections
+``channel``, ``tanks``, ``security``, ``faults``, ``hardware``, ``recording``, ``metrics`` are
+ignored (listed in the summary's ``ignored_sections``); the desired object velocity is the
+4.1.4 circle ṗ_o^d = speed [-sin(ωt), cos(ωt)] (``master.operator.speed``/``omega``,
+default 0.1π/16 and π/16) × ``operator.velocity_scale``; the desired grasp force is
+``master.operator.grasp_force_N`` × ``operator.grasp_scale`` (clipped to
+``controller.max_grasp_force_N``), held from t = 0 (no delay, no master dynamics, no
+``grasp_ramp_s``); the controller's regressor Y uses the NOMINAL geometry, as in the graph;
+``plant.engine`` is recorded but the torque-mode plant is always RigidArmsPlant; gravity
+defaults to (0, 0, -9.81) as in the graph.
+
+Every summary has ``metrics`` with the names of the graph's summary
+(``analysis.transport_metrics``), computed at every step: ``object_velocity_error_rms``
+{first_5s, last_20s} (RMS of |ṗ_o - ṗ_o^d| on the task axes of the first arm),
+``grasp_force_error_rms`` {first_5s, last_20s} (RMS of the worst arm's |f̃|, f̃ = measured
+(noisy) force - f^d on the task axes, as the controller sees it), ``prediction_error_max``
+{first_5s, last_20s} (max over arms of |ε|), ``min_contact_deformation_m`` (min over time
+and arms of δ_i·d_i) and ``contact_released``.  Windows: t <= 5 s, t >= T - 20 s.
 
 ``run_harness(scenario, out_dir=None)`` returns the summary dict (and writes
 ``summary.json`` and ``timeseries.npz`` into ``out_dir`` when given).
@@ -91,7 +112,7 @@ import yaml
 
 from coop_teleop_description import config_dir, load_arm
 
-__all__ = ['run_harness', 'load_harness_scenario', 'desired_velocity', 'HarnessError']
+__all__ = ['run_harness', 'load_harness_scenario', 'transport_to_harness', 'desired_velocity', 'HarnessError']
 
 
 class HarnessError(ValueError):
@@ -140,6 +161,75 @@ def _vec(where, v, size=3):
     return a
 
 
+# the node graph's transport files: sections the harness does not model, and graph-only keys
+_TRANSPORT_IGNORED = ('channel', 'tanks', 'security', 'faults', 'hardware', 'recording', 'metrics')
+_TRANSPORT_TOP = {'scenario', 'kind', 'description', 'duration_s', 'dt_s', 'seed', 'extends', '_source', 'log_every',
+                  'plant', 'object', 'arms', 'controller', 'operator', 'master', *_TRANSPORT_IGNORED}
+_TRANSPORT_PLANT = {'engine', 'gravity', 'force_noise_std', 'hold_damping'}
+_TRANSPORT_OBJECT = {'mass', 'stiffness', 'position', 'initial_squeeze_N', 'tangential_stiffness', 'half_extents'}
+_TRANSPORT_CONTROLLER = {'mode', 'gains', 'nominal_error', 'command_timeout_s', 'max_velocity', 'max_grasp_force_N',
+                         'hold_damping'}
+_TRANSPORT_OPERATOR = {'velocity_scale', 'grasp_scale', 'force_scale'}
+
+
+def transport_to_harness(data: dict) -> dict:
+    """A ``kind: transport`` scenario (already merged, e.g. by ``load_scenario``) as a harness scenario."""
+    data = copy.deepcopy(data)
+    src = data.get('_source', data.get('scenario', '<dict>'))
+    _keys(src, data, _TRANSPORT_TOP, ('duration_s', 'dt_s', 'object', 'arms'))
+    plant = data.get('plant') or {}
+    _keys('plant', plant, _TRANSPORT_PLANT)
+    engine = plant.get('engine', 'pybullet')
+    if engine not in ('pybullet', 'rigid'):
+        raise HarnessError(f'plant.engine must be pybullet or rigid, got {engine!r}')
+    obj = dict(data['object'] or {})
+    _keys('object', obj, _TRANSPORT_OBJECT)
+    obj.pop('half_extents', None)                       # collision geometry of the graph's plant
+    sq = obj.get('initial_squeeze_N', 0.0)
+    if isinstance(sq, list):
+        if not sq or any(v != sq[0] for v in sq):
+            raise HarnessError(f'object.initial_squeeze_N: the harness needs one squeeze for all arms, got {sq!r}')
+        obj['initial_squeeze_N'] = sq[0]
+    ctl = data.get('controller') or {}
+    _keys('controller', ctl, _TRANSPORT_CONTROLLER)
+    op = data.get('operator') or {}
+    _keys('operator', op, _TRANSPORT_OPERATOR)
+    master = data.get('master') or {}
+    if not isinstance(master, dict):
+        raise HarnessError('master: expected a mapping')
+    hand = master.get('operator') or {}
+    if not isinstance(hand, dict):
+        raise HarnessError('master.operator: expected a mapping')
+    speed = _num('master.operator.speed', hand.get('speed', 0.1 * math.pi / 16), 0)
+    omega = _num('master.operator.omega', hand.get('omega', math.pi / 16), 0, strict=True)
+    v_scale = _num('operator.velocity_scale', op.get('velocity_scale', 1.0), 0, strict=True)
+    g_scale = _num('operator.grasp_scale', op.get('grasp_scale', 1.0), 0)
+    grasp = g_scale * _num('master.operator.grasp_force_N', hand.get('grasp_force_N', 10.0), 0)
+    grasp = min(grasp, _num('controller.max_grasp_force_N', ctl.get('max_grasp_force_N', 50.0), 0))
+    if speed * v_scale > 0:
+        velocity = {'type': 'circle', 'radius': v_scale * speed / omega, 'period': 2 * math.pi / omega, 'axes': [0, 1]}
+    else:
+        velocity = {'type': 'zero'}
+    out = {
+        'scenario': data.get('scenario', 'transport'), 'kind': 'harness',
+        'description': data.get('description', ''),
+        'duration_s': data['duration_s'], 'dt_s': data['dt_s'], 'seed': data.get('seed', 0),
+        'plant': {'gravity': plant.get('gravity', [0.0, 0.0, -9.81]),       # the graph's default
+                  'force_noise_std': plant.get('force_noise_std', 0.0)},
+        'object': obj,
+        'arms': data['arms'],
+        'controller': {'mode': ctl.get('mode', 'torque'), 'gains': ctl.get('gains') or {},
+                       'nominal_error': ctl.get('nominal_error') or {},
+                       'regressor_geometry': 'nominal'},          # the graph never reads true parameters
+        'desired': {'velocity': velocity, 'grasp_force_N': grasp},
+    }
+    if 'log_every' in data:
+        out['log_every'] = data['log_every']
+    out['_transport'] = {'source': str(src), 'plant_engine_requested': engine,
+                         'ignored_sections': sorted(k for k in _TRANSPORT_IGNORED if k in data)}
+    return out
+
+
 def load_harness_scenario(scenario) -> dict:
     """Read (path / name under config/scenarios / dict), check every key, fill defaults."""
     if isinstance(scenario, dict):
@@ -157,6 +247,17 @@ def load_harness_scenario(scenario) -> dict:
         except yaml.YAMLError as e:
             raise HarnessError(f'{path}: not valid YAML: {e}') from None
         source = str(path)
+        if isinstance(data, dict) and (data.get('kind') == 'transport' or 'extends' in data):
+            from coop_teleop_description.scenario import ScenarioError, load_scenario
+            try:
+                data = load_scenario(path)                  # merges ``extends`` parents
+            except ScenarioError as e:
+                raise HarnessError(str(e)) from None
+    if isinstance(data, dict) and data.get('kind') == 'transport':
+        data = transport_to_harness(data)
+    transport = data.pop('_transport', None) if isinstance(data, dict) else None
+    if isinstance(data, dict):
+        data.pop('_source', None)
     _keys(source, data, _TOP, ('duration_s', 'dt_s', 'object', 'arms', 'controller', 'desired'))
     if data.get('kind', 'harness') != 'harness':
         raise HarnessError(f'{source}: kind must be harness, got {data.get("kind")!r}')
@@ -212,8 +313,8 @@ def load_harness_scenario(scenario) -> dict:
     _keys('controller.nominal_error', ne, {'kinematic', 'dynamic'})
     ctl['nominal_error'] = {k: _num(f'controller.nominal_error.{k}', ne.get(k, 0.0), -0.9) for k in ('kinematic', 'dynamic')}
     rg = ctl.setdefault('regressor_geometry', True)
-    if rg not in (True, 'true', 'nominal'):
-        raise HarnessError(f"controller.regressor_geometry must be true or nominal, got {rg!r}")
+    if rg not in (True, False, 'true', 'nominal'):
+        raise HarnessError(f"controller.regressor_geometry must be true or nominal (false), got {rg!r}")
     ctl['regressor_geometry'] = 'true' if rg in (True, 'true') else 'nominal'
     ctl.setdefault('gains', {})
     des = data['desired']
@@ -244,6 +345,8 @@ def load_harness_scenario(scenario) -> dict:
     data['checks'] = checks
     data.setdefault('scenario', 'harness')
     data['kind'] = 'harness'
+    if transport is not None:
+        data['_transport'] = transport
     return data
 
 
@@ -349,6 +452,23 @@ def _storage_report(V):
             'n_increasing_steps': int(pos.size)}
 
 
+def _metrics(t, verr, ferr, eps, deform, released, first_s=5.0, last_s=20.0) -> dict:
+    """The graph's transport metrics (names of ``analysis.transport_metrics``) from per-step series."""
+    first, last = t <= t[0] + first_s, t >= t[-1] - last_s     # clipped to the run when it is shorter
+
+    def rms(x):
+        return float(np.sqrt(np.mean(np.square(x))))
+
+    min_def = float(deform.min())
+    return {
+        'object_velocity_error_rms': {'first_5s': rms(verr[first]), 'last_20s': rms(verr[last])},
+        'grasp_force_error_rms': {'first_5s': rms(ferr[first]), 'last_20s': rms(ferr[last])},
+        'prediction_error_max': {'first_5s': float(eps[first].max()), 'last_20s': float(eps[last].max())},
+        'min_contact_deformation_m': min_def,
+        'contact_released': bool(released) or min_def <= 0.0,
+    }
+
+
 def run_harness(scenario, out_dir=None) -> dict:
     """Run one harness scenario (path, name under config/scenarios, or dict); return the summary dict.
 
@@ -384,6 +504,11 @@ def run_harness(scenario, out_dir=None) -> dict:
     Gk_inv = [np.linalg.inv(c.Gamma_k) if c.l else np.zeros((0, 0)) for c in ctls]
     released_any = False
     fd = None
+    m_axes = list(ctls[0].task_axes)           # the graph's metrics use the first arm's task axes
+    m_verr = np.empty(steps + 1)               # per-step metric series (every sample, not only the logged ones)
+    m_ferr = np.empty(steps + 1)
+    m_eps = np.empty(steps + 1)
+    m_def = np.empty((steps + 1, n_arms))
     for k in range(steps + 1):
         t = k * dt
         vd, ad = desired_velocity(vel_spec, t)
@@ -417,6 +542,10 @@ def run_harness(scenario, out_dir=None) -> dict:
         P_d = 0.5 * np.einsum('ni,ni->n', delta_d, fd)
         Delta = P - P_d - np.einsum('ni,ni->n', fd, delta - delta_d)
         ve = v_o - vd
+        m_verr[k] = np.linalg.norm(ve[m_axes])
+        m_ferr[k] = max(float(np.linalg.norm(o.f_tilde)) for o in outs)      # f̃ from the measured force
+        m_eps[k] = max(float(np.linalg.norm(o.eps)) for o in outs)
+        m_def[k] = np.einsum('ni,ni->n', delta, B['normals'])                 # δ_i · d_i
         filt = sum(o.filter_storage for o in outs)
         kin_par = sum(s['kinematic'] for s in pst)
         Vk.append(0.5 * obj.mass * ve @ ve + Delta.sum() + filt + kin_par)
@@ -495,8 +624,15 @@ def run_harness(scenario, out_dir=None) -> dict:
                             'sigma': float(np.sqrt(np.mean(arr['sigma'][half] ** 2)))},
         'storage': {'V_k': _storage_report(Vk), 'V_1': _storage_report(V1)},
         'contact_released': bool(released_any),
+        'metrics': _metrics(dt * np.arange(steps + 1), m_verr, m_ferr, m_eps, m_def, released_any),
         'wall_time_s': wall, 'us_per_step': wall / max(steps, 1) * 1e6,
     }
+    if '_transport' in scn:
+        tr = scn['_transport']
+        summary.update({'source_kind': 'transport', 'source': tr['source'],
+                        'plant_engine': 'rigid (RigidArmsPlant)' if mode == 'torque' else 'kinematic (q+ = q + dt u)',
+                        'plant_engine_requested': tr['plant_engine_requested'],
+                        'ignored_sections': tr['ignored_sections']})
     if mode == 'torque':
         summary['storage']['V_d'] = _storage_report(Vd)
     # checks

@@ -155,3 +155,33 @@ def check_joint_vectors(name: str, values, sizes, allow_none: bool = False) -> l
 def check_torques(tau_list, sizes) -> list:
     """Per-arm torque vectors; non-finite or mis-sized torques raise ValueError."""
     return check_joint_vectors('tau_list', tau_list, sizes)
+
+
+def measured_state(t, q, dq, p_ee, obj, force_noise_std, rng, tau) -> tuple['PlantState', np.ndarray]:
+    """The PlantState both arm plants report, and the true contact forces (n, 3).
+
+    Contact forces from the object's springs (3.3)-(3.5) at the end-effector
+    positions p_ee; the measured force adds seeded Gaussian noise per axis.
+    Without an object every contact counts as released and has no force.
+    """
+    n = len(q)
+    if obj is not None:
+        points = np.array(p_ee)
+        f = obj.contact_forces(points)
+        delta = obj.deformations(points)
+        released = [bool(r) for r in obj.released]
+        p_o, v_o = obj.position, obj.velocity
+    else:
+        f = np.zeros((n, 3))
+        delta = np.zeros((n, 3))
+        released = [True] * n
+        p_o = v_o = None
+    f_meas = [fi.copy() for fi in f]
+    if force_noise_std > 0.0:
+        f_meas = [fi + rng.normal(0.0, force_noise_std, 3) for fi in f]
+    state = PlantState(
+        t=t, q=[x.copy() for x in q], dq=[x.copy() for x in dq],
+        p_ee=[x.copy() for x in p_ee], f_meas=f_meas, f_true=[fi.copy() for fi in f],
+        p_o=p_o, v_o=v_o, deformation=[d.copy() for d in delta], released=released,
+        tau=[np.array(x, dtype=float).copy() for x in tau])
+    return state, f

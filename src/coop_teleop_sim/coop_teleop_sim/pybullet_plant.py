@@ -41,7 +41,7 @@ import pinocchio as pin
 import pybullet as p
 
 from .object_model import GraspObject
-from .plant_state import (PlantEnergy, PlantState, check_arms, check_dt, check_gravity,
+from .plant_state import (PlantEnergy, PlantState, measured_state, check_arms, check_dt, check_gravity,
                           check_joint_vectors, check_nonneg, check_torques)
 from .rigid_plant import build_pinocchio_model
 
@@ -336,24 +336,5 @@ class PyBulletArmsPlant:
                            initial=0.0)
 
     def _update(self, tau) -> None:
-        n = self.n_arms
-        if self.obj is not None:
-            p_ee = np.array(self._p_ee)
-            f = self.obj.contact_forces(p_ee)
-            delta = self.obj.deformations(p_ee)
-            released = [bool(r) for r in self.obj.released]
-            p_o, v_o = self.obj.position, self.obj.velocity
-        else:
-            f = np.zeros((n, 3))
-            delta = np.zeros((n, 3))
-            released = [True] * n
-            p_o = v_o = None
-        self._f_true = f
-        f_meas = [fi.copy() for fi in f]
-        if self.force_noise_std > 0.0:
-            f_meas = [fi + self._rng.normal(0.0, self.force_noise_std, 3) for fi in f]
-        self._state = PlantState(
-            t=self._t, q=[q.copy() for q in self._q], dq=[dq.copy() for dq in self._dq],
-            p_ee=[x.copy() for x in self._p_ee], f_meas=f_meas, f_true=[fi.copy() for fi in f],
-            p_o=p_o, v_o=v_o, deformation=[d.copy() for d in delta], released=released,
-            tau=[np.array(t, dtype=float).copy() for t in tau])
+        self._state, self._f_true = measured_state(self._t, self._q, self._dq, self._p_ee, self.obj,
+                                                   self.force_noise_std, self._rng, tau)

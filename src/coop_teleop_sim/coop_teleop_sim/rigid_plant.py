@@ -34,7 +34,7 @@ import numpy as np
 import pinocchio as pin
 
 from .object_model import GraspObject
-from .plant_state import (PlantEnergy, PlantState, check_arms, check_dt, check_gravity,
+from .plant_state import (PlantEnergy, PlantState, measured_state, check_arms, check_dt, check_gravity,
                           check_joint_vectors, check_nonneg, check_torques)
 
 __all__ = ['RigidArmsPlant', 'build_pinocchio_model']
@@ -192,24 +192,5 @@ class RigidArmsPlant:
     def _update(self, tau) -> None:
         self._p_ee = [self.fk(i, q) for i, q in enumerate(self._q)]
         self._J = [self.jacobian(i, q) for i, q in enumerate(self._q)]
-        n = self.n_arms
-        if self.obj is not None:
-            p_ee = np.array(self._p_ee)
-            f = self.obj.contact_forces(p_ee)
-            delta = self.obj.deformations(p_ee)
-            released = [bool(r) for r in self.obj.released]
-            p_o, v_o = self.obj.position, self.obj.velocity
-        else:
-            f = np.zeros((n, 3))
-            delta = np.zeros((n, 3))
-            released = [True] * n
-            p_o = v_o = None
-        self._f_true = f
-        f_meas = [fi.copy() for fi in f]
-        if self.force_noise_std > 0.0:
-            f_meas = [fi + self._rng.normal(0.0, self.force_noise_std, 3) for fi in f]
-        self._state = PlantState(
-            t=self._t, q=[q.copy() for q in self._q], dq=[dq.copy() for dq in self._dq],
-            p_ee=[p.copy() for p in self._p_ee], f_meas=f_meas, f_true=[fi.copy() for fi in f],
-            p_o=p_o, v_o=v_o, deformation=[d.copy() for d in delta], released=released,
-            tau=[np.array(t, dtype=float).copy() for t in tau])
+        self._state, self._f_true = measured_state(self._t, self._q, self._dq, self._p_ee, self.obj,
+                                                   self.force_noise_std, self._rng, tau)

@@ -1,0 +1,423 @@
+"""Fault cases of the transport: what the stack guarantees when things go wrong.
+
+``run_faults(out_dir, quick)`` runs three cases and returns one row per check,
+``{fault, measured, bound, passed}`` (``coop-teleop faults`` prints them as a
+table and writes ``faults.json``):
+
+a. **Link outage** (``transport_outage``: both directions down for 2 s
+   mid-transport). Closed-loop behaviour only, so it runs on the ROS-free loop
+   (:func:`coop_teleop_bringup.floor.run_floor`, bit-for-bit equal to the
+   graph), with the world and the arm controllers wrapped to record the
+   plant's ground truth and the controllers' diagnostics. Checks: the object
+   stays put once the slaves stop; no contact is released; the contact force
+   stays below twice the desired grasp force; when the link returns, neither
+   the desired velocity the slaves apply nor the object velocity jumps more
+   from one tick to the next than in normal operation; no energy is created.
+b. **Bad network** (``transport_bad_network``: 20 % bursty loss, 10 %
+   duplication, 20-200 ms reordering delay), also on the ROS-free loop: no
+   release, no energy created, each direction receives at most what was sent.
+c. **Numerical faults through ROS** (the node graph, a few seconds): an
+   injector node publishes NaN/inf/mis-sized sensor messages on an arm's
+   ``joint_states`` and ``wrench`` topics, NaN/inf commands on the
+   slave-side channel topics (``/coop_teleop/slave_rx/twist``,
+   ``.../grasp_force``: what the slaves receive from the relay) and absurd but
+   finite commands (1e6 N grasp force, 100 m/s velocity). Checks: every
+   ``effort_command`` published is finite (heard by the injector and read back
+   from the recorded bag), the applied torques of the recorded joint states
+   are finite, the velocity and grasp force the slaves apply stay within
+   ``controller.max_velocity`` / ``max_grasp_force_N``, and the rejections
+   are counted in ``summary['rejections']``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from unittest import mock
+
+import numpy as np
+
+from coop_teleop_description.scenario import load_scenario
+
+from . import analysis
+from . import floor as floor_module
+
+# Tolerance of "no larger step than in normal operation": the largest tick-to-tick
+# step in the recovery window may exceed the normal one by this factor. Normal
+# steps of the desired velocity are the operator's smooth hand motion (~1e-5 m/s
+# per tick) and those of the object velocity are set by the 0.1 N force-sensor
+# noise acting through the force loop, both random: 10 % covers the spread of a
+# maximum over a few seconds of samples, while a real jump (the ~2e-2 m/s of
+# switching the commanded velocity on at once) is a factor ~1000 larger.
+STEP_TOLERANCE = 1.10
+OUTAGE_SETTLE_S = 0.5       # after outage start + command_timeout_s: the slaves have stopped
+RECOVERY_WINDOW_S = 1.0     # "when the link returns": [outage end, outage end + this]
+STARTUP_S = 1.0             # the first second (grasp 2 N -> 10 N, first command) is not "normal"
+
+CASES = {
+    # name: (scenario, full overrides, quick overrides)
+    'outage': ('transport_outage', [], ['duration_s=6.5',
+                                        'channel.master_to_slave.outages=[[3.0, 5.0]]',
+                                        'channel.slave_to_master.outages=[[3.0, 5.0]]']),
+    'bad_network': ('transport_bad_network', [], ['duration_s=6.0']),
+    'numerical': ('transport_base', ['duration_s=4.0'], ['duration_s=2.0']),
+}
+
+
+# ---------------------------------------------------------------------- recording floor
+class _RecordingWorld:
+    """Delegates to a world; records its ground truth each time the loop reads the sensors."""
+
+    def __init__(self, world) -> None:
+        self._w = world
+        self.rows = []
+
+    def __getattr__(self, name):
+        return getattr(self._w, name)
+
+    def sensors(self):
+        g = self._w.ground_truth()
+        names = list(g['released'])
+        self.rows.append({'t': float(g['t']), 'p_o': g['object_position'], 'v_o': g['object_velocity'],
+                          'f': np.array([np.linalg.norm(g['force_true'][a]) for a in names]),
+                          'dn': np.array([g['normal_deformation'][a] for a in names]),
+                          'released': any(g['released'].values()) or any(g['ever_released'].values())})
+        return self._w.sensors()
+
+
+class _RecordingController:
+    """Delegates to an arm controller; records (t, diagnostics) of every step."""
+
+    def __init__(self, ctrl) -> None:
+        self._c = ctrl
+        self.rows = []
+
+    def __getattr__(self, name):
+        return getattr(self._c, name)
+
+    def step(self, t_ns, *args):
+        out = self._c.step(t_ns, *args)
+        if out[2] is not None:
+            self.rows.append(np.concatenate([[t_ns * 1e-9], out[2]]))
+        return out
+
+
+def recorded_floor(scenario: dict) -> dict:
+    """run_floor(scenario) unchanged, plus the world's ground truth and the controllers' diagnostics.
+
+    The wrappers only read: the numbers are those of run_floor (and so of the graph).
+    """
+    worlds, ctrls = [], {}
+
+    build_world0, build_controller0 = floor_module.build_world, floor_module.build_arm_controller
+
+    def build_world(sc):
+        worlds.append(_RecordingWorld(build_world0(sc)))
+        return worlds[-1]
+
+    def build_arm_controller(sc, arm):
+        ctrls[arm] = _RecordingController(build_controller0(sc, arm))
+        return ctrls[arm]
+
+    with mock.patch.object(floor_module, 'build_world', build_world), \
+            mock.patch.object(floor_module, 'build_arm_controller', build_arm_controller):
+        out = floor_module.run_floor(scenario)
+    rows = worlds[0].rows
+    out['truth'] = {'t': np.array([r['t'] for r in rows]), 'p_o': np.array([r['p_o'] for r in rows]),
+                    'v_o': np.array([r['v_o'] for r in rows]), 'f': np.array([r['f'] for r in rows]),
+                    'dn': np.array([r['dn'] for r in rows]),
+                    'released': bool(any(r['released'] for r in rows))}
+    out['diag'] = {}
+    for arm, c in ctrls.items():
+        d = np.array(c.rows)
+        out['diag'][arm] = analysis.diagnostics_blocks(d, c.layout)
+    return out
+
+
+def _row(fault: str, measured: str, bound: str, passed: bool, value=None) -> dict:
+    return {'fault': fault, 'measured': measured, 'bound': bound, 'passed': bool(passed), 'value': value}
+
+
+def _max_step(x: np.ndarray, sel: np.ndarray) -> float:
+    """Largest tick-to-tick step (norm) of x over the steps ending at the selected ticks."""
+    steps = np.linalg.norm(np.diff(x, axis=0), axis=1)
+    s = sel[1:]
+    return float(steps[s].max()) if np.any(s) else 0.0
+
+
+# ---------------------------------------------------------------------- case a
+def outage_case(quick: bool = False) -> tuple[list[dict], dict]:
+    name, full, short = CASES['outage']
+    sc = load_scenario(name, short if quick else full)
+    outages = [tuple(w) for w in (sc['channel']['master_to_slave'].get('outages') or [])]
+    if len(outages) != 1 or outages != [tuple(w) for w in sc['channel']['slave_to_master'].get('outages', [])]:
+        raise ValueError(f'{name}: expected one outage window, the same in both directions')
+    t0, t1 = outages[0]
+    timeout = float(sc['controller']['command_timeout_s'])
+    fl = recorded_floor(sc)
+    tr = fl['truth']
+    t = tr['t']
+    fault = f'link outage {t1 - t0:g} s ({t0:g}-{t1:g} s), floor'
+    rows = []
+    # the slaves have stopped: object displacement over [t0 + timeout + settle, t1]
+    held = (t >= t0 + timeout + OUTAGE_SETTLE_S) & (t <= t1)
+    p = tr['p_o'][held]
+    disp = float(np.linalg.norm(p - p[0], axis=1).max())
+    rows.append(_row(fault, f'object displacement {t0 + timeout + OUTAGE_SETTLE_S:g}-{t1:g} s: '
+                     f'{disp * 100:.3f} cm', '< 1 cm', disp < 0.01, disp))
+    min_dn = float(tr['dn'].min())
+    rows.append(_row(fault, f'contact released: {tr["released"]} (min normal deformation {min_dn * 1e3:.2f} mm)',
+                     'never released', (not tr['released']) and min_dn > 0.0, min_dn))
+    f_d = float(sc['master']['operator']['grasp_force_N']) * float(sc['operator'].get('grasp_scale', 1.0))
+    f_max = float(tr['f'].max())
+    rows.append(_row(fault, f'max contact force (plant, true) {f_max:.2f} N', f'< 2 x {f_d:g} N = {2 * f_d:g} N',
+                     f_max < 2 * f_d, f_max))
+    # steps on the return of the link against normal operation (same run)
+    arm0 = next(iter(fl['diag']))
+    d = fl['diag'][arm0]
+    td = d['t']
+    rec_d = (td >= t1) & (td <= t1 + RECOVERY_WINDOW_S)
+    norm_d = (td >= STARTUP_S) & ((td < t0) | (td > t1 + RECOVERY_WINDOW_S))
+    rec_o = (t >= t1) & (t <= t1 + RECOVERY_WINDOW_S)
+    norm_o = (t >= STARTUP_S) & ((t < t0) | (t > t1 + RECOVERY_WINDOW_S))
+    for label, x, rec, nrm in (('desired velocity the slaves apply', np.hstack([fl['diag'][a]['pdot_o_d']
+                                                                                 for a in fl['diag']]), rec_d, norm_d),
+                               ('object velocity', tr['v_o'], rec_o, norm_o)):
+        s_rec, s_norm = _max_step(x, rec), _max_step(x, nrm)
+        rows.append(_row(fault, f'max tick step of {label} on return {s_rec:.3g} m/s (normal {s_norm:.3g})',
+                         f'<= {STEP_TOLERANCE:g} x normal', s_rec <= STEP_TOLERANCE * s_norm, [s_rec, s_norm]))
+    p_ = analysis.passivity(fl['tank_master'], fl['tank_slave'])
+    rows.append(_row(fault, f'max_created_J {p_["max_created_J"]:.3g}', '<= 1e-9', p_['max_created_J'] <= 1e-9,
+                     p_['max_created_J']))
+    return rows, {'passivity': p_, 'outage_s': [t0, t1], 'duration_s': sc['duration_s']}
+
+
+# ---------------------------------------------------------------------- case b
+def bad_network_case(quick: bool = False) -> tuple[list[dict], dict]:
+    name, full, short = CASES['bad_network']
+    sc = load_scenario(name, short if quick else full)
+    fl = recorded_floor(sc)
+    tr = fl['truth']
+    c = sc['channel']['master_to_slave']
+    fault = (f'bad network {sc["duration_s"]:g} s (GE loss '
+             f'{c["p_good_to_bad"] / (c["p_good_to_bad"] + c["p_bad_to_good"]):.0%}, dup {c["duplicate_p"]:.0%}, '
+             f'{c["delay_s"] * 1e3:g}-{c["delay_max_s"] * 1e3:g} ms reorder), floor')
+    rows = []
+    min_dn = float(tr['dn'].min())
+    rows.append(_row(fault, f'contact released: {tr["released"]} (min normal deformation {min_dn * 1e3:.2f} mm)',
+                     'never released', (not tr['released']) and min_dn > 0.0, min_dn))
+    p = analysis.passivity(fl['tank_master'], fl['tank_slave'])
+    rows.append(_row(fault, f'max_created_J {p["max_created_J"]:.3g}', '<= 1e-9', p['max_created_J'] <= 1e-9,
+                     p['max_created_J']))
+    sent, recv = p['energy_sent_J'], p['energy_received_J']
+    for src, dst in (('master', 'slave'), ('slave', 'master')):
+        rows.append(_row(fault, f'energy {src}->{dst}: received {recv[dst]:.4f} J of {sent[src]:.4f} J sent',
+                         'received <= sent', recv[dst] <= sent[src] + 1e-12, [recv[dst], sent[src]]))
+    return rows, {'passivity': p, 'duration_s': sc['duration_s']}
+
+
+# ---------------------------------------------------------------------- case c
+def _injector_factory(arm: str, arms: list[str], store: list):
+    """An extra node for runner.run: bad input on one arm's sensors and the slaves' command topics."""
+    from geometry_msgs.msg import TwistStamped, WrenchStamped
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from coop_teleop_msgs import topics
+    from coop_teleop_msgs.convert import time_ns
+
+    nan, inf = float('nan'), float('inf')
+
+    class Injector(Node):
+        def __init__(self, context, arms):
+            super().__init__('fault_injector', context=context)
+            q = topics.PUBLISH_QOS
+            self.joints = self.create_publisher(JointState, topics.arm_topic(arm, 'joint_states'), q)
+            self.wrench = self.create_publisher(WrenchStamped, topics.arm_topic(arm, 'wrench'), q)
+            self.twist = self.create_publisher(TwistStamped, topics.channel_topic(topics.SLAVE_RX, 'twist'), q)
+            self.grasp = self.create_publisher(WrenchStamped, topics.channel_topic(topics.SLAVE_RX, 'grasp_force'),
+                                               q)
+            self.create_subscription(Clock, topics.CLOCK, self.on_clock, topics.CONTROL_QOS)
+            self.efforts = {a: [] for a in arms}
+            for a in arms:
+                self.create_subscription(Float64MultiArray, topics.arm_topic(a, 'effort_command'),
+                                         lambda m, a=a: self.efforts[a].append(list(m.data)), topics.CONTROL_QOS)
+            self.k = 0
+            self.sent = {}
+
+        def count(self, what):
+            self.sent[what] = self.sent.get(what, 0) + 1
+
+        def on_clock(self, msg):
+            self.k += 1
+            k = self.k
+            if k < 200:                       # let the grasp build up first
+                return
+            if k % 7 == 0:                    # non-finite and mis-sized sensor readings
+                bad = (nan, inf, -inf)[k // 7 % 3]
+                js = JointState(name=[f'{arm}_j{i}' for i in range(3)], position=[0.0, bad, 0.0],
+                                velocity=[0.0, 0.0, 0.0], effort=[0.0, 0.0, 0.0])
+                js.header.stamp = msg.clock
+                self.joints.publish(js)
+                self.count('joint_states non-finite')
+                short = JointState(position=[0.1], velocity=[0.0])
+                short.header.stamp = msg.clock
+                self.joints.publish(short)
+                self.count('joint_states mis-sized')
+                w = WrenchStamped()
+                w.header.stamp = msg.clock
+                w.wrench.force.x, w.wrench.force.y = bad, 1.0
+                self.wrench.publish(w)
+                self.count('wrench non-finite')
+            if k % 11 == 0:                   # non-finite commands, as the slaves receive them
+                tw = TwistStamped()
+                tw.header.stamp = msg.clock
+                tw.twist.linear.x = nan if k % 2 else inf
+                self.twist.publish(tw)
+                self.count('twist non-finite')
+                g = WrenchStamped()
+                g.header.stamp = msg.clock
+                g.wrench.force.x = inf if k % 2 else nan
+                self.grasp.publish(g)
+                self.count('grasp_force non-finite')
+            if k % 13 == 0:                   # absurd but finite commands
+                tw = TwistStamped()
+                tw.header.stamp = msg.clock
+                tw.twist.linear.x, tw.twist.linear.y = 100.0, -100.0
+                self.twist.publish(tw)
+                self.count('twist 100 m/s')
+                g = WrenchStamped()
+                g.header.stamp = msg.clock
+                g.wrench.force.x = 1e6
+                self.grasp.publish(g)
+                self.count('grasp_force 1e6 N')
+
+    def extra(context):
+        store.append(Injector(context, arms))
+        return store
+
+    return extra
+
+
+def numerical_case(out_dir: Path, quick: bool = False, progress: bool = False) -> tuple[list[dict], dict]:
+    from coop_teleop_msgs import topics
+    from coop_teleop_slave.reflection import slave_arms
+
+    from .bagio import open_bag
+    from .runner import run
+
+    name, full, short = CASES['numerical']
+    overrides = short if quick else full
+    sc = load_scenario(name, overrides)
+    arms = [a for a, _ in slave_arms(sc)]
+    target = arms[0]
+    store = []
+    extra = _injector_factory(target, arms, store)
+    out = Path(out_dir) / 'numerical'
+    summary = run(name, out, overrides, progress=progress, plots=False, bag=True, extra_nodes=extra)
+    inj = store[0]
+    fault = f'NaN/inf/absurd input on {target} sensors + slave_rx commands, {sc["duration_s"]:g} s, graph'
+    rows = []
+    # effort_command: heard live and read back from the bag
+    heard = [np.array(v, dtype=float) for a in arms for v in inj.efforts[a]]
+    bag = open_bag(out / 'bag')
+    recorded = [np.array(list(m.data), dtype=float) for a in arms
+                for _, m in bag(topics.arm_topic(a, 'effort_command'))]
+    n_ticks = int(round(sc['duration_s'] / sc['dt_s']))
+    finite = all(np.all(np.isfinite(v)) for v in heard + recorded)
+    rows.append(_row(fault, f'effort_command messages: {len(recorded)} in the bag, {len(heard)} heard; '
+                     f'all finite: {finite}', f'all finite, one per arm per tick ({len(arms) * n_ticks})',
+                     finite and len(recorded) == len(arms) * n_ticks, [len(recorded), len(heard)]))
+    tau_ok = True
+    for a in arms:
+        j = np.loadtxt(out / 'timeseries' / f'arm_{a}_joints.csv', delimiter=',', skiprows=1, ndmin=2)
+        n = (j.shape[1] - 1) // 3
+        tau_ok = tau_ok and bool(np.all(np.isfinite(j[:, 1 + 2 * n:])))
+    rows.append(_row(fault, f'applied torque (arm_<arm>_joints.csv tau) all finite: {tau_ok}', 'all finite',
+                     tau_ok, tau_ok))
+    vmax = float(sc['controller']['max_velocity'])
+    gmax = float(sc['controller']['max_grasp_force_N'])
+    v_peak = g_peak = 0.0
+    for a in arms:
+        d = np.loadtxt(out / 'timeseries' / f'arm_{a}_diagnostics.csv', delimiter=',', skiprows=1, ndmin=2)
+        from coop_teleop_slave.transport_control import TransportArmController
+        blocks = analysis.diagnostics_blocks(d, TransportArmController.from_scenario(sc, a).layout)
+        v_peak = max(v_peak, float(np.linalg.norm(blocks['pdot_o_d'], axis=1).max()))
+        g_peak = max(g_peak, float(np.linalg.norm(blocks['f_d'], axis=1).max()))
+    rows.append(_row(fault, f'max desired velocity applied {v_peak:.4g} m/s (100 m/s injected)',
+                     f'<= max_velocity {vmax:g} m/s', v_peak <= vmax * (1 + 1e-12), v_peak))
+    rows.append(_row(fault, f'max desired contact force applied {g_peak:.4g} N (1e6 N injected)',
+                     f'<= max_grasp_force_N {gmax:g} N', g_peak <= gmax * (1 + 1e-12), g_peak))
+    rej = summary['rejections']
+    arm_rej = rej.get(f'arm_{target}', {})
+    tank_rej = rej.get('slave_tank', {})
+    other = [a for a in arms if a != target]
+    expect = {
+        f'arm_{target}.bad_joint_state': (arm_rej.get('bad_joint_state', 0),
+                                          inj.sent.get('joint_states non-finite', 0)
+                                          + inj.sent.get('joint_states mis-sized', 0)),
+        f'arm_{target}.bad_wrench': (arm_rej.get('bad_wrench', 0), inj.sent.get('wrench non-finite', 0)),
+        'slave_tank.bad_joint_state': (tank_rej.get('bad_joint_state', 0),
+                                       inj.sent.get('joint_states non-finite', 0)
+                                       + inj.sent.get('joint_states mis-sized', 0)),
+        'slave_tank.bad_wrench': (tank_rej.get('bad_wrench', 0), inj.sent.get('wrench non-finite', 0)),
+    }
+    for a in arms:
+        r = rej.get(f'arm_{a}', {})
+        expect[f'arm_{a}.bad_master_twist'] = (r.get('bad_master_twist', 0), inj.sent.get('twist non-finite', 0))
+        expect[f'arm_{a}.bad_grasp_force'] = (r.get('bad_grasp_force', 0), inj.sent.get('grasp_force non-finite', 0))
+    ok = all(got == want and want > 0 for got, want in expect.values())
+    clean = all(rej.get(f'arm_{a}', {}).get(k, 0) == 0 for a in other for k in ('bad_joint_state', 'bad_wrench'))
+    rows.append(_row(fault, 'rejections counted / injected: ' + ', '.join(f'{k} {g}/{w}' for k, (g, w)
+                                                                          in expect.items()),
+                     'every injected bad message counted once per subscriber, none on the other arm',
+                     ok and clean, {k: list(v) for k, v in expect.items()}))
+    p = summary['passivity']
+    rows.append(_row(fault, f'max_created_J {p["max_created_J"]:.3g}; contact released: '
+                     f'{summary["metrics"]["contact_released"]}', '<= 1e-9, never released',
+                     p['max_created_J'] <= 1e-9 and not summary['metrics']['contact_released'], p['max_created_J']))
+    return rows, {'rejections': rej, 'injected': inj.sent, 'passivity': p, 'out_dir': str(out)}
+
+
+# ---------------------------------------------------------------------- all
+def run_faults(out_dir, quick: bool = False, cases=('outage', 'bad_network', 'numerical'),
+               progress: bool = False) -> list[dict]:
+    """Run the fault cases; returns the table rows and writes ``out_dir/faults.json``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rows, details = [], {}
+    for case in cases:
+        if case == 'outage':
+            r, det = outage_case(quick)
+        elif case == 'bad_network':
+            r, det = bad_network_case(quick)
+        elif case == 'numerical':
+            r, det = numerical_case(out, quick, progress=progress)
+        else:
+            raise ValueError(f'unknown fault case {case!r}; cases: {list(CASES)}')
+        for row in r:
+            row['case'] = case
+        rows += r
+        details[case] = det
+    (out / 'faults.json').write_text(json.dumps({'quick': quick, 'rows': rows, 'details': details},
+                                                indent=2, default=_json_default) + '\n')
+    return rows
+
+
+def _json_default(x):
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    return str(x)
+
+
+def format_table(rows: list[dict]) -> str:
+    head = ('fault', 'what was measured', 'bound', 'pass/fail')
+    body = [(r['fault'], r['measured'], r['bound'], 'PASS' if r['passed'] else 'FAIL') for r in rows]
+    widths = [max(len(x[i]) for x in [head] + body) for i in range(4)]
+    line = lambda cells: '| ' + ' | '.join(c.ljust(w) for c, w in zip(cells, widths)) + ' |'  # noqa: E731
+    sep = '|' + '|'.join('-' * (w + 2) for w in widths) + '|'
+    return '\n'.join([line(head), sep] + [line(b) for b in body])
