@@ -49,6 +49,7 @@ controller:                 # per-arm adaptive cascade controller (Table 3.2 + 3
     Gamma_d: 100.0          # Table 4.2
     kinematic_law: composite
   command_timeout_s: 0.5    # no master command for this long (lost link): desired velocity -> 0
+  resume_ramp_s: 2.0        # when commands come again, the velocity blends back in over this time
   max_velocity: 0.2         # bound on the commanded object speed [m/s] (the slaves never trust the wire)
   max_grasp_force_N: 40.0   # bound on the commanded grasp force
   hold_damping: 5.0         # joint damping of the hold request when inputs are unusable [N m s/rad]
@@ -75,8 +76,12 @@ tanks:
   enabled: true
   # H_d, beta, alpha of Table 4.2; SETP every 10 samples (100 Hz) so that with 50 ms of
   # delay 5 % of the energy is in flight instead of half of it (see TankConfig.exchange_every)
-  master: {initial_J: 5.0, desired_J: 2.0, beta: 0.01, alpha: 20.0, limit: 20.0, exchange_every: 10}
+  # SETP pauses (0 J heartbeats only) while the other tank has been silent for 0.25 s: during an
+  # outage the energy stays in the tanks instead of being sent into the dead link
+  master: {initial_J: 5.0, desired_J: 2.0, beta: 0.01, alpha: 20.0, limit: 20.0, exchange_every: 10,
+           peer_timeout_s: 0.25}
   # the slave tank starts at its desired level too (the thesis gives only the master's 5 J):
   # an empty slave tank would leave the arms torque-free until energy arrives, and the
   # preloaded grasp would open in that time
-  slave:  {initial_J: 2.0, desired_J: 2.0, beta: 0.01, limit: 50.0, exchange_every: 10}   # limit [N m]
+  slave:  {initial_J: 2.0, desired_J: 2.0, beta: 0.01, limit: 50.0, exchange_every: 10,   # limit [N m]
+           peer_timeout_s: 0.25}

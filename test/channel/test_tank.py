@@ -135,3 +135,23 @@ def test_non_finite_inputs_are_rejected_and_change_nothing():
     with pytest.raises(ValueError):
         tank.saturate(np.array([math.inf]))
     assert tank.level == 1.0 and tank.balance_error() == 0.0
+
+
+def test_setp_pauses_while_the_peer_is_silent_and_resumes_when_it_is_heard():
+    """An outage must not drain the tanks: only 0 J heartbeats go out while nothing comes back."""
+    from coop_teleop_channel.tank_port import TankPort
+    from coop_teleop_msgs.energy_codec import EnergySender, decode
+    port = TankPort(TankConfig(initial_J=3.0, desired_J=1.0, beta=0.01, peer_timeout_s=0.05), 1, 2)
+    sent = []
+    for k in range(200):                                   # 200 ms, 1 ms ticks, peer silent
+        pkt = port.tick(k * 1_000_000, 0.0)
+        sent.append(decode(pkt).energy_j if pkt else None)
+    energy = [e for e in sent if e]
+    assert len(energy) == 51                               # ticks 0..50 send, then it pauses
+    assert port.tank.level > 3.0 * 0.99 ** 51 - 1e-12      # and keeps the rest
+    assert sent[-1] == 0.0                                 # a heartbeat, not energy
+    peer = EnergySender(2)
+    port.receive(peer.pack(0.0, 200_000_000))              # the peer's heartbeat arrives
+    pkt = port.tick(200_000_000, 0.0)
+    assert decode(pkt).energy_j > 0.0                      # SETP resumes
+    assert abs(port.tank.balance_error()) < 1e-12

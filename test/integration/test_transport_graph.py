@@ -66,7 +66,12 @@ def test_short_transport_settles(short_run):
         f_tilde = np.linalg.norm(d[:, 6:8], axis=1)           # blocks: sigma 3, eps 2, f_tilde 2, f_tilde_f 2, ...
         assert np.sqrt(np.mean(f_tilde[late] ** 2)) < 1.0     # 10 % of the 10 N grasp
         assert f_tilde[t <= 1.0].max() > 3 * np.sqrt(np.mean(f_tilde[late] ** 2))   # there was a transient
-    assert s['metrics']['object_velocity_error_rms']['last_20s'] < 0.25 * DESIRED_SPEED
+    obj = csv(out / 'timeseries/object.csv')
+    d = csv(out / 'timeseries/arm_right_diagnostics.csv')
+    late = d[:, 0] >= 6.0
+    rows = np.searchsorted(np.round(obj[:, 0], 9), np.round(d[late, 0], 9))
+    v_err = obj[rows][:, 4:6] - d[late, 10:12]                     # plant truth - desired (pdot_o_d block)
+    assert np.sqrt(np.mean(np.sum(v_err ** 2, axis=1))) < 0.1 * DESIRED_SPEED
 
 
 class Operator(Node):

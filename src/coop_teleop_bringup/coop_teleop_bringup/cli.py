@@ -32,7 +32,13 @@ def main(argv: list[str] | None = None) -> int:
     p_h.add_argument('scenario', help='harness scenario YAML (e.g. harness_dynamic)')
     p_h.add_argument('--out', help='results folder (default runs/<scenario>-<time>)')
 
+    p_f = sub.add_parser('faults', help='run the fault cases (outage, bad network, numerical) and print the table')
+    p_f.add_argument('--out', help='results folder (default runs/faults-<time>)')
+    p_f.add_argument('--quick', action='store_true', help='shortened durations (as the tests use)')
+
     args = parser.parse_args(argv)
+    if args.command == 'faults':
+        return _faults(args)
     if args.command == 'plot':
         return _plot(args)
     if args.command == 'harness':
@@ -88,6 +94,22 @@ def _plot(args) -> int:
     for path in paths:
         print(path)
     return 0
+
+
+def _faults(args) -> int:
+    from datetime import datetime
+    from pathlib import Path
+    from coop_teleop_description.scenario import ScenarioError
+    from .faults import format_table, run_faults
+    out = Path(args.out) if args.out else Path('runs') / f'faults-{datetime.now().strftime("%Y%m%d-%H%M%S")}'
+    try:
+        rows = run_faults(out, quick=args.quick, progress=True)
+    except ScenarioError as exc:
+        print(f'coop-teleop: {exc}', file=sys.stderr)
+        return 2
+    print(format_table(rows))
+    print(f'results: {out / "faults.json"}')
+    return 0 if all(r['passed'] for r in rows) else 1
 
 
 if __name__ == '__main__':

@@ -15,6 +15,7 @@ import time
 import numpy as np
 
 from coop_teleop_channel.relay_node import links_from_scenario
+from coop_teleop_channel.tank_port import EnergyPacketError
 from coop_teleop_master.master_side import MasterSide
 from coop_teleop_sim.world import build_world
 from coop_teleop_slave.arm_control import MasterCommand, build_arm_controller
@@ -34,6 +35,14 @@ def run_floor(scenario: dict) -> dict:
     rec = {'tank_master': [], 'tank_slave': [], 'master_state': [],
            'joints': {a: [] for a in controllers}, 'commands': {a: [] for a in controllers}}
     m2s, s2m = links['master_to_slave'], links['slave_to_master']
+    rejected: dict[str, int] = {}
+
+    def receive(port, data) -> None:                        # as the nodes: a bad packet is counted
+        try:
+            port.receive(data)
+        except EnergyPacketError as exc:
+            rejected[f'energy_{exc.reason}'] = rejected.get(f'energy_{exc.reason}', 0) + 1
+
     cost = {'master': 0.0, 'controllers': 0.0, 'tank': 0.0, 'plant': 0.0, 'links': 0.0}
     wall0 = time.perf_counter()
     try:
@@ -42,7 +51,7 @@ def run_floor(scenario: dict) -> dict:
             c0 = time.perf_counter()
             for name, value, stamp in m2s.poll(t):          # relay, master -> slave
                 if name == 'energy':
-                    tank.port.receive(value)
+                    receive(tank.port, value)
                 elif name == 'pose':
                     command.position, command.stamp_ns = value, stamp
                 elif name == 'twist':
@@ -51,7 +60,7 @@ def run_floor(scenario: dict) -> dict:
                     command.grasp_force = value
             for name, value, _ in s2m.poll(t):              # relay, slave -> master
                 if name == 'energy':
-                    master.port.receive(value)
+                    receive(master.port, value)
                 else:
                     master.f_env = value
             c1 = time.perf_counter()
@@ -69,7 +78,11 @@ def run_floor(scenario: dict) -> dict:
             requests, q, dq, forces = {}, {}, {}, {}
             for a, ctrl in controllers.items():             # arm controller nodes
                 r = readings[a]
-                metered, gravity, _ = ctrl.step(t, r.q, r.dq, r.force, r.ee_position, command)
+                try:
+                    metered, gravity, _ = ctrl.step(t, r.q, r.dq, r.force, r.ee_position, command)
+                except ValueError:                           # as the node: count, hold
+                    rejected['controller_input'] = rejected.get('controller_input', 0) + 1
+                    metered, gravity, _ = ctrl.hold(r.q, r.dq)
                 requests[a] = np.vstack([metered, gravity])
                 q[a], dq[a], forces[a] = r.q, r.dq, r.force
                 rec['joints'][a].append(np.concatenate([[t * 1e-9], r.q, r.dq, r.effort]))
@@ -96,6 +109,6 @@ def run_floor(scenario: dict) -> dict:
            'master_state': np.array(rec['master_state']),
            'joints': {a: np.array(v) for a, v in rec['joints'].items()},
            'commands': {a: np.array(v) for a, v in rec['commands'].items()},
-           'wall_time_s': wall, 'ticks': n_ticks,
+           'wall_time_s': wall, 'ticks': n_ticks, 'rejected': rejected,
            'cost_per_tick_us': {k: v / n_ticks * 1e6 for k, v in cost.items()}}
     return out

@@ -111,6 +111,7 @@ import numpy as np
 import yaml
 
 from coop_teleop_description import config_dir, load_arm
+from coop_teleop_slave.transport_control import CONTROLLER_KEYS, OPERATOR_KEYS
 
 __all__ = ['run_harness', 'load_harness_scenario', 'transport_to_harness', 'desired_velocity', 'HarnessError']
 
@@ -167,9 +168,8 @@ _TRANSPORT_TOP = {'scenario', 'kind', 'description', 'duration_s', 'dt_s', 'seed
                   'plant', 'object', 'arms', 'controller', 'operator', 'master', *_TRANSPORT_IGNORED}
 _TRANSPORT_PLANT = {'engine', 'gravity', 'force_noise_std', 'hold_damping'}
 _TRANSPORT_OBJECT = {'mass', 'stiffness', 'position', 'initial_squeeze_N', 'tangential_stiffness', 'half_extents'}
-_TRANSPORT_CONTROLLER = {'mode', 'gains', 'nominal_error', 'command_timeout_s', 'max_velocity', 'max_grasp_force_N',
-                         'hold_damping'}
-_TRANSPORT_OPERATOR = {'velocity_scale', 'grasp_scale', 'force_scale'}
+_TRANSPORT_CONTROLLER = CONTROLLER_KEYS        # the keys the graph's arm controller reads
+_TRANSPORT_OPERATOR = OPERATOR_KEYS
 
 
 def transport_to_harness(data: dict) -> dict:

@@ -303,6 +303,10 @@ def _write_csvs(folder: Path, recorder: Recorder, arms: list[str]) -> None:
         n = (ms.shape[1] - 1) // 5
         header = ['t'] + [f'{g}{i}' for g in ('p', 'v', 'f_cmd', 'f_sat', 'f_lc') for i in range(n)]
         save('master_state', header, ms)
+    t, p = analysis.vector_series(recorder.messages(topics.OBJECT_POSE), 'position')
+    t_v, v = analysis.vector_series(recorder.messages(topics.OBJECT_TWIST), 'linear')
+    if t.size and t.size == t_v.size:
+        save('object', ['t', 'x', 'y', 'z', 'vx', 'vy', 'vz'], np.column_stack([t, p, v]))
     for arm in arms:
         t, q, dq, eff = analysis.joint_series(recorder.messages(topics.arm_topic(arm, 'joint_states')))
         if t.size:

@@ -51,6 +51,9 @@ class TankConfig:
     exchange_every: SETP sends every this many samples (1 = every sample). The fraction beta is
                  per exchange; with a delay of D samples about beta D / exchange_every of the
                  energy is in flight, so a slow exchange keeps more of it in the tanks.
+    peer_timeout_s: SETP pauses while nothing has been heard from the other tank for this long
+                 (0 = never pause). Sending into a dead link only loses energy (safe, but it
+                 empties both tanks within seconds); holding it back is safe too and keeps it.
     """
 
     initial_J: float = 0.0
@@ -61,9 +64,10 @@ class TankConfig:
     enabled: bool = True
     budget_fraction: float = 0.5
     exchange_every: int = 1
+    peer_timeout_s: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ('initial_J', 'desired_J', 'beta', 'alpha', 'limit', 'budget_fraction'):
+        for name in ('initial_J', 'desired_J', 'beta', 'alpha', 'limit', 'budget_fraction', 'peer_timeout_s'):
             value = float(getattr(self, name))
             if math.isnan(value) or value < 0.0:
                 raise ValueError(f'tank parameter {name} must be >= 0, got {value!r}')
@@ -131,12 +135,13 @@ class EnergyTank:
         return float(c @ d)
 
     # ------------------------------------------------------------------ exchange
-    def exchange(self, received_J: float, metered_J: float, harvested_J: float = 0.0) -> float:
+    def exchange(self, received_J: float, metered_J: float, harvested_J: float = 0.0,
+                 peer_alive: bool = True) -> float:
         """One sample of (2.12) and (2.13); returns E_j^-(k), the energy to send.
 
         E_j(k) = E_j(k bar) + E_j^+(k) - Delta E_j(k) (+ level-controller harvest),
         E_j^-(k) = beta E_j(k) (SETP, Remark 1) when E_j(k) > 0, and
-        E_j(k+1 bar) = E_j(k) - E_j^-(k).
+        E_j(k+1 bar) = E_j(k) - E_j^-(k). Nothing is sent while ``peer_alive`` is False.
         """
         for name, value in (('received_J', received_J), ('metered_J', metered_J),
                             ('harvested_J', harvested_J)):
@@ -152,7 +157,7 @@ class EnergyTank:
         led.received += received_J
         led.harvested += harvested_J
         level = self.level + received_J - metered_J + harvested_J        # (2.12)
-        exchange = (led.samples - 1) % self.config.exchange_every == 0
+        exchange = peer_alive and (led.samples - 1) % self.config.exchange_every == 0
         sent = self.config.beta * level if (level > 0.0 and exchange) else 0.0   # (2.13), E^- = beta E
         led.sent += sent
         self.level = level - sent                                         # E(k+1 bar)

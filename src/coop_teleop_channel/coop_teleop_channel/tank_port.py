@@ -75,6 +75,8 @@ class TankPort:
         self.sender = EnergySender(sender_id, key, first_seq=time.time_ns())
         self.receiver = EnergyReceiver(key=key, max_energy_j=max_packet_J, allowed_senders={peer_id})
         self._pending_J = 0.0
+        self._heard = False                 # a packet was accepted since the last tick
+        self._last_heard_ns = None          # sim time of the tick that last had news from the peer
 
     @classmethod
     def for_side(cls, scenario: dict, side: str) -> 'TankPort':
@@ -87,13 +89,27 @@ class TankPort:
         packet = self.receiver.accept(data)   # raises EnergyPacketError, counted by the receiver
         if self.tank.config.enabled:
             self._pending_J += packet.energy_j
+        self._heard = True
         return packet.energy_j
+
+    def peer_alive(self, stamp_ns: int) -> bool:
+        """False once nothing was heard from the peer tank for peer_timeout_s (SETP then pauses)."""
+        if self._heard or self._last_heard_ns is None:
+            self._last_heard_ns = stamp_ns
+            self._heard = False
+        timeout = self.tank.config.peer_timeout_s
+        return timeout <= 0.0 or (stamp_ns - self._last_heard_ns) <= timeout * 1e9
 
     def tick(self, stamp_ns: int, metered_J: float, harvested_J: float = 0.0) -> bytes | None:
         received, self._pending_J = self._pending_J, 0.0
-        sent = self.tank.exchange(received, metered_J, harvested_J)
+        alive = self.peer_alive(stamp_ns)
+        sent = self.tank.exchange(received, metered_J, harvested_J, peer_alive=alive)
         if sent > 0.0:
             return self.sender.pack(sent, stamp_ns)
+        cfg = self.tank.config
+        if not alive and cfg.enabled and (self.tank.ledger.samples - 1) % cfg.exchange_every == 0:
+            # a 0 J heartbeat while the peer is silent, so both sides resume when the link returns
+            return self.sender.pack(0.0, stamp_ns)
         return None
 
     def telemetry(self, stamp_ns: int) -> list[float]:

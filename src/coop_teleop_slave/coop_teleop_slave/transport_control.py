@@ -10,7 +10,9 @@ what the node graph adds around the control law:
   (3.21) via :func:`desired_contact_forces`;
 * what the slave side does not trust from the wire: the commanded velocity
   and grasp force are limited to configured bounds, and a command older than
-  ``command_timeout_s`` (lost link) makes the desired velocity zero;
+  ``command_timeout_s`` (lost link) makes the desired velocity zero; when
+  commands come again the velocity is blended back in over
+  ``resume_ramp_s`` (2 s, a smooth step);
 * operator scaling: master velocity x ``operator.velocity_scale``, grasp force
   x ``operator.grasp_scale``;
 * the torque split of Remark 4: the estimated gravity torque g^(q) = Y(q,0,0,0) a^
@@ -27,7 +29,7 @@ from coop_teleop_description.scenario import ScenarioError, section
 from .cooperative import CooperativeArmController, CooperativeGains, desired_contact_forces
 
 CONTROLLER_KEYS = {'mode', 'gains', 'nominal_error', 'command_timeout_s', 'max_velocity',
-                   'max_grasp_force_N', 'hold_damping'}
+                   'max_grasp_force_N', 'hold_damping', 'resume_ramp_s'}
 OPERATOR_KEYS = {'velocity_scale', 'force_scale', 'grasp_scale'}
 
 
@@ -41,7 +43,7 @@ class TransportArmController:
     def __init__(self, controller: CooperativeArmController, arm_index: int, normals: np.ndarray,
                  object_mass: float, gravity, command_timeout_s: float = 0.5, max_velocity: float = 0.5,
                  max_grasp_force_N: float = 50.0, velocity_scale: float = 1.0, grasp_scale: float = 1.0,
-                 hold_damping: float = 5.0) -> None:
+                 hold_damping: float = 5.0, resume_ramp_s: float = 2.0) -> None:
         self.ctrl = controller
         self.n = controller.n
         self.index = arm_index
@@ -54,6 +56,8 @@ class TransportArmController:
         self.velocity_scale = float(velocity_scale)
         self.grasp_scale = float(grasp_scale)
         self.hold_damping = float(hold_damping)
+        self.resume_ramp_s = float(resume_ramp_s)
+        self._resume = 0.0                     # 0..1: blend of the velocity command after a lost link
         self.last_output = None
         n_a = 0 if controller.a_hat is None else controller.a_hat.size
         self.layout = diagnostics_layout(self.n, controller.m, controller.l, n_a)
@@ -85,7 +89,7 @@ class TransportArmController:
             raise ScenarioError(f'controller for arm {arm!r}: {exc}') from exc
         normals = np.array([a.get('grasp_normal', (1.0, 0.0, 0.0)) for a in arms], dtype=float)
         obj = section(scenario, 'object')
-        for key in ('command_timeout_s', 'max_velocity', 'max_grasp_force_N', 'hold_damping'):
+        for key in ('command_timeout_s', 'max_velocity', 'max_grasp_force_N', 'hold_damping', 'resume_ramp_s'):
             if key in cfg and not (isinstance(cfg[key], (int, float)) and cfg[key] >= 0):
                 raise ScenarioError(f'controller.{key} must be a number >= 0, got {cfg[key]!r}')
         return cls(ctrl, index, normals, float(obj.get('mass', 1.0)), gravity,
@@ -94,7 +98,8 @@ class TransportArmController:
                    max_grasp_force_N=float(cfg.get('max_grasp_force_N', 50.0)),
                    velocity_scale=float(op.get('velocity_scale', 1.0)),
                    grasp_scale=float(op.get('grasp_scale', 1.0)),
-                   hold_damping=float(cfg.get('hold_damping', 5.0)))
+                   hold_damping=float(cfg.get('hold_damping', 5.0)),
+                   resume_ramp_s=max(float(cfg.get('resume_ramp_s', 2.0)), 1e-9))
 
     # ------------------------------------------------------------------ helpers
     def desired(self, t_ns: int, command) -> tuple[np.ndarray, float, float]:
@@ -108,6 +113,12 @@ class TransportArmController:
             v = v * (self.max_velocity / speed)
         if age_ns > self.command_timeout_ns:
             v = np.zeros(3)                    # lost link: the velocity command falls to zero
+            self._resume = 0.0
+        elif self._resume < 1.0:
+            # the link is back (or first command): blend the velocity in, so nothing jumps
+            self._resume = min(1.0, self._resume + self.ctrl.dt / self.resume_ramp_s)
+            s = self._resume
+            v = (s * s * (3.0 - 2.0 * s)) * v          # smooth step: no kink at either end
         grasp = min(max(self.grasp_scale * float(command.grasp_force), 0.0), self.max_grasp)
         return v, grasp, age_ns * 1e-9
 
