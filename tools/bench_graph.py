@@ -453,7 +453,7 @@ def print_report(res: dict) -> None:
     p(f'       node code outside the cores (msg conversion, publish) {fmt(b["node_code_outside_cores_per_tick_us"])}')
     p(f'       recorder + runner monitor callbacks                   '
       f'{fmt(b["recorder_and_runner_callbacks_per_tick_us"])}')
-    p(f'       outside any Python callback (executor dispatch, take/')
+    p('       outside any Python callback (executor dispatch, take/')
     p(f'         deserialize, DDS delivery, idle waits)              {fmt(b["outside_python_callbacks_per_tick_us"])}'
       f'   = {b["outside_callbacks_per_dispatch_us"]:.1f} µs x {b["callbacks_per_tick"]:.1f} callbacks/tick')
     p(f'   floor wall time per tick                                  {fmt(b["floor_wall_per_tick_us"])}'

@@ -501,7 +501,6 @@ def run_harness(scenario, out_dir=None) -> dict:
     keys = ('t', 'f_tilde', 'f_tilde_f', 'delta_tilde', 'eps', 'sigma', 'vel_err', 'p_o', 'b_err', 'a_err', 'f_meas')
     log = {k: [] for k in keys}
     Vk, Vd, V1 = [], [], []
-    Gk_inv = [np.linalg.inv(c.Gamma_k) if c.l else np.zeros((0, 0)) for c in ctls]
     released_any = False
     fd = None
     m_axes = list(ctls[0].task_axes)           # the graph's metrics use the first arm's task axes

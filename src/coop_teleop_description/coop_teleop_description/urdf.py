@@ -86,7 +86,7 @@ _COLORS = [(0.85, 0.45, 0.10), (0.20, 0.45, 0.80), (0.30, 0.70, 0.35), (0.75, 0.
 def arm_to_urdf(arm, prefix: str = '', include_base: bool = True) -> str:
     P = prefix
     r = max(arm.visual_radius, 1e-3)
-    lines = [f'<?xml version="1.0"?>', f'<robot name={quoteattr(P + arm.name)}>',
+    lines = ['<?xml version="1.0"?>', f'<robot name={quoteattr(P + arm.name)}>',
              '  <material name="grey"><color rgba="0.6 0.6 0.6 1"/></material>',
              '  <material name="dark"><color rgba="0.2 0.2 0.2 1"/></material>']
     for k, c in enumerate(_COLORS):
