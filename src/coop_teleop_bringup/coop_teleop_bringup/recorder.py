@@ -10,6 +10,7 @@ The receive time stamped on each message is the simulated time of the last
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 from rclpy.node import Node
@@ -30,6 +31,7 @@ class Recorder(Node):
         self.topic_types = dict(topic_types)
         self.data: dict[str, list[tuple[int, bytes]]] = {t: [] for t in self.topic_types}
         self._now = 0
+        self.clock_wall = [None, None]       # wall time of the first and the last /clock received
         for topic, msg_type in self.topic_types.items():
             self.create_subscription(msg_type, topic, lambda raw, t=topic: self._on(t, raw), topics.RECORD_QOS,
                                      raw=True)
@@ -40,6 +42,10 @@ class Recorder(Node):
             sec = int.from_bytes(raw[4:8], 'little', signed=True)
             nsec = int.from_bytes(raw[8:12], 'little')
             self._now = max(self._now, sec * 1_000_000_000 + nsec)
+            now = time.monotonic()
+            if self.clock_wall[0] is None:
+                self.clock_wall[0] = now
+            self.clock_wall[1] = now
         self.data[topic].append((self._now, raw))
 
     def messages(self, topic: str):

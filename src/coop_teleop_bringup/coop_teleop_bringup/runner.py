@@ -228,6 +228,10 @@ def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[s
         plant_stats = nodes['plant'].stats() if not processes else None
         if plant_stats:
             wall = plant_stats['wall_time_s']
+        elif recorder.clock_wall[0] is not None:
+            # processes: from the first to the last tick the recorder heard (start-up excluded)
+            first, last = recorder.clock_wall
+            wall = (last - first) * n_ticks / max(len(recorder.data[topics.CLOCK]) - 1, 1)
         counters = {name: node.rejections.as_dict() for name, node in nodes.items()
                     if hasattr(node, 'rejections')}
         summary = summarize(recorder, scenario, wall, arms)
