@@ -8,9 +8,13 @@ fields. The passivity figures follow the definitions of the README:
 * ``energy_out_J``: work done on the world by the tank-metered commands (2.10)/(2.11);
 * ``tanks_final_J``: sum of the tank levels at the end;
 * ``channel_lost_J``: energy sent but not received (lost, or still in flight at the end);
-* ``max_created_J``: max over the run of energy_out + sum max(E_j, 0) - energy_in:
-  positive only if a command did work the tanks did not pay for (a tank went
-  negative, a duplicated packet was accepted, or there is no tank at all).
+* ``max_created_J``: max over the run of
+  energy_out + sum_j max(E_j, 0) + sum_dir max(sent - received, 0) - energy_in.
+  By the tanks' exact bookkeeping this equals sum_j max(-E_j, 0) +
+  sum_dir max(received - sent, 0): the energy a tank spent below zero plus the
+  energy a channel delivered beyond what was sent (an accepted duplicate). It
+  is zero for a passive run, whatever the channel lost, and with no tanks it is
+  the net work the controllers did.
 """
 
 from __future__ import annotations
@@ -74,7 +78,10 @@ def passivity(master_tank: np.ndarray, slave_tank: np.ndarray) -> dict:
     e_in = m[:, F['initial_J']] + s[:, F['initial_J']] + m[:, F['harvested_J']] + s[:, F['harvested_J']]
     e_out = m[:, F['metered_J']] + s[:, F['metered_J']]
     stored = np.maximum(m[:, F['level_J']], 0.0) + np.maximum(s[:, F['level_J']], 0.0)
-    created = e_out + stored - e_in
+    # energy that left through the channel (lost or still in flight), per direction
+    gone = (np.maximum(m[:, F['sent_J']] - s[:, F['received_J']], 0.0)
+            + np.maximum(s[:, F['sent_J']] - m[:, F['received_J']], 0.0))
+    created = e_out + stored + gone - e_in
     last_m, last_s = master_tank[-1], slave_tank[-1]
     lost = (last_m[F['sent_J']] - last_s[F['received_J']]) + (last_s[F['sent_J']] - last_m[F['received_J']])
     return {

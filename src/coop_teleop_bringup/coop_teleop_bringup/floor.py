@@ -53,11 +53,11 @@ def run_floor(scenario: dict) -> dict:
                 if name == 'energy':
                     receive(tank.port, value)
                 elif name == 'pose':
-                    command.position, command.stamp_ns = value, stamp
+                    command.update('position', value, stamp)
                 elif name == 'twist':
-                    command.velocity, command.stamp_ns = value, stamp
+                    command.update('velocity', value, stamp)
                 elif name == 'grasp_force':
-                    command.grasp_force = value
+                    command.update('grasp_force', value, stamp)
             for name, value, _ in s2m.poll(t):              # relay, slave -> master
                 if name == 'energy':
                     receive(master.port, value)

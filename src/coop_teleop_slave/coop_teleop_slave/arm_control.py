@@ -19,12 +19,26 @@ from .onedof import onedof_slave_force
 
 @dataclass
 class MasterCommand:
-    """The newest command the channel delivered from the master."""
+    """The newest command the channel delivered from the master.
+
+    A reordering channel may deliver an older message after a newer one:
+    :meth:`update` keeps, per stream, only what is newer than what it has.
+    """
 
     position: np.ndarray = field(default_factory=lambda: np.zeros(3))   # p_m (P-F)
     velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))   # pdot_o^d (V/F-F)
     grasp_force: float = 0.0                                            # f_h
-    stamp_ns: int = -1                                                  # send time; -1 = none yet
+    stamp_ns: int = -1                                                  # newest send time; -1 = none yet
+    stamps: dict = field(default_factory=dict)                          # newest send time per stream
+
+    def update(self, stream: str, value, stamp_ns: int) -> bool:
+        """Take ``value`` for ``stream`` ('position', 'velocity', 'grasp_force') unless it is older."""
+        if stamp_ns < self.stamps.get(stream, -1):
+            return False
+        self.stamps[stream] = stamp_ns
+        setattr(self, stream, value)
+        self.stamp_ns = max(self.stamp_ns, stamp_ns)
+        return True
 
 
 class OneDofArmController:

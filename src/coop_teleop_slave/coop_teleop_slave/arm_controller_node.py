@@ -88,17 +88,17 @@ class ArmControllerNode(Node):
     def _on_pose(self, msg: PoseStamped) -> None:
         p = self._guard('bad_master_pose', position_from_pose, msg)
         if p is not None:
-            self.command.position, self.command.stamp_ns = p, time_ns(msg.header.stamp)
+            self.command.update('position', p, time_ns(msg.header.stamp))
 
     def _on_twist(self, msg: TwistStamped) -> None:
         v = self._guard('bad_master_twist', linear_from_twist, msg)
         if v is not None:
-            self.command.velocity, self.command.stamp_ns = v, time_ns(msg.header.stamp)
+            self.command.update('velocity', v, time_ns(msg.header.stamp))
 
     def _on_grasp(self, msg: WrenchStamped) -> None:
         f = self._guard('bad_grasp_force', force_from_msg, msg)
         if f is not None:
-            self.command.grasp_force = float(f[0])
+            self.command.update('grasp_force', float(f[0]), time_ns(msg.header.stamp))
 
     def _on_joints(self, msg: JointState) -> None:
         try:
