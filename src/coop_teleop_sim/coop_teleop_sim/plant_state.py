@@ -185,3 +185,19 @@ def measured_state(t, q, dq, p_ee, obj, force_noise_std, rng, tau) -> tuple['Pla
         p_o=p_o, v_o=v_o, deformation=[d.copy() for d in delta], released=released,
         tau=[np.array(x, dtype=float).copy() for x in tau])
     return state, f
+
+
+def stored_energy(models, q, dq, obj, p_ee, gravity, work_in: float) -> 'PlantEnergy':
+    """Energy stored in the arms (Pinocchio: kinetic and gravity) and the object, with the work put in."""
+    import pinocchio as pin
+    ke = pe = 0.0
+    for (model, data, _), qi, dqi in zip(models, q, dq):
+        ke += pin.computeKineticEnergy(model, data, qi, dqi)
+        pe += pin.computePotentialEnergy(model, data, qi)
+    if obj is not None:
+        ok, og = obj.kinetic_energy(), obj.gravity_potential(gravity)
+        cp = obj.potential_energy(np.array(p_ee))
+    else:
+        ok = og = cp = 0.0
+    return PlantEnergy(work_in=work_in, arm_kinetic=float(ke), arm_gravity=float(pe),
+                       object_kinetic=ok, object_gravity=og, contact_potential=cp, initial=0.0)

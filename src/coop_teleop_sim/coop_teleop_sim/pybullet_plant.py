@@ -41,7 +41,7 @@ import pinocchio as pin
 import pybullet as p
 
 from .object_model import GraspObject
-from .plant_state import (PlantEnergy, PlantState, measured_state, check_arms, check_dt, check_gravity,
+from .plant_state import (PlantEnergy, PlantState, measured_state, stored_energy, check_arms, check_dt, check_gravity,
                           check_joint_vectors, check_nonneg, check_torques)
 from .rigid_plant import build_pinocchio_model
 
@@ -322,18 +322,8 @@ class PyBulletArmsPlant:
                 raise RuntimeError('PyBullet returned a non-finite state')
 
     def _stored_energy(self) -> PlantEnergy:
-        ke = pe = 0.0
-        for (model, data, _), q, dq in zip(self._pin, self._q, self._dq):
-            ke += pin.computeKineticEnergy(model, data, q, dq)
-            pe += pin.computePotentialEnergy(model, data, q)
-        if self.obj is not None:
-            ok, og = self.obj.kinetic_energy(), self.obj.gravity_potential(self.gravity)
-            cp = self.obj.potential_energy(np.array(self._p_ee))
-        else:
-            ok = og = cp = 0.0
-        return PlantEnergy(work_in=self._work_in, arm_kinetic=float(ke), arm_gravity=float(pe),
-                           object_kinetic=ok, object_gravity=og, contact_potential=cp,
-                           initial=0.0)
+        return stored_energy(self._pin, self._q, self._dq, self.obj, self._p_ee, self.gravity,
+                             self._work_in)
 
     def _update(self, tau) -> None:
         self._state, self._f_true = measured_state(self._t, self._q, self._dq, self._p_ee, self.obj,

@@ -34,7 +34,7 @@ import numpy as np
 import pinocchio as pin
 
 from .object_model import GraspObject
-from .plant_state import (PlantEnergy, PlantState, measured_state, check_arms, check_dt, check_gravity,
+from .plant_state import (PlantEnergy, PlantState, measured_state, stored_energy, check_arms, check_dt, check_gravity,
                           check_joint_vectors, check_nonneg, check_torques)
 
 __all__ = ['RigidArmsPlant', 'build_pinocchio_model']
@@ -170,18 +170,8 @@ class RigidArmsPlant:
 
     # ------------------------------------------------------------------ energy
     def _stored_energy(self) -> PlantEnergy:
-        ke = pe = 0.0
-        for (model, data, _), q, dq in zip(self._models, self._q, self._dq):
-            ke += pin.computeKineticEnergy(model, data, q, dq)
-            pe += pin.computePotentialEnergy(model, data, q)
-        if self.obj is not None:
-            ok, og = self.obj.kinetic_energy(), self.obj.gravity_potential(self.gravity)
-            cp = self.obj.potential_energy(np.array(self._p_ee))
-        else:
-            ok = og = cp = 0.0
-        return PlantEnergy(work_in=self._work_in, arm_kinetic=float(ke), arm_gravity=float(pe),
-                           object_kinetic=ok, object_gravity=og, contact_potential=cp,
-                           initial=0.0)
+        return stored_energy(self._models, self._q, self._dq, self.obj, self._p_ee, self.gravity,
+                             self._work_in)
 
     def energy(self) -> PlantEnergy:
         """Energy bookkeeping since reset (see :class:`PlantEnergy`)."""
