@@ -238,6 +238,7 @@ def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[s
         summary['process_mode'] = 'processes' if processes else 'in_process'
         summary['out_dir'] = str(out)
         summary['domain_id'] = domain
+        summary['scenario_overrides'] = overrides     # so 'coop-teleop plot' rebuilds the same scenario
         summary['rejections'] = counters
         if plant_stats:
             summary['plant'] = plant_stats
