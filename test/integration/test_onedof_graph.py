@@ -172,3 +172,29 @@ def test_separate_processes_reach_the_same_result(tmp_path):
     assert joints.shape[0] == 2000
     # across processes DDS may deliver a relayed message one tick later: close, not identical
     assert np.abs(joints[:, 1] - floor['joints']['slave'][:, 1]).max() < 5e-3
+
+
+def test_a_malformed_joint_state_on_a_recorded_topic_does_not_break_the_run(tmp_path):
+    """The nodes reject it; the recorder keeps it; the analysis must still work."""
+
+    class Sender(Node):
+        def __init__(self, context):
+            super().__init__('bad_sizes', context=context)
+            self.pub = self.create_publisher(JointState, topics.arm_topic('slave', 'joint_states'),
+                                             topics.PUBLISH_QOS)
+            self.create_subscription(Clock, topics.CLOCK, self.on_clock, topics.CONTROL_QOS)
+            self.k = 0
+
+        def on_clock(self, msg):
+            self.k += 1
+            if self.k % 10:
+                return
+            js = JointState(name=['a', 'b'], position=[0.0, 0.0], velocity=[0.0], effort=[])
+            js.header.stamp = msg.clock
+            self.pub.publish(js)
+
+    summary = run('onedof_case2', tmp_path, ['duration_s=0.5'], progress=False, plots=True, bag=False,
+                  extra_nodes=lambda context: [Sender(context)])
+    assert summary['rejections']['slave_tank'].get('bad_joint_state', 0) > 0
+    assert summary['rejections']['arm_slave'].get('bad_joint_state', 0) > 0
+    assert np.isfinite(summary['metrics']['slave_position_final_m'])

@@ -35,7 +35,16 @@ def array_series(rows) -> np.ndarray:
 
 
 def joint_series(rows):
-    """(t [s], q, dq, effort) arrays from JointState messages."""
+    """(t [s], q, dq, effort) arrays from JointState messages.
+
+    A recording keeps every message on a topic, bad ones too (the nodes reject
+    them); messages whose sizes differ from the usual one are left out here so
+    one malformed message cannot break the analysis of a run.
+    """
+    if rows:
+        sizes = [(len(m.position), len(m.velocity), len(m.effort)) for _, m in rows]
+        usual = max(set(sizes), key=sizes.count)
+        rows = [r for r, size in zip(rows, sizes) if size == usual]
     t = np.array([time_ns(m.header.stamp) * 1e-9 for _, m in rows])
     q = np.array([list(m.position) for _, m in rows])
     dq = np.array([list(m.velocity) for _, m in rows])
