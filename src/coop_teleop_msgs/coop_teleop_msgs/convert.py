@@ -50,62 +50,62 @@ def _vec3(v) -> np.ndarray:
     return out
 
 
+def _stamped(msg, stamp_ns: int, frame_id: str):
+    msg.header.stamp = time_msg(stamp_ns)
+    msg.header.frame_id = frame_id
+    return msg
+
+
+def _set_xyz(target, values) -> None:
+    """Write a 3-vector into a Vector3 or Point message field."""
+    target.x, target.y, target.z = map(float, _vec3(values))
+
+
+def _xyz(source, what: str) -> np.ndarray:
+    """A Vector3 or Point field as a finite 3-vector (BadMessage otherwise)."""
+    return _finite(np.array([source.x, source.y, source.z], dtype=float), what)
+
+
 def wrench_msg(force, stamp_ns: int, frame_id: str = 'world', torque=(0.0, 0.0, 0.0)) -> WrenchStamped:
-    f, t = _vec3(force), _vec3(torque)
-    m = WrenchStamped()
-    m.header.stamp = time_msg(stamp_ns)
-    m.header.frame_id = frame_id
-    m.wrench.force.x, m.wrench.force.y, m.wrench.force.z = map(float, f)
-    m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z = map(float, t)
+    m = _stamped(WrenchStamped(), stamp_ns, frame_id)
+    _set_xyz(m.wrench.force, force)
+    _set_xyz(m.wrench.torque, torque)
     return m
 
 
 def force_from_msg(m: WrenchStamped) -> np.ndarray:
-    f = m.wrench.force
-    return _finite(np.array([f.x, f.y, f.z], dtype=float), 'wrench force')
+    return _xyz(m.wrench.force, 'wrench force')
 
 
 def twist_msg(linear, stamp_ns: int, frame_id: str = 'world') -> TwistStamped:
-    v = _vec3(linear)
-    m = TwistStamped()
-    m.header.stamp = time_msg(stamp_ns)
-    m.header.frame_id = frame_id
-    m.twist.linear.x, m.twist.linear.y, m.twist.linear.z = map(float, v)
+    m = _stamped(TwistStamped(), stamp_ns, frame_id)
+    _set_xyz(m.twist.linear, linear)
     return m
 
 
 def linear_from_twist(m: TwistStamped) -> np.ndarray:
-    v = m.twist.linear
-    return _finite(np.array([v.x, v.y, v.z], dtype=float), 'twist linear velocity')
+    return _xyz(m.twist.linear, 'twist linear velocity')
 
 
 def pose_msg(position, stamp_ns: int, frame_id: str = 'world') -> PoseStamped:
-    p = _vec3(position)
-    m = PoseStamped()
-    m.header.stamp = time_msg(stamp_ns)
-    m.header.frame_id = frame_id
-    m.pose.position.x, m.pose.position.y, m.pose.position.z = map(float, p)
+    m = _stamped(PoseStamped(), stamp_ns, frame_id)
+    _set_xyz(m.pose.position, position)
     m.pose.orientation.w = 1.0
     return m
 
 
 def position_from_pose(m: PoseStamped) -> np.ndarray:
-    p = m.pose.position
-    return _finite(np.array([p.x, p.y, p.z], dtype=float), 'pose position')
+    return _xyz(m.pose.position, 'pose position')
 
 
 def point_msg(position, stamp_ns: int, frame_id: str = 'world') -> PointStamped:
-    p = _vec3(position)
-    m = PointStamped()
-    m.header.stamp = time_msg(stamp_ns)
-    m.header.frame_id = frame_id
-    m.point.x, m.point.y, m.point.z = map(float, p)
+    m = _stamped(PointStamped(), stamp_ns, frame_id)
+    _set_xyz(m.point, position)
     return m
 
 
 def position_from_point(m: PointStamped) -> np.ndarray:
-    p = m.point
-    return _finite(np.array([p.x, p.y, p.z], dtype=float), 'point')
+    return _xyz(m.point, 'point')
 
 
 # ------------------------------------------------------------------ joints

@@ -201,3 +201,15 @@ def stored_energy(models, q, dq, obj, p_ee, gravity, work_in: float) -> 'PlantEn
         ok = og = cp = 0.0
     return PlantEnergy(work_in=work_in, arm_kinetic=float(ke), arm_gravity=float(pe),
                        object_kinetic=ok, object_gravity=og, contact_potential=cp, initial=0.0)
+
+
+def check_plant_arguments(arms, grasp_object, dt, gravity, force_noise_std):
+    """Validated (arms, grasp_object, dt, gravity, force_noise_std) of an arm plant's constructor."""
+    from .object_model import GraspObject
+    arms = check_arms(arms)
+    if grasp_object is not None:
+        if not isinstance(grasp_object, GraspObject):
+            raise ValueError('grasp_object must be a GraspObject or None')
+        if grasp_object.n != len(arms):
+            raise ValueError(f'grasp_object has {grasp_object.n} contacts for {len(arms)} arms')
+    return arms, grasp_object, check_dt(dt), check_gravity(gravity), check_nonneg('force_noise_std', force_noise_std)

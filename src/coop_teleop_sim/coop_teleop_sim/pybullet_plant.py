@@ -40,9 +40,8 @@ import numpy as np
 import pinocchio as pin
 import pybullet as p
 
-from .object_model import GraspObject
-from .plant_state import (PlantEnergy, PlantState, measured_state, stored_energy, check_arms, check_dt, check_gravity,
-                          check_joint_vectors, check_nonneg, check_torques)
+from .plant_state import (PlantEnergy, PlantState, check_joint_vectors, check_plant_arguments, check_torques,
+                          measured_state, stored_energy)
 from .rigid_plant import build_pinocchio_model
 
 __all__ = ['PyBulletArmsPlant']
@@ -69,17 +68,8 @@ class PyBulletArmsPlant:
 
     def __init__(self, arms, grasp_object, dt, gravity=(0.0, 0.0, -9.81),
                  force_noise_std=0.0, seed=0, object_half_extents=(0.08, 0.03, 0.03)):
-        self.arms = check_arms(arms)
-        if grasp_object is not None:
-            if not isinstance(grasp_object, GraspObject):
-                raise ValueError('grasp_object must be a GraspObject or None')
-            if grasp_object.n != len(self.arms):
-                raise ValueError(f'grasp_object has {grasp_object.n} contacts for '
-                                 f'{len(self.arms)} arms')
-        self.obj = grasp_object
-        self.dt = check_dt(dt)
-        self.gravity = check_gravity(gravity)
-        self.force_noise_std = check_nonneg('force_noise_std', force_noise_std)
+        self.arms, self.obj, self.dt, self.gravity, self.force_noise_std = check_plant_arguments(
+            arms, grasp_object, dt, gravity, force_noise_std)
         he = np.asarray(object_half_extents, dtype=float).reshape(-1)
         if he.shape != (3,) or not np.all(np.isfinite(he)) or np.any(he <= 0):
             raise ValueError('object_half_extents must be three positive numbers')

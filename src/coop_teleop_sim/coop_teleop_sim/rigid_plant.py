@@ -33,9 +33,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from .object_model import GraspObject
-from .plant_state import (PlantEnergy, PlantState, measured_state, stored_energy, check_arms, check_dt, check_gravity,
-                          check_joint_vectors, check_nonneg, check_torques)
+from .plant_state import (PlantEnergy, PlantState, check_gravity, check_joint_vectors, check_plant_arguments,
+                          check_torques, measured_state, stored_energy)
 
 __all__ = ['RigidArmsPlant', 'build_pinocchio_model']
 
@@ -74,17 +73,8 @@ class RigidArmsPlant:
 
     def __init__(self, arms, grasp_object, dt, gravity=(0.0, 0.0, -9.81),
                  force_noise_std=0.0, seed=0):
-        self.arms = check_arms(arms)
-        if grasp_object is not None:
-            if not isinstance(grasp_object, GraspObject):
-                raise ValueError('grasp_object must be a GraspObject or None')
-            if grasp_object.n != len(self.arms):
-                raise ValueError(f'grasp_object has {grasp_object.n} contacts for '
-                                 f'{len(self.arms)} arms')
-        self.obj = grasp_object
-        self.dt = check_dt(dt)
-        self.gravity = check_gravity(gravity)
-        self.force_noise_std = check_nonneg('force_noise_std', force_noise_std)
+        self.arms, self.obj, self.dt, self.gravity, self.force_noise_std = check_plant_arguments(
+            arms, grasp_object, dt, gravity, force_noise_std)
         self._seed = seed
         self._models = [build_pinocchio_model(a, self.gravity) for a in self.arms]
         self.sizes = [m.nv for m, _, _ in self._models]
