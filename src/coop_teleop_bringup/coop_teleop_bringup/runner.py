@@ -126,7 +126,8 @@ def start_processes(scenario_path: str, overrides: list[str], scenario: dict, lo
         args = [_executable(exe)] + base + extra
         if key == 'plant':
             # and a moment more, for discovery of every other topic to settle
-            args += ['-p', f'expected_clock_subscribers:={n_clock}', '-p', 'start_delay_s:=1.5']
+            args += ['-p', f'expected_clock_subscribers:={n_clock}', '-p', 'extra_sensor_subscribers:=1',
+                     '-p', 'start_delay_s:=1.5']
         if key != 'plant':
             args += ['-p', 'use_sim_time:=true']
         log = open(log_dir / f'{key}.log', 'w')

@@ -48,6 +48,9 @@ class PlantNode(Node):
         self.hold_timeout_s = float(self.declare_parameter('hold_timeout_s', 2.0).value)
         self.start_delay_s = float(self.declare_parameter('start_delay_s', 0.3).value)
         self.expected_clock_subscribers = int(self.declare_parameter('expected_clock_subscribers', 0).value)
+        # extra subscribers (e.g. a recorder in another process) every sensor topic must have matched
+        # before the first tick, so that nobody misses the start of the run
+        self.extra_sensor_subscribers = int(self.declare_parameter('extra_sensor_subscribers', 0).value)
 
         self.world = build_world(self.scenario)
         self.dt_ns = int(round(float(self.scenario['dt_s']) * 1e9))
@@ -98,6 +101,12 @@ class PlantNode(Node):
             return False
         if self.count_subscribers(topics.CLOCK) < self.expected_clock_subscribers:
             return False
+        if self.extra_sensor_subscribers:
+            # joint states and wrenches go to the arm controller and the tank, positions to the controller
+            for js, wr, ee in self.pubs.values():
+                for pub, own in ((js, 2), (wr, 2), (ee, 1)):
+                    if pub.get_subscription_count() < own + self.extra_sensor_subscribers:
+                        return False
         return True
 
     def _on_watchdog(self) -> None:
