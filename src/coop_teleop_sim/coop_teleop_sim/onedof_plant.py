@@ -48,6 +48,8 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
+from .pybullet_client import OwnsPhysicsClient
+
 __all__ = ['OneDofState', 'OneDofEnergy', 'OneDofPlant', 'wall_force']
 
 
@@ -125,7 +127,7 @@ class OneDofEnergy:
         return self.work_in - (self.stored - self.initial_energy + self.dissipated)
 
 
-class OneDofPlant:
+class OneDofPlant(OwnsPhysicsClient):
     """PyBullet prismatic-joint slave of section 4.1.3 (eqs. 4.18b, 4.21), Table 4.1 defaults.
 
     Parameters: ``mass`` m_t [kg] (> 0), ``damping`` b_t [N s/m] (>= 0),
@@ -285,23 +287,3 @@ class OneDofPlant:
         self._state = self._make_state(f_s=f_s)
         return self._state
 
-    def close(self) -> None:
-        """Disconnect this plant's physics client (idempotent)."""
-        if getattr(self, '_cid', -1) >= 0:
-            try:
-                p.disconnect(physicsClientId=self._cid)
-            except p.error:  # already disconnected
-                pass
-            self._cid = -1
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-    def __del__(self):
-        try:
-            self.close()
-        except Exception:  # interpreter shutdown
-            pass

@@ -40,6 +40,7 @@ import numpy as np
 import pinocchio as pin
 import pybullet as p
 
+from .pybullet_client import OwnsPhysicsClient
 from .plant_state import (PlantEnergy, PlantState, check_joint_vectors, check_plant_arguments, check_torques,
                           measured_state, stored_energy)
 from .rigid_plant import build_pinocchio_model
@@ -55,7 +56,7 @@ def _links_without_inertial(urdf: str) -> set:
     return {link.get('name') for link in root.iter('link') if link.find('inertial') is None}
 
 
-class PyBulletArmsPlant:
+class PyBulletArmsPlant(OwnsPhysicsClient):
     """n arms + grasped object in PyBullet; interface identical to RigidArmsPlant.
 
     ``arms``: ``coop_teleop_description.ArmDescription`` list; ``grasp_object``: a
@@ -270,26 +271,6 @@ class PyBulletArmsPlant:
         e = self._stored_energy()
         return PlantEnergy(**{**e.__dict__, 'initial': self._energy0.stored})
 
-    def close(self) -> None:
-        """Disconnect this plant's physics client (idempotent)."""
-        if getattr(self, '_cid', -1) >= 0:
-            try:
-                p.disconnect(physicsClientId=self._cid)
-            except p.error:
-                pass
-            self._cid = -1
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-    def __del__(self):
-        try:
-            self.close()
-        except Exception:
-            pass
 
     # ------------------------------------------------------------------ internals
     def _read(self) -> None:
