@@ -45,7 +45,10 @@ controller:                 # per-arm adaptive cascade controller (Table 3.2 + 3
     K_d: 5.0                # Table 4.2 has 20: a sampled damper needs dt K_d / min eig(M) < 2, and
                             #   min eig(M) of planar3 is ~0.010 kg m^2, so 20 at 1 kHz diverges
     lambda_d: 1.0           # only the q_d diagnostic of the cascade (3.49)
-    Gamma_k: 100.0          # Table 4.2 (the torque-mode law (3.42) has no W^T f~ term)
+    Gamma_k: 0.2            # Table 4.2 has 100: with the 0.1 N sensor noise the F^T sigma term of (3.42)
+                            #   then shakes b^ and ||eps|| stays ~6 mm; the prediction loop keeps its
+                            #   Table 4.2 speed through Gamma_eps (Gamma_k Gamma_eps = 200)
+    Gamma_eps: 1000.0       # weight of Z^T eps in (3.42) (1 = as printed); eps is noise-free (q and b^ only)
     Gamma_d: 100.0          # Table 4.2
     kinematic_law: composite
   command_timeout_s: 0.5    # no master command for this long (lost link): desired velocity -> 0

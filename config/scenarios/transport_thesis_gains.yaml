@@ -7,4 +7,4 @@ extends: transport_base.yaml
 scenario: transport_thesis_gains
 description: 4.1.4 with Table 4.2 gains as printed (diverges at 1 kHz with planar3)
 controller:
-  gains: {K_v: 0.01, lambda_k: 1.0, K_d: 20.0, Gamma_k: 100.0, Gamma_d: 100.0}
+  gains: {K_v: 0.01, lambda_k: 1.0, K_d: 20.0, Gamma_k: 100.0, Gamma_eps: 1.0, Gamma_d: 100.0}

@@ -167,11 +167,13 @@ def test_static_torque_balances_gravity_and_contact_force_with_true_estimates():
     np.testing.assert_allclose(dyn.forward_dynamics(q, np.zeros(8), out.tau - J.T @ f), 0, atol=1e-9)
 
 
-def _free_motion_run(T=1.5, dt=1e-3, law='composite'):
+def _free_motion_run(T=1.5, dt=1e-3, law='composite', eps_out=None, **gains):
     """Planar arm, no contact, desired end-effector velocity, 10 % wrong estimates, true plant by ABA
-    (semi-implicit Euler).  Returns arrays of V_d (3.44), σ, q̇_r, q̈_r."""
+    (semi-implicit Euler).  Returns arrays of V_d (3.44), σ, q̇_r, q̈_r (and appends |ε| to eps_out)."""
     from coop_teleop_slave.dynamics import ArmDynamics, dynamic_parameters
-    arm, c = planar('torque', gains={'kinematic_law': law, 'Gamma_d': 5.0, 'K_d': 5.0, 'Gamma_k': 20.0}, dt=dt)
+    g = {'kinematic_law': law, 'Gamma_d': 5.0, 'K_d': 5.0, 'Gamma_k': 20.0}
+    g.update(gains)
+    arm, c = planar('torque', gains=g, dt=dt)
     plant = ArmDynamics(arm, gravity=(0, 0, 0))
     a, b = dynamic_parameters(arm), arm.kinematic_parameters()
     q, qd = Q_PLANAR.copy(), np.zeros(3)
@@ -185,6 +187,8 @@ def _free_motion_run(T=1.5, dt=1e-3, law='composite'):
         sig.append(np.linalg.norm(out.sigma))
         qdr.append(out.qdot_ref)
         qddr.append(out.qddot_r)
+        if eps_out is not None:
+            eps_out.append(np.linalg.norm(out.eps))
         qdd = plant.forward_dynamics(q, qd, out.tau)
         qd = qd + dt * qdd
         q = q + dt * qd
@@ -198,6 +202,21 @@ def test_slotine_li_cascade_V_d_non_increasing_and_sigma_vanishes():
     # (3.46): V̇_d = -σᵀK_dσ - |ε|² <= 0; discrete increments may only be O(dt²)
     assert np.max(np.diff(Vd)) < 1e-6 * Vd[0]
     assert Vd[-1] < Vd[0]
+
+
+def test_prediction_weight_speeds_up_eps_and_keeps_V_d_non_increasing():
+    """Γ_k small, γ_ε large (b̂̇ = Γ_k(γ_ε Zᵀε - Fᵀσ)): the storage (3.44) with the same Γ_k⁻¹ still
+    decreases (V̇_d = -σᵀK_dσ - γ_ε|ε|²), and ε decays faster than with γ_ε = 1 at the same Γ_k."""
+    slow, fast = [], []
+    _free_motion_run(T=1.0, eps_out=slow, Gamma_k=0.5)
+    Vd, sig, _, _ = _free_motion_run(T=1.0, eps_out=fast, Gamma_k=0.5, Gamma_eps=400.0)
+    assert np.max(np.diff(Vd)) < 1e-6 * Vd[0]
+    assert Vd[-1] < Vd[0]
+    assert fast[0] == pytest.approx(slow[0])          # the same initial 10 % error
+    assert fast[-1] < 0.05 * fast[0]
+    assert slow[-1] > 0.5 * slow[0]                   # Γ_k = 0.5 alone hardly moves b̂ in 1 s
+    with pytest.raises(ValueError, match='Gamma_eps'):
+        planar('torque', gains={'Gamma_eps': 0.0})
 
 
 def test_qddot_r_is_the_time_derivative_of_qdot_r():

@@ -204,6 +204,12 @@ class CooperativeGains:
     K_v      kinematic control gain of (3.19) (scalar or m x m)             Table 4.2: 0.01
     lambda_k force-filter cut-off λ_k [rad/s] of (3.20)                      Table 4.2: 1
     Gamma_k  kinematic adaptation gain Γ_k (scalar or ℓ x ℓ)                 Table 4.2 Λ_k: 100
+    Gamma_eps weight γ_ε > 0 of the prediction error in (3.15)/(3.42):
+             b̂̇ = Γ_k (γ_ε Zᵀ ε - Fᵀσ ...); 1 = the thesis's law. The storage functions
+             (3.27)/(3.44) are unchanged and their derivative gets -γ_ε |ε|² instead of
+             -|ε|², so any γ_ε > 0 keeps (3.30)/(3.46). With a noisy force sensor a small
+             Γ_k and a large γ_ε keep the prediction loop (noise-free: ε depends on q and b̂
+             only) fast while the noisy Fᵀσ / Wᵀf̃ terms move b̂ little.
     K_d      dynamic gain K_d of (3.40) (scalar or n x n)                    Table 4.2: 20
     lambda_d λ_d of (3.38), only for the q_d diagnostic in the cascade
     Gamma_d  dynamic adaptation gain Γ_d (scalar or 10n x 10n)               Table 4.2 Λ_d: 100
@@ -217,6 +223,7 @@ class CooperativeGains:
     K_v: object = 0.01
     lambda_k: float = 1.0
     Gamma_k: object = 100.0
+    Gamma_eps: float = 1.0
     K_d: object = 20.0
     lambda_d: float = 1.0
     Gamma_d: object = 100.0
@@ -314,6 +321,7 @@ class CooperativeArmController:
         self.K_v = _gain_matrix('K_v', g.K_v, self.m)
         self.lambda_k = _positive('lambda_k', g.lambda_k)
         self.Gamma_k = _gain_matrix('Gamma_k', g.Gamma_k, self.l)
+        self.gamma_eps = _positive('Gamma_eps', g.Gamma_eps)       # γ_ε
         self.damping = _positive('damping', g.damping, allow_zero=True)
         self.Lambda_l = self.K_v / self.lambda_k          # λ_l of (3.27): K_v = λ_l λ_k
         self._Gk_inv = np.linalg.inv(self.Gamma_k) if self.l else np.zeros((0, 0))
@@ -448,7 +456,7 @@ class CooperativeArmController:
             elif law == 'gradient':
                 b_dot = self.Gamma_k @ (W.T @ f_tilde)                       # (3.13), sign: see module doc
             else:
-                b_dot = self.Gamma_k @ (W.T @ f_tilde + kt.Z.T @ eps)        # (3.15), sign: see module doc
+                b_dot = self.Gamma_k @ (W.T @ f_tilde + self.gamma_eps * (kt.Z.T @ eps))   # (3.15), sign: see module doc
             q_base = self.q_ref if self.q_ref is not None else q
             q_ref_next = q_base + self.dt * u
             out_tau, out_qdd, out_sigma, out_qt, a_dot = None, None, None, None, None
@@ -465,9 +473,9 @@ class CooperativeArmController:
             elif law == 'gradient':
                 b_dot = -self.Gamma_k @ (F.T @ sigma)
             elif law == 'composite':
-                b_dot = self.Gamma_k @ (kt.Z.T @ eps - F.T @ sigma)                       # (3.42)
+                b_dot = self.Gamma_k @ (self.gamma_eps * (kt.Z.T @ eps) - F.T @ sigma)   # (3.42)
             else:  # combined
-                b_dot = self.Gamma_k @ (kt.Z.T @ eps - F.T @ sigma + kt.W().T @ f_tilde)  # after (3.51)
+                b_dot = self.Gamma_k @ (self.gamma_eps * (kt.Z.T @ eps) - F.T @ sigma + kt.W().T @ f_tilde)  # after (3.51)
             # q̈_r = d/dt[Ĵᵀ A⁻¹] (v+w1) + Ĵ† v̇,   A = Ĵ Ĵᵀ + μ² I
             f_tilde_f_dot = self.lambda_k * (f_tilde - f_tilde_f)          # (3.20), no force derivative
             v_dot = ad - self.K_v @ f_tilde_f_dot
