@@ -20,7 +20,7 @@ def rows_by_check(rows):
         m = r['measured']
         for key in ('object displacement', 'contact released', 'max contact force',
                     'max tick step of desired velocity', 'max tick step of object velocity', 'max_created_J',
-                    'energy master->slave', 'energy slave->master', 'duplicated/late energy',
+                    'energy master->slave', 'energy slave->master', 'duplicated/late energy', 'lowest tank level',
                     'effort_command', 'applied torque', 'max desired velocity', 'max desired contact force',
                     'rejections counted'):
             if m.startswith(key):
@@ -114,6 +114,12 @@ def test_bad_network_creates_no_energy(bad_network):
 def test_bad_network_each_direction_receives_at_most_what_was_sent(bad_network):
     for key in ('energy master->slave', 'energy slave->master'):
         assert bad_network[0][key]['passed'], bad_network[0][key]
+
+
+def test_bad_network_lost_energy_is_booked_back_and_the_tanks_do_not_starve(bad_network):
+    assert bad_network[0]['lowest tank level']['passed'], bad_network[0]['lowest tank level']
+    back = bad_network[1]['passivity']['energy_reclaimed_J']
+    assert back['master'] > 0.0 and back['slave'] > 0.0
 
 
 def test_bad_network_duplicates_reach_the_tanks_and_are_refused(bad_network):

@@ -26,10 +26,10 @@ def pkt(sender=7, seq=1, stamp=123_456_789, energy=0.25):
     return EnergyPacket(sender, seq, stamp, energy)
 
 
-def craft(magic=b'CTEP', version=1, flags=0, reserved=0, sender=7, seq=1,
-          stamp=5, energy=0.5, crc=None, key=None, mac=None):
+def craft(magic=b'CTEP', version=2, flags=0, reserved=0, sender=7, seq=1,
+          stamp=5, energy=0.5, crc=None, key=None, mac=None, ack=(0, 0, 0.0)):
     """Build raw packet bytes field by field, with a correct CRC unless given."""
-    header = struct.pack('<4sBBHIQqd', magic, version, flags, reserved, sender, seq, stamp, energy)
+    header = struct.pack('<4sBBHIQqdQQd', magic, version, flags, reserved, sender, seq, stamp, energy, *ack)
     body = header + struct.pack('<I', zlib.crc32(header) if crc is None else crc)
     if mac is not None:
         body += mac
@@ -52,15 +52,19 @@ def reason_of(data, **kw):
 
 def test_wire_layout_matches_docstring():
     data = encode(pkt(sender=0x01020304, seq=0x1122334455667788, stamp=-3, energy=1.5))
-    assert len(data) == ec.PACKET_SIZE == 40
-    assert data[:4] == b'CTEP' and data[4] == 1 and data[5] == 0 and data[6:8] == b'\0\0'
+    assert len(data) == ec.PACKET_SIZE == 64
+    assert data[:4] == b'CTEP' and data[4] == 2 and data[5] == 0 and data[6:8] == b'\0\0'
     assert data[8:12] == bytes([4, 3, 2, 1])  # little-endian u32
     assert struct.unpack_from('<Q', data, 12)[0] == 0x1122334455667788
     assert struct.unpack_from('<q', data, 20)[0] == -3
     assert struct.unpack_from('<d', data, 28)[0] == 1.5
-    assert struct.unpack_from('<I', data, 36)[0] == zlib.crc32(data[:36])
+    assert data[36:60] == bytes(24)          # no acknowledgement: zeros
+    assert struct.unpack_from('<I', data, 60)[0] == zlib.crc32(data[:60])
     signed = encode(pkt(), key=KEY)
-    assert len(signed) == ec.PACKET_SIZE_HMAC == 72 and signed[5] == ec.FLAG_HMAC
+    assert len(signed) == ec.PACKET_SIZE_HMAC == 96 and signed[5] == ec.FLAG_HMAC
+    acked = encode(EnergyPacket(7, 9, 5, 0.0, ec.Ack(3, 8, 0.75)), key=KEY)
+    assert acked[5] == ec.FLAG_HMAC | ec.FLAG_ACK
+    assert struct.unpack_from('<QQd', acked, 36) == (3, 8, 0.75)
 
 
 @pytest.mark.parametrize('key', [None, KEY])
@@ -112,10 +116,10 @@ def test_minus_zero_is_normalised():
 
 def test_truncated():
     data = encode(pkt())
-    for n in (0, 1, 4, 20, 39):
+    for n in (0, 1, 4, 20, 39, 63):
         assert reason_of(data[:n]) == ec.TRUNCATED
     signed = encode(pkt(), key=KEY)
-    for n in (40, 41, 71):
+    for n in (64, 65, 95):
         assert reason_of(signed[:n], key=KEY) == ec.TRUNCATED
 
 
@@ -126,15 +130,15 @@ def test_too_long():
 
 def test_bad_magic():
     assert reason_of(craft(magic=b'CTEQ')) == ec.BAD_MAGIC
-    assert reason_of(b'\0' * 40) == ec.BAD_MAGIC
+    assert reason_of(b'\0' * 64) == ec.BAD_MAGIC
 
 
-@pytest.mark.parametrize('version', [0, 2, 255])
+@pytest.mark.parametrize('version', [0, 1, 3, 255])
 def test_bad_version(version):
     assert reason_of(craft(version=version)) == ec.BAD_VERSION
 
 
-@pytest.mark.parametrize('flags', [0x02, 0x80, 0xFF])
+@pytest.mark.parametrize('flags', [0x04, 0x80, 0xFF])
 def test_bad_flags(flags):
     assert reason_of(craft(flags=flags)) == ec.BAD_FLAGS
 
@@ -146,7 +150,7 @@ def test_bad_reserved(reserved):
 
 def test_every_flipped_payload_byte_fails_the_checksum():
     data = encode(pkt())
-    for i in range(8, 40):  # fields and CRC; bytes 0..7 have their own checks
+    for i in range(8, 64):  # fields and CRC; bytes 0..7 have their own checks
         bad = bytearray(data)
         bad[i] ^= 0x10
         assert reason_of(bytes(bad)) == ec.BAD_CHECKSUM, i
@@ -158,12 +162,12 @@ def test_hmac_rejections():
     assert reason_of(signed, key=OTHER_KEY) == ec.BAD_HMAC           # wrong key
     assert reason_of(encode(pkt()), key=KEY) == ec.MISSING_HMAC      # no HMAC, key configured
     assert reason_of(signed) == ec.UNEXPECTED_HMAC                   # HMAC, no key configured
-    for i in range(40, 72):                                          # tampered HMAC
+    for i in range(64, 96):                                          # tampered HMAC
         bad = bytearray(signed)
         bad[i] ^= 0x01
         assert reason_of(bytes(bad), key=KEY) == ec.BAD_HMAC, i
     # fields tampered AND the CRC fixed up: only the HMAC can catch that
-    forged = craft(flags=ec.FLAG_HMAC, energy=999.0, mac=signed[40:])
+    forged = craft(flags=ec.FLAG_HMAC, energy=999.0, mac=signed[64:])
     assert reason_of(forged, key=KEY) == ec.BAD_HMAC
 
 
@@ -176,7 +180,7 @@ def test_non_finite(energy):
 @pytest.mark.parametrize('energy', [-1e-300, -0.5, -1e308])
 def test_negative_with_correct_crc_is_still_rejected(energy):
     data = craft(energy=energy)
-    assert struct.unpack_from('<I', data, 36)[0] == zlib.crc32(data[:36])  # the CRC is right
+    assert struct.unpack_from('<I', data, 60)[0] == zlib.crc32(data[:60])  # the CRC is right
     assert reason_of(data) == ec.NEGATIVE
     # even an authenticated sender cannot send negative energy
     assert reason_of(craft(energy=energy, flags=ec.FLAG_HMAC, key=KEY), key=KEY) == ec.NEGATIVE
@@ -382,7 +386,8 @@ def test_rejected_packets_change_nothing_but_counters():
         ec.BAD_LENGTH: good[5] + b'\0',
         ec.BAD_MAGIC: b'XTEP' + good[5][4:],
         ec.BAD_CHECKSUM: bytes(signed[:30]) + bytes([signed[30] ^ 1]) + bytes(signed[31:]),
-        ec.BAD_HMAC: good[5][:71] + bytes([good[5][71] ^ 1]),
+        ec.BAD_HMAC: good[5][:95] + bytes([good[5][95] ^ 1]),
+        ec.BAD_ACK: craft(sender=1, seq=5, flags=ec.FLAG_HMAC | ec.FLAG_ACK, ack=(3, 2, 0.0), key=KEY),
         ec.MISSING_HMAC: encode(pkt(sender=1, seq=5)),
         ec.NEGATIVE: craft(sender=1, seq=5, energy=-1.0, flags=ec.FLAG_HMAC, key=KEY),
         ec.NON_FINITE: craft(sender=1, seq=5, energy=math.inf, flags=ec.FLAG_HMAC, key=KEY),

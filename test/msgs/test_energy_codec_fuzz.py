@@ -50,12 +50,12 @@ def fuzz_settings(n):
 
 def crc_fix(buf: bytearray) -> None:
     if len(buf) >= ec.PACKET_SIZE:
-        buf[36:40] = struct.pack('<I', zlib.crc32(bytes(buf[:36])))
+        buf[60:64] = struct.pack('<I', zlib.crc32(bytes(buf[:60])))
 
 
 def mac_fix(buf: bytearray, key: bytes) -> None:
     if len(buf) >= ec.PACKET_SIZE_HMAC:
-        buf[40:72] = hmac.new(key, bytes(buf[:40]), hashlib.sha256).digest()
+        buf[64:96] = hmac.new(key, bytes(buf[:64]), hashlib.sha256).digest()
 
 
 SPECIAL_ENERGIES = [0.0, -0.0, MAX_E, math.nextafter(MAX_E, math.inf), 5e-324, -5e-324,
@@ -100,11 +100,17 @@ def crafted_packet(d: Provider) -> bytearray:
     """Field-level packet, valid or not, with a correct CRC (and HMAC when flagged)."""
     # each header field is valid ~85 % of the time, so the value checks get reached too
     magic = d.choice([b'CTEP'] * 12 + [b'PETC', b'CTEp'])
-    version = d.choice([1] * 12 + [0, 2])
-    flags = d.choice([0, 1] * 6 + [2, 0x81])
+    version = d.choice([2] * 12 + [0, 1])
+    flags = d.choice([0, 1, 2, 3] * 3 + [4, 0x81])
     reserved = d.choice([0] * 12 + [1, 0x8000])
-    header = struct.pack('<4sBBHIQqd', magic, version, flags, reserved,
-                         d.uint(4), d.uint(8), d.uint(8) - 2**63, d.energy())
+    if flags & 2 or d.u8() % 8 == 0:           # an acknowledgement, or (1/8) junk in its fields
+        first = d.uint(8)
+        ack = (first, d.choice([first, first + d.u8(), first - 1 if first else 0, d.uint(8)]) % 2**64,
+               d.energy())
+    else:
+        ack = (0, 0, 0.0)
+    header = struct.pack('<4sBBHIQqdQQd', magic, version, flags, reserved,
+                         d.uint(4), d.uint(8), d.uint(8) - 2**63, d.energy(), *ack)
     buf = bytearray(header + struct.pack('<I', zlib.crc32(header)))
     if flags & 1:
         buf += hmac.new(d.choice([KEY, KEY, KEY, OTHER_KEY]), bytes(buf), hashlib.sha256).digest()
@@ -113,7 +119,9 @@ def crafted_packet(d: Provider) -> bytearray:
 
 def valid_packet(d: Provider) -> bytearray:
     energy = 2 * MAX_E * d.uint(4) / 2**32
-    p = EnergyPacket(d.uint(4), d.uint(8), d.uint(8) - 2**63, energy)
+    first = d.uint(8) // 2
+    ack = ec.Ack(first, first + d.uint(4), 2 * MAX_E * d.uint(4) / 2**32) if d.u8() % 2 else None
+    p = EnergyPacket(d.uint(4), d.uint(8), d.uint(8) - 2**63, energy, ack)
     return bytearray(encode(p, key=d.choice([None, KEY])))
 
 
@@ -139,13 +147,14 @@ def mutated_packet(d: Provider) -> bytes:
 
 
 keys = st.sampled_from([None, KEY, OTHER_KEY])
-blobs = st.binary(min_size=BATCH * 80, max_size=BATCH * 80)  # ~45 bytes used per input
+blobs = st.binary(min_size=BATCH * 100, max_size=BATCH * 100)  # ~70 bytes used per input
 
 raw_bytes = st.one_of(
     st.binary(max_size=100),
-    st.binary(min_size=36, max_size=76).map(lambda b: b'CTEP' + b),
-    st.binary(min_size=32, max_size=72).map(lambda b: b'CTEP\x01\x00\x00\x00' + b),
-    st.binary(min_size=32, max_size=72).map(lambda b: b'CTEP\x01\x01\x00\x00' + b),
+    st.binary(min_size=60, max_size=100).map(lambda b: b'CTEP' + b),
+    st.binary(min_size=56, max_size=96).map(lambda b: b'CTEP\x02\x00\x00\x00' + b),
+    st.binary(min_size=56, max_size=96).map(lambda b: b'CTEP\x02\x01\x00\x00' + b),
+    st.binary(min_size=56, max_size=96).map(lambda b: b'CTEP\x02\x03\x00\x00' + b),
 )
 
 # the same bytes in every container UInt8MultiArray.data (or a caller) might hand us
@@ -187,8 +196,12 @@ def check_decode(data, key, max_e=MAX_E):
     assert math.isfinite(p.energy_j) and 0.0 <= p.energy_j <= max_e
     raw = bytes(data) if isinstance(data, (bytes, bytearray, memoryview)) else bytes(list(data))
     canonical = encode(p, key=key)
-    assert canonical == raw or (p.energy_j == 0.0 and raw[28:36] == struct.pack('<d', -0.0)
-                                and canonical[:28] == raw[:28])
+    # -0.0 J (energy, or acknowledged energy) is normalised to +0.0
+    assert canonical == raw or (p.energy_j == 0.0 or (p.ack is not None and p.ack.energy_j == 0.0))
+    if p.ack is not None:
+        assert p.ack.first_seq <= p.ack.seq and math.isfinite(p.ack.energy_j) and p.ack.energy_j >= 0.0
+    else:
+        assert raw[36:60] == bytes(24)
     return p
 
 
@@ -260,10 +273,13 @@ def stream(blob: bytes, key):
         if kind <= 1 and out:
             out.append(out[d.u8() % len(out)])
             continue
+        if kind == 7:                      # the receiver acknowledges a sender here
+            out.append(('ack', d.choice([1, 2])))
+            continue
         sender = d.choice([1, 1, 2, 3])
         seq = d.u8() % (3 * WINDOW + 1)
         energy = d.energy() if kind == 8 else MAX_E * d.uint(2) / 2**16
-        header = struct.pack('<4sBBHIQqd', b'CTEP', 1, 1 if key else 0, 0, sender, seq, 0, energy)
+        header = struct.pack('<4sBBHIQqdQQd', b'CTEP', 2, 1 if key else 0, 0, sender, seq, 0, energy, 0, 0, 0.0)
         buf = bytearray(header + struct.pack('<I', zlib.crc32(header)))
         if key:
             buf += hmac.new(key, bytes(buf), hashlib.sha256).digest()
@@ -281,15 +297,27 @@ def test_fuzz_receiver_against_reference_window():
         rx_key = key if rx_key_choice else (OTHER_KEY if key is None else None)
         r = EnergyReceiver(key=rx_key, max_energy_j=MAX_E, window=WINDOW, allowed_senders=[1, 2])
         model = {}  # sender -> (top, set of accepted seqs)
+        closed = {}  # sender -> highest acknowledged seq
+        epoch = {}   # sender -> [L, R]
         seen = set()
         energy_sum = 0.0
         for data in packets:
+            if isinstance(data, tuple):
+                a = r.ack(data[1])
+                if data[1] not in model:
+                    assert a is None
+                    continue
+                closed[data[1]] = model[data[1]][0]
+                assert (a.first_seq, a.seq, a.energy_j) == (epoch[data[1]][0], model[data[1]][0], epoch[data[1]][1])
+                continue
             before = (r.accepted_count, r.accepted_energy_j, dict(r._windows))
             try:
                 p = decode(data, key=rx_key, max_energy_j=MAX_E)
                 expected = None
                 if p.sender_id not in (1, 2):
                     expected = ec.UNEXPECTED_SENDER
+                elif p.seq <= closed.get(p.sender_id, -1):
+                    expected = ec.STALE
                 elif p.sender_id in model:
                     top, got = model[p.sender_id]
                     if p.seq <= top and top - p.seq >= WINDOW:
@@ -309,10 +337,13 @@ def test_fuzz_receiver_against_reference_window():
             assert math.isfinite(q.energy_j) and 0.0 <= q.energy_j <= MAX_E
             seen.add((q.sender_id, q.seq))
             top, got = model.get(q.sender_id, (q.seq, set()))
+            if q.sender_id not in model or q.seq - top >= WINDOW:
+                epoch[q.sender_id] = [q.seq, 0.0]
+            epoch[q.sender_id][1] += q.energy_j
             model[q.sender_id] = (max(top, q.seq), got | {q.seq})
             energy_sum += q.energy_j
         assert r.accepted_count == len(seen) and r.accepted_energy_j == energy_sum
-        assert r.accepted_count + r.rejected_count == len(packets)
+        assert r.accepted_count + r.rejected_count == sum(not isinstance(x, tuple) for x in packets)
         assert sum(r.counters.values()) == r.rejected_count
         accepted_total[0] += r.accepted_count
         return len(packets)

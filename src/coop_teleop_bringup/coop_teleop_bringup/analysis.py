@@ -79,6 +79,12 @@ def _aligned(a: np.ndarray, b: np.ndarray):
     return a[ia], b[ib]
 
 
+def _reclaimed(tank: np.ndarray) -> np.ndarray:
+    """The reclaimed_J column (zeros for recordings made before tanks reported it)."""
+    col = F['reclaimed_J']
+    return tank[:, col] if tank.shape[1] > col else np.zeros(tank.shape[0])
+
+
 def passivity(master_tank: np.ndarray, slave_tank: np.ndarray) -> dict:
     """The passivity object of summary.json from the two tanks' telemetry."""
     m, s = _aligned(master_tank, slave_tank)
@@ -87,12 +93,16 @@ def passivity(master_tank: np.ndarray, slave_tank: np.ndarray) -> dict:
     e_in = m[:, F['initial_J']] + s[:, F['initial_J']] + m[:, F['harvested_J']] + s[:, F['harvested_J']]
     e_out = m[:, F['metered_J']] + s[:, F['metered_J']]
     stored = np.maximum(m[:, F['level_J']], 0.0) + np.maximum(s[:, F['level_J']], 0.0)
-    # energy that left through the channel (lost or still in flight), per direction
-    gone = (np.maximum(m[:, F['sent_J']] - s[:, F['received_J']], 0.0)
-            + np.maximum(s[:, F['sent_J']] - m[:, F['received_J']], 0.0))
+    # energy that left through the channel (lost or still in flight), per direction; what a
+    # tank booked back from the peer's acknowledgements came back and is not gone
+    rm, rs = _reclaimed(m), _reclaimed(s)
+    gone = (np.maximum(m[:, F['sent_J']] - s[:, F['received_J']] - rm, 0.0)
+            + np.maximum(s[:, F['sent_J']] - m[:, F['received_J']] - rs, 0.0))
     created = e_out + stored + gone - e_in
     last_m, last_s = master_tank[-1], slave_tank[-1]
-    lost = (last_m[F['sent_J']] - last_s[F['received_J']]) + (last_s[F['sent_J']] - last_m[F['received_J']])
+    back_m, back_s = _reclaimed(master_tank)[-1], _reclaimed(slave_tank)[-1]
+    lost = ((last_m[F['sent_J']] - last_s[F['received_J']] - back_m)
+            + (last_s[F['sent_J']] - last_m[F['received_J']] - back_s))
     return {
         'energy_in_J': float(e_in[-1]),
         'energy_out_J': float(e_out[-1]),
@@ -103,6 +113,7 @@ def passivity(master_tank: np.ndarray, slave_tank: np.ndarray) -> dict:
                              'slave': float(slave_tank[:, F['level_J']].min())},
         'energy_sent_J': {'master': float(last_m[F['sent_J']]), 'slave': float(last_s[F['sent_J']])},
         'energy_received_J': {'master': float(last_m[F['received_J']]), 'slave': float(last_s[F['received_J']])},
+        'energy_reclaimed_J': {'master': float(back_m), 'slave': float(back_s)},
         'saturated_fraction': {'master': float(master_tank[:, F['saturated']].mean()),
                                'slave': float(slave_tank[:, F['saturated']].mean())},
     }

@@ -15,7 +15,9 @@ a. **Link outage** (``transport_outage``: both directions down for 2 s
    from one tick to the next than in normal operation; no energy is created.
 b. **Bad network** (``transport_bad_network``: 20 % bursty loss, 10 %
    duplication, 20-200 ms reordering delay), also on the ROS-free loop: no
-   release, no energy created, each direction receives at most what was sent.
+   release, no energy created, each direction receives (plus what the sender
+   booked back from acknowledgements) at most what was sent, and the tanks do
+   not starve (lowest level >= 0.1 J).
 c. **Numerical faults through ROS** (the node graph, a few seconds): an
    injector node publishes NaN/inf sensor messages on an arm's
    ``joint_states`` and ``wrench`` topics, NaN/inf commands on the
@@ -248,10 +250,15 @@ def bad_network_case(quick: bool = False) -> tuple[list[dict], dict]:
     p = analysis.passivity(fl['tank_master'], fl['tank_slave'])
     rows.append(_row(fault, f'max_created_J {p["max_created_J"]:.3g}', '<= 1e-9', p['max_created_J'] <= 1e-9,
                      p['max_created_J']))
-    sent, recv = p['energy_sent_J'], p['energy_received_J']
+    sent, recv, back = p['energy_sent_J'], p['energy_received_J'], p['energy_reclaimed_J']
     for src, dst in (('master', 'slave'), ('slave', 'master')):
-        rows.append(_row(fault, f'energy {src}->{dst}: received {recv[dst]:.4f} J of {sent[src]:.4f} J sent',
-                         'received <= sent', recv[dst] <= sent[src] + 1e-12, [recv[dst], sent[src]]))
+        # what the peer acknowledged as lost (or refused as overtaken) went back to the sender
+        rows.append(_row(fault, f'energy {src}->{dst}: received {recv[dst]:.4f} J + booked back {back[src]:.4f} J '
+                                f'of {sent[src]:.4f} J sent', 'received + booked back <= sent',
+                         recv[dst] + back[src] <= sent[src] + 1e-9, [recv[dst], back[src], sent[src]]))
+    low = min(p['min_tank_level_J'].values())
+    rows.append(_row(fault, f'lowest tank level {low:.3f} J (lost energy is booked back, the tanks do not starve)',
+                     '>= 0.1 J', low >= 0.1, low))
     rej = fl['rejections']
     dup = {who: sum(v for k, v in r.items() if k in ('energy_REPLAYED', 'energy_STALE')) for who, r in rej.items()}
     rows.append(_row(fault, f'duplicated/late energy packets rejected: master {dup["master"]}, '

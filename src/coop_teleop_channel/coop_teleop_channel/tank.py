@@ -12,8 +12,10 @@ Order of operations in sample ``k`` (the thesis's notation in brackets)::
     tau* = saturate(tau(k))                     # (2.15)-(2.17)   using E_j(k+1 bar)
     f_LC = level_controller(velocity)           # (2.14)          master only
 
-Every joule is booked: ``level == initial + harvested + received - sent - metered``
-holds to rounding after every call (see :meth:`EnergyTank.balance_error`).
+Every joule is booked: ``level == initial + harvested + received + reclaimed - sent
+- metered`` holds to rounding after every call (see :meth:`EnergyTank.balance_error`);
+``reclaimed`` is energy this tank sent that the peer acknowledged as lost in the
+channel (see :mod:`coop_teleop_msgs.energy_codec`), booked back.
 
 Two implementation choices go beyond the thesis text and are documented here:
 
@@ -104,6 +106,7 @@ class TankLedger:
     harvested: float = 0.0   # taken from the operator by the level controller (2.14)
     received: float = 0.0    # E_j^+ summed (2.12)
     sent: float = 0.0        # E_j^- summed (2.13)
+    reclaimed: float = 0.0   # sent, lost in the channel, acknowledged as lost and booked back
     metered: float = 0.0     # Delta E_j summed (2.10)/(2.11): work of the tank-limited command on the world
     saturated_samples: int = 0
     samples: int = 0
@@ -136,27 +139,29 @@ class EnergyTank:
 
     # ------------------------------------------------------------------ exchange
     def exchange(self, received_J: float, metered_J: float, harvested_J: float = 0.0,
-                 peer_alive: bool = True) -> float:
+                 peer_alive: bool = True, reclaimed_J: float = 0.0) -> float:
         """One sample of (2.12) and (2.13); returns E_j^-(k), the energy to send.
 
-        E_j(k) = E_j(k bar) + E_j^+(k) - Delta E_j(k) (+ level-controller harvest),
+        E_j(k) = E_j(k bar) + E_j^+(k) - Delta E_j(k) (+ level-controller harvest, + energy
+        sent earlier and acknowledged as lost, ``reclaimed_J``),
         E_j^-(k) = beta E_j(k) (SETP, Remark 1) when E_j(k) > 0, and
         E_j(k+1 bar) = E_j(k) - E_j^-(k). Nothing is sent while ``peer_alive`` is False.
         """
         for name, value in (('received_J', received_J), ('metered_J', metered_J),
-                            ('harvested_J', harvested_J)):
+                            ('harvested_J', harvested_J), ('reclaimed_J', reclaimed_J)):
             if not math.isfinite(value):
                 raise ValueError(f'{name} must be finite, got {value!r}')
-        if received_J < 0.0:
-            raise ValueError(f'received energy must be >= 0, got {received_J!r}')
+        if received_J < 0.0 or reclaimed_J < 0.0:
+            raise ValueError(f'received and reclaimed energy must be >= 0, got {received_J!r}, {reclaimed_J!r}')
         led = self.ledger
         led.samples += 1
         led.metered += metered_J
         if not self.config.enabled:
             return 0.0
         led.received += received_J
+        led.reclaimed += reclaimed_J
         led.harvested += harvested_J
-        level = self.level + received_J - metered_J + harvested_J        # (2.12)
+        level = self.level + received_J + reclaimed_J - metered_J + harvested_J   # (2.12)
         exchange = peer_alive and (led.samples - 1) % self.config.exchange_every == 0
         sent = self.config.beta * level if (level > 0.0 and exchange) else 0.0   # (2.13), E^- = beta E
         led.sent += sent
@@ -232,8 +237,8 @@ class EnergyTank:
 
     # ------------------------------------------------------------------ checks
     def balance_error(self) -> float:
-        """level - (initial + harvested + received - sent - metered); zero to rounding."""
+        """level - (initial + harvested + received + reclaimed - sent - metered); zero to rounding."""
         led = self.ledger
         if not self.config.enabled:
             return self.level
-        return self.level - (led.initial + led.harvested + led.received - led.sent - led.metered)
+        return self.level - (led.initial + led.harvested + led.received + led.reclaimed - led.sent - led.metered)

@@ -64,6 +64,12 @@ class TankPort:
     ``receive(data)`` accepts a packet (its energy waits for the next tick) or
     raises EnergyPacketError; ``tick(...)`` runs (2.12)/(2.13) with everything
     accepted since the last tick and returns the packet to send, or None.
+
+    Every packet sent acknowledges what was accepted from the peer, and the
+    acknowledgements coming back book the energy lost in the channel back into
+    this tank (see :mod:`coop_teleop_msgs.energy_codec`): with loss the SETP
+    no longer drains both tanks. On exchange samples a 0 J packet carries the
+    acknowledgement when there is news to acknowledge and no energy to send.
     """
 
     def __init__(self, config: TankConfig, sender_id: int, peer_id: int, key: bytes | None = None,
@@ -74,7 +80,10 @@ class TankPort:
         # not taken for replays by the peer, which keeps running.
         self.sender = EnergySender(sender_id, key, first_seq=time.time_ns())
         self.receiver = EnergyReceiver(key=key, max_energy_j=max_packet_J, allowed_senders={peer_id})
+        self.peer_id = peer_id
         self._pending_J = 0.0
+        self._pending_reclaim_J = 0.0
+        self._acked_count = 0               # receiver.accepted_count at the last acknowledgement sent
         self._heard = False                 # a packet was accepted since the last tick
         self._last_heard_ns = None          # sim time of the tick that last had news from the peer
 
@@ -89,6 +98,8 @@ class TankPort:
         packet = self.receiver.accept(data)   # raises EnergyPacketError, counted by the receiver
         if self.tank.config.enabled:
             self._pending_J += packet.energy_j
+            if packet.ack is not None:
+                self._pending_reclaim_J += self.sender.process_ack(packet.ack)
         self._heard = True
         return packet.energy_j
 
@@ -102,21 +113,24 @@ class TankPort:
 
     def tick(self, stamp_ns: int, metered_J: float, harvested_J: float = 0.0) -> bytes | None:
         received, self._pending_J = self._pending_J, 0.0
+        reclaimed, self._pending_reclaim_J = self._pending_reclaim_J, 0.0
         alive = self.peer_alive(stamp_ns)
-        sent = self.tank.exchange(received, metered_J, harvested_J, peer_alive=alive)
-        if sent > 0.0:
-            return self.sender.pack(sent, stamp_ns)
+        sent = self.tank.exchange(received, metered_J, harvested_J, peer_alive=alive, reclaimed_J=reclaimed)
         cfg = self.tank.config
-        if not alive and cfg.enabled and (self.tank.ledger.samples - 1) % cfg.exchange_every == 0:
-            # a 0 J heartbeat while the peer is silent, so both sides resume when the link returns
-            return self.sender.pack(0.0, stamp_ns)
+        exchange_sample = cfg.enabled and (self.tank.ledger.samples - 1) % cfg.exchange_every == 0
+        news = self.receiver.accepted_count > self._acked_count
+        # energy to send; or a 0 J packet: an acknowledgement with news, or a heartbeat while
+        # the peer is silent (so that both sides resume when the link returns)
+        if sent > 0.0 or (exchange_sample and (news or not alive)):
+            self._acked_count = self.receiver.accepted_count
+            return self.sender.pack(sent, stamp_ns, self.receiver.ack(self.peer_id))
         return None
 
     def telemetry(self, stamp_ns: int) -> list[float]:
         """Values in the order of coop_teleop_msgs.topics.TANK_FIELDS."""
         t, led = self.tank, self.tank.ledger
         return [stamp_ns * 1e-9, t.level, led.initial, led.harvested, led.received, led.sent,
-                led.metered, t.last_scale, float(t.last_saturated)]
+                led.metered, t.last_scale, float(t.last_saturated), led.reclaimed]
 
 
 __all__ = ['TankPort', 'tank_config', 'hmac_key', 'EnergyPacketError',

@@ -11,33 +11,57 @@ safe; but a duplicated, replayed, corrupted or forged packet would add energy
 that was never taken out of the other tank.  So the receiving side must accept
 each packet at most once, only when it is intact (and, with a shared key,
 authentic), and only when the amount is a finite, non-negative, plausible
-number.  Every rejection is a typed :class:`EnergyPacketError` with a
+number (and, since version 2, carries a well-formed acknowledgement).  Every rejection is a typed :class:`EnergyPacketError` with a
 ``reason`` from :data:`REASONS`, so a node can count rejections per reason.
 
 The packets travel as the ``data`` of a ``std_msgs/UInt8MultiArray``; this
 module is ROS-free and takes/returns plain ``bytes``.
 
-Wire format (version 1, little-endian, fixed size)
+Wire format (version 2, little-endian, fixed size)
 --------------------------------------------------
 ======  ====  ==========  ==================================================
 offset  size  type        field
 ======  ====  ==========  ==================================================
 0       4     bytes       magic ``b'CTEP'`` (Coop Teleop Energy Packet)
-4       1     u8          version, ``1``
-5       1     u8          flags: bit 0 = HMAC present; bits 1-7 must be 0
+4       1     u8          version, ``2``
+5       1     u8          flags: bit 0 = HMAC present, bit 1 = acknowledgement
+                          present; bits 2-7 must be 0
 6       2     u16         reserved, must be 0
 8       4     u32         sender id
 12      8     u64         sequence number (per sender, increasing)
 20      8     i64         stamp: ROS time of sending, nanoseconds
 28      8     f64         energy in joules (IEEE-754 binary64), finite, >= 0
-36      4     u32         CRC-32 (``zlib.crc32``) of bytes 0..35
-40      32    bytes       only if flags bit 0: HMAC-SHA256 of bytes 0..39,
+36      8     u64         ack_first_seq L: first sequence number of the peer's
+                          packets this acknowledgement covers
+44      8     u64         ack_seq H: highest sequence number accepted from the
+                          peer (L <= H)
+52      8     f64         ack_energy_j R: energy accepted from the peer's
+                          packets L..H, finite, >= 0
+60      4     u32         CRC-32 (``zlib.crc32``) of bytes 0..59
+64      32    bytes       only if flags bit 0: HMAC-SHA256 of bytes 0..63,
                           keyed with the shared secret
 ======  ====  ==========  ==================================================
 
-A packet is therefore exactly 40 bytes without HMAC and 72 bytes with it.
+A packet is therefore exactly 64 bytes without HMAC and 96 bytes with it.
+Without flag bit 1 the three acknowledgement fields must be zero.
 The CRC catches accidental corruption only (anyone can recompute it); the HMAC
 is what authenticates the sender when a key is configured.
+
+Acknowledgements: energy lost in the channel goes back to its sender
+---------------------------------------------------------------------
+Under loss the SETP of (2.12)/(2.13) leaks: every lost packet takes beta E
+with it, and at 20 % loss both tanks run dry within seconds. So each packet
+may carry an acknowledgement of the packets received from the peer: "of your
+packets L..H I accepted R joules, and I will never accept any other packet
+numbered <= H". The receiver makes the second half true by refusing
+(``STALE``) every packet at or below the highest number it has acknowledged.
+The sender, which knows what it put into L..H, then books the difference
+back into its tank (:meth:`EnergySender.process_ack`): each joule either
+arrived exactly once or came back exactly once, never both, so the channel
+still creates nothing. Acknowledgements are cumulative and idempotent, so a
+lost, duplicated or reordered one costs nothing; they are covered by the CRC
+and, with a key, by the HMAC (without a key anyone who can forge a packet
+can also forge an acknowledgement, as for the energy itself).
 
 Decoding order
 --------------
@@ -46,7 +70,8 @@ input type (``BAD_TYPE``), minimum length (``TRUNCATED``), magic, version,
 flags, reserved, exact length for the flags (``TRUNCATED``/``BAD_LENGTH``),
 CRC, HMAC presence/validity (``MISSING_HMAC``, ``UNEXPECTED_HMAC``,
 ``BAD_HMAC``), then the energy value (``NON_FINITE``, ``NEGATIVE``,
-``TOO_LARGE``).  Structure, then integrity, then authenticity, then meaning.
+``TOO_LARGE``) and the acknowledgement (``BAD_ACK``).  Structure, then
+integrity, then authenticity, then meaning.
 :class:`EnergyReceiver` adds ``UNEXPECTED_SENDER``, ``REPLAYED`` and ``STALE``.
 
 Errors in the *caller's configuration* (a ``str`` key, a negative
@@ -74,21 +99,22 @@ __all__ = [
     'BAD_TYPE', 'TRUNCATED', 'BAD_LENGTH', 'BAD_MAGIC', 'BAD_VERSION',
     'BAD_FLAGS', 'BAD_RESERVED', 'BAD_CHECKSUM', 'MISSING_HMAC',
     'UNEXPECTED_HMAC', 'BAD_HMAC', 'NON_FINITE', 'NEGATIVE', 'TOO_LARGE',
-    'UNEXPECTED_SENDER', 'REPLAYED', 'STALE',
-    'encode', 'decode', 'EnergyReceiver', 'EnergySender',
+    'UNEXPECTED_SENDER', 'REPLAYED', 'STALE', 'BAD_ACK', 'FLAG_ACK',
+    'encode', 'decode', 'EnergyReceiver', 'EnergySender', 'Ack',
 ]
 
 MAGIC = b'CTEP'
-VERSION = 1
+VERSION = 2
 FLAG_HMAC = 0x01
-_KNOWN_FLAGS = FLAG_HMAC
+FLAG_ACK = 0x02
+_KNOWN_FLAGS = FLAG_HMAC | FLAG_ACK
 
-_HEADER = struct.Struct('<4sBBHIQqd')   # everything the CRC covers
+_HEADER = struct.Struct('<4sBBHIQqdQQd')   # everything the CRC covers
 _CRC = struct.Struct('<I')
 _HMAC_SIZE = hashlib.sha256().digest_size  # 32
-HEADER_SIZE = _HEADER.size                 # 36
-PACKET_SIZE = HEADER_SIZE + _CRC.size      # 40
-PACKET_SIZE_HMAC = PACKET_SIZE + _HMAC_SIZE  # 72
+HEADER_SIZE = _HEADER.size                 # 60
+PACKET_SIZE = HEADER_SIZE + _CRC.size      # 64
+PACKET_SIZE_HMAC = PACKET_SIZE + _HMAC_SIZE  # 96
 
 _U32_MAX = 2**32 - 1
 _U64_MAX = 2**64 - 1
@@ -111,12 +137,13 @@ NEGATIVE = 'NEGATIVE'                    # negative joules
 TOO_LARGE = 'TOO_LARGE'                  # more than max_energy_j
 UNEXPECTED_SENDER = 'UNEXPECTED_SENDER'  # sender id not in allowed_senders
 REPLAYED = 'REPLAYED'                    # sequence number already accepted
-STALE = 'STALE'                          # sequence number older than the window
+STALE = 'STALE'                          # sequence number older than the window, or acknowledged
+BAD_ACK = 'BAD_ACK'                      # malformed acknowledgement fields
 
 REASONS = frozenset({
     BAD_TYPE, TRUNCATED, BAD_LENGTH, BAD_MAGIC, BAD_VERSION, BAD_FLAGS,
     BAD_RESERVED, BAD_CHECKSUM, MISSING_HMAC, UNEXPECTED_HMAC, BAD_HMAC,
-    NON_FINITE, NEGATIVE, TOO_LARGE, UNEXPECTED_SENDER, REPLAYED, STALE,
+    NON_FINITE, NEGATIVE, TOO_LARGE, UNEXPECTED_SENDER, REPLAYED, STALE, BAD_ACK,
 })
 
 
@@ -167,7 +194,8 @@ class EnergyPacket:
 
     sender_id: u32 id of the sending tank; seq: u64 per-sender sequence number;
     stamp_ns: i64 ROS time of sending in nanoseconds; energy_j: joules, finite
-    and >= 0.  Construction validates the fields (``TypeError``/``ValueError``)
+    and >= 0; ack: None or an :class:`Ack` of the packets received from the
+    peer.  Construction validates the fields (``TypeError``/``ValueError``)
     so an invalid packet cannot exist.
     """
 
@@ -175,11 +203,33 @@ class EnergyPacket:
     seq: int
     stamp_ns: int
     energy_j: float
+    ack: 'Ack | None' = None
 
     def __post_init__(self):
         object.__setattr__(self, 'sender_id', _check_int('sender_id', self.sender_id, 0, _U32_MAX))
         object.__setattr__(self, 'seq', _check_int('seq', self.seq, 0, _U64_MAX))
         object.__setattr__(self, 'stamp_ns', _check_int('stamp_ns', self.stamp_ns, _I64_MIN, _I64_MAX))
+        object.__setattr__(self, 'energy_j', _check_energy(self.energy_j))
+        if self.ack is not None:
+            if not isinstance(self.ack, Ack):
+                raise TypeError(f'ack must be an Ack or None, got {type(self.ack).__name__}')
+            object.__setattr__(self, 'ack', Ack(self.ack.first_seq, self.ack.seq, self.ack.energy_j))
+
+
+@dataclass(frozen=True)
+class Ack:
+    """"Of your packets ``first_seq``..``seq`` I accepted ``energy_j`` joules, and no other
+    packet numbered <= ``seq`` will ever be accepted." (see the module docstring)"""
+
+    first_seq: int
+    seq: int
+    energy_j: float
+
+    def __post_init__(self):
+        object.__setattr__(self, 'first_seq', _check_int('ack first_seq', self.first_seq, 0, _U64_MAX))
+        object.__setattr__(self, 'seq', _check_int('ack seq', self.seq, 0, _U64_MAX))
+        if self.first_seq > self.seq:
+            raise ValueError(f'ack first_seq {self.first_seq} > seq {self.seq}')
         object.__setattr__(self, 'energy_j', _check_energy(self.energy_j))
 
 
@@ -220,9 +270,11 @@ def encode(packet: EnergyPacket, key: bytes | None = None) -> bytes:
     key = _check_key(key)
     # Re-run the field checks: a frozen dataclass can still be bypassed with
     # object.__setattr__, and a bad packet must never reach the wire.
-    p = EnergyPacket(packet.sender_id, packet.seq, packet.stamp_ns, packet.energy_j)
-    flags = FLAG_HMAC if key is not None else 0
-    header = _HEADER.pack(MAGIC, VERSION, flags, 0, p.sender_id, p.seq, p.stamp_ns, p.energy_j)
+    p = EnergyPacket(packet.sender_id, packet.seq, packet.stamp_ns, packet.energy_j, packet.ack)
+    flags = (FLAG_HMAC if key is not None else 0) | (FLAG_ACK if p.ack is not None else 0)
+    a = p.ack if p.ack is not None else Ack(0, 0, 0.0)
+    header = _HEADER.pack(MAGIC, VERSION, flags, 0, p.sender_id, p.seq, p.stamp_ns, p.energy_j,
+                          a.first_seq, a.seq, a.energy_j)
     body = header + _CRC.pack(zlib.crc32(header))
     if key is not None:
         body += _mac(key, body)
@@ -299,7 +351,7 @@ def decode(data, key: bytes | None = None, max_energy_j: float = 1e3) -> EnergyP
     n = len(buf)
     if n < PACKET_SIZE:
         raise EnergyPacketError(TRUNCATED, f'{n} bytes, need at least {PACKET_SIZE}')
-    magic, version, flags, reserved, sender, seq, stamp, energy = _HEADER.unpack_from(buf)
+    magic, version, flags, reserved, sender, seq, stamp, energy, ack_first, ack_seq, ack_e = _HEADER.unpack_from(buf)
     if magic != MAGIC:
         raise EnergyPacketError(BAD_MAGIC, f'magic {magic!r}, expected {MAGIC!r}')
     if version != VERSION:
@@ -331,7 +383,15 @@ def decode(data, key: bytes | None = None, max_energy_j: float = 1e3) -> EnergyP
         raise EnergyPacketError(NEGATIVE, f'energy {energy!r} J is negative')
     if energy > max_e:
         raise EnergyPacketError(TOO_LARGE, f'energy {energy!r} J exceeds max_energy_j={max_e!r}')
-    return EnergyPacket(sender, seq, stamp, energy)
+    ack = None
+    if flags & FLAG_ACK:
+        if not (math.isfinite(ack_e) and ack_e >= 0.0) or ack_first > ack_seq:
+            raise EnergyPacketError(BAD_ACK, f'acknowledgement L={ack_first} H={ack_seq} R={ack_e!r} J '
+                                             f'(need L <= H, R finite and >= 0)')
+        ack = Ack(ack_first, ack_seq, ack_e)
+    elif ack_first or ack_seq or ack_e != 0.0 or math.copysign(1.0, ack_e) < 0:
+        raise EnergyPacketError(BAD_ACK, 'acknowledgement fields set without the acknowledgement flag')
+    return EnergyPacket(sender, seq, stamp, energy, ack)
 
 
 class EnergyReceiver:
@@ -351,6 +411,14 @@ class EnergyReceiver:
     counting it).  Totals: ``accepted_count``, ``accepted_energy_j``,
     ``rejected_count``, and ``counters`` (reason -> rejections, every reason
     present).
+
+    Acknowledgements (version 2): :meth:`ack` returns what has been accepted
+    from a sender in its current *epoch* (L = first seq of the epoch, H = top,
+    R = energy accepted since L) and from then on refuses every packet of that
+    sender numbered <= H (``STALE``), so that the sender may book the rest of
+    L..H back (:meth:`EnergySender.process_ack`). A new epoch starts with the
+    first packet of a sender and whenever its sequence number jumps ahead by a
+    window or more (a restarted sender resumes at a much higher number).
 
     Caveats (by design, documented): without a key, anyone who can publish on
     the topic can forge a packet with a correct CRC; a forged very high seq
@@ -372,6 +440,8 @@ class EnergyReceiver:
             self._allowed = frozenset(_check_int('allowed sender id', s, 0, _U32_MAX)
                                       for s in allowed_senders)
         self._windows: dict[int, tuple[int, int]] = {}  # sender -> (top seq, bitmap)
+        self._epochs: dict[int, list] = {}     # sender -> [first seq L of the epoch, energy R accepted since L]
+        self._closed: dict[int, int] = {}      # sender -> highest seq acknowledged (or skipped): refused from now on
         self._counters = {r: 0 for r in sorted(REASONS)}
         self._accepted_count = 0
         self._accepted_energy_j = 0.0
@@ -404,6 +474,10 @@ class EnergyReceiver:
         Pure: does not modify self, so a rejection leaves the window untouched.
         """
         s = packet.seq
+        closed = self._closed.get(packet.sender_id, -1)
+        if s <= closed:
+            raise EnergyPacketError(
+                STALE, f'sender {packet.sender_id} seq {s} is at or below {closed}, already acknowledged')
         state = self._windows.get(packet.sender_id)
         if state is None:
             return s, 1
@@ -439,10 +513,30 @@ class EnergyReceiver:
             self._counters[err.reason] += 1
             self._rejected_count += 1
             raise
-        self._windows[packet.sender_id] = new_state
+        sid = packet.sender_id
+        old = self._windows.get(sid)
+        if old is None or packet.seq - old[0] >= self._window:
+            # a new epoch: the first packet, or a jump of a window or more. A packet numbered
+            # below L accepted later only adds to R: the sender then books back less, never more.
+            self._epochs[sid] = [packet.seq, 0.0]
+        self._windows[sid] = new_state
+        self._epochs[sid][1] += packet.energy_j
         self._accepted_count += 1
         self._accepted_energy_j += packet.energy_j
         return packet
+
+    def ack(self, sender_id: int) -> 'Ack | None':
+        """The acknowledgement to send to ``sender_id`` (None if nothing was accepted from it yet).
+
+        From this call on, every packet of that sender numbered <= the acknowledged top is
+        refused (``STALE``): that is what lets the sender book the unacknowledged rest back.
+        """
+        epoch = self._epochs.get(sender_id)
+        if epoch is None:
+            return None
+        top = self._windows[sender_id][0]
+        self._closed[sender_id] = top
+        return Ack(epoch[0], top, epoch[1])
 
 
 class EnergySender:
@@ -455,12 +549,73 @@ class EnergySender:
     neither the sequence number nor the totals advance.
     """
 
+    MAX_UNACKED = 1 << 17     # packets remembered for acknowledgements (older ones are never booked back)
+
     def __init__(self, sender_id: int, key: bytes | None = None, first_seq: int = 0):
         self._sender_id = _check_int('sender_id', sender_id, 0, _U32_MAX)
         self._key = _check_key(key)
         self._next_seq = _check_int('first_seq', first_seq, 0, _U64_MAX)
+        self._first_seq = self._next_seq
         self._sent_energy_j = 0.0
         self._sent_count = 0
+        # cumulative energy sent through seq = _cum_start + i is _cum[i] (consecutive numbers)
+        self._cum: list[float] = []
+        self._cum_start = self._next_seq
+        self._epoch = None              # L of the peer's current acknowledgement epoch
+        self._epoch_base = 0.0          # energy sent before max(L, first seq)
+        self._epoch_booked = 0.0        # energy of L..acked booked back in this epoch
+        self._acked = -1                # highest seq acknowledged so far
+        self._reclaimed_j = 0.0
+
+    @property
+    def reclaimed_energy_j(self) -> float:
+        """Energy booked back from acknowledgements: lost in the channel, returned to the sender."""
+        return self._reclaimed_j
+
+    def _cum_through(self, seq: int) -> float | None:
+        if seq < self._first_seq:
+            return 0.0
+        i = seq - self._cum_start
+        return self._cum[i] if 0 <= i < len(self._cum) else None
+
+    def process_ack(self, ack: 'Ack') -> float:
+        """Energy to book back into the sending tank for the peer's acknowledgement ``ack`` (>= 0).
+
+        Of the packets ``ack.first_seq``..``ack.seq`` the peer accepted ``ack.energy_j`` and
+        will accept no other: the rest of what was sent in that range was lost. Only what was
+        not booked back before is returned, so repeated, reordered or stale acknowledgements
+        return 0. An acknowledgement of numbers this sender never used returns 0. When the
+        epoch started before this sender did (it restarted), the peer's R also counts packets
+        of the earlier sender, so less is booked back than was lost: never more.
+        """
+        if not isinstance(ack, Ack):
+            raise TypeError(f'ack must be an Ack, got {type(ack).__name__}')
+        L, H = ack.first_seq, ack.seq
+        if H < self._first_seq or H >= self._next_seq:
+            return 0.0
+        if self._epoch is None or L > self._epoch:
+            base = self._cum_through(max(L, self._first_seq) - 1)
+            if base is None:
+                return 0.0
+            self._epoch, self._epoch_base, self._epoch_booked = L, base, 0.0
+        elif L < self._epoch or H <= self._acked:
+            return 0.0
+        through = self._cum_through(H)
+        if through is None:
+            return 0.0
+        self._acked = H
+        sent = through - self._epoch_base
+        # the two sides add the same amounts in different orders: keep a rounding margin
+        credit = (sent - ack.energy_j) - self._epoch_booked - 1e-12 * max(sent, 0.0)
+        drop = H - self._cum_start            # keep the entry at H (base of a later epoch)
+        if drop > 4096:
+            del self._cum[:drop]
+            self._cum_start += drop
+        if credit <= 0.0:
+            return 0.0
+        self._epoch_booked += credit
+        self._reclaimed_j += credit
+        return credit
 
     @property
     def sender_id(self) -> int:
@@ -478,13 +633,17 @@ class EnergySender:
     def sent_count(self) -> int:
         return self._sent_count
 
-    def pack(self, energy_j: float, stamp_ns: int) -> bytes:
-        """Encode one packet carrying ``energy_j`` joules, sent at ``stamp_ns``."""
+    def pack(self, energy_j: float, stamp_ns: int, ack: 'Ack | None' = None) -> bytes:
+        """Encode one packet carrying ``energy_j`` joules, sent at ``stamp_ns`` (and ``ack``)."""
         if self._next_seq > _U64_MAX:
             raise OverflowError(f'sender {self._sender_id} exhausted its u64 sequence numbers')
-        packet = EnergyPacket(self._sender_id, self._next_seq, stamp_ns, energy_j)
+        packet = EnergyPacket(self._sender_id, self._next_seq, stamp_ns, energy_j, ack)
         data = encode(packet, self._key)
         self._next_seq += 1
         self._sent_count += 1
         self._sent_energy_j += packet.energy_j
+        self._cum.append(self._sent_energy_j)
+        if len(self._cum) > self.MAX_UNACKED:       # a peer that never acknowledges: forget the oldest
+            del self._cum[:len(self._cum) - self.MAX_UNACKED]
+            self._cum_start = self._next_seq - len(self._cum)
         return data

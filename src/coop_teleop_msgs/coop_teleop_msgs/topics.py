@@ -63,7 +63,7 @@ OBJECT_TWIST = f'{PREFIX}/object/twist'
 
 # Tank telemetry layout (one Float64MultiArray per tank per sample).
 TANK_FIELDS = ('stamp_s', 'level_J', 'initial_J', 'harvested_J', 'received_J', 'sent_J',
-               'metered_J', 'scale', 'saturated')
+               'metered_J', 'scale', 'saturated', 'reclaimed_J')
 
 
 def channel_topic(side: str, name: str) -> str:
