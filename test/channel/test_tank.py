@@ -155,3 +155,36 @@ def test_setp_pauses_while_the_peer_is_silent_and_resumes_when_it_is_heard():
     pkt = port.tick(200_000_000, 0.0)
     assert decode(pkt).energy_j > 0.0                      # SETP resumes
     assert abs(port.tank.balance_error()) < 1e-12
+
+
+def test_budget_guard_with_the_mobility_keeps_a_light_link_from_overspending():
+    """From rest, tau . qdot dt = 0 predicts no work, but the plant's step moves the mass by
+    dt^2 F / m: 50 N on 10 g spends 0.25 J in one sample. Given M^-1 the guard sees it coming."""
+    dt, mass, force = 1e-3, 0.01, 50.0
+
+    def run(with_model):
+        tank = EnergyTank(TankConfig(initial_J=0.01, desired_J=0.01, limit=50.0))
+        p = p_prev = v = 0.0
+        applied, levels = 0.0, []
+        for _ in range(2000):
+            tank.exchange(0.0, tank.meter(np.array([applied]), np.array([p - p_prev])))
+            levels.append(tank.level)
+            model = dict(mobility=np.array([[1.0 / mass]]), drift=np.zeros(1)) if with_model else {}
+            applied = float(tank.saturate(np.array([force]), np.array([v]), dt, **model)[0])
+            p_prev = p
+            v += applied / mass * dt           # semi-implicit Euler, as PyBullet steps
+            p += v * dt
+        return np.array(levels), tank
+
+    blind, _ = run(False)
+    assert blind.min() < -0.1                  # the velocity-only guard overspends at once
+    levels, tank = run(True)
+    assert levels.min() >= -1e-15 and levels[-1] < 1e-3 * 0.01   # spent, never below zero
+    assert abs(tank.balance_error()) < 1e-12
+
+
+def test_budget_guard_rejects_non_finite_model_terms():
+    tank = EnergyTank(TankConfig(initial_J=1.0, desired_J=1.0))
+    for kw in (dict(mobility=np.array([[math.nan]])), dict(drift=np.array([math.inf]))):
+        with pytest.raises(ValueError, match='finite'):
+            tank.saturate(np.array([1.0]), np.array([0.0]), 1e-3, **kw)

@@ -23,9 +23,16 @@ Two implementation choices go beyond the thesis text and are documented here:
   makes the drain rate proportional to the level, so the level decays towards
   zero instead of crossing it. In discrete time a single sample can still
   spend more than is left when the power is large; a one-sample budget guard
-  scales the command further so that its predicted work ``tau* . qdot dt``
-  stays below ``budget_fraction`` of the level. This keeps E >= 0 without
-  changing the command when the tank is comfortably full.
+  scales the command further so that its predicted work stays below
+  ``budget_fraction`` of the level. This keeps E >= 0 without changing the
+  command when the tank is comfortably full. The prediction is
+  ``tau* . Delta q`` with the displacement the plant's integrator (semi-implicit
+  Euler) gives over one sample, ``Delta q = dt (qdot + dt (d + M^-1 tau*))``: with
+  only the velocity (``d`` and ``M^-1`` unknown) it is ``tau* . qdot dt``, which
+  misses the work of accelerating a light link from rest; the caller that knows
+  a model passes an upper bound of the mobility ``M^-1`` and the drift ``d``
+  (acceleration from everything but tau*), and the guard solves the quadratic
+  in the scale factor.
 * When the tank is disabled (the "no tanks" cases of 4.1.3) commands pass
   through unchanged and no energy is exchanged, but the work of the commands
   is still metered so the energy the controller creates can be reported.
@@ -171,14 +178,19 @@ class EnergyTank:
 
     # ------------------------------------------------------------------ saturation
     def saturate(self, command: np.ndarray, velocity: np.ndarray | None = None,
-                 dt: float | None = None) -> np.ndarray:
+                 dt: float | None = None, mobility: np.ndarray | None = None,
+                 drift: np.ndarray | None = None) -> np.ndarray:
         """Saturated command tau*_j, (2.15)-(2.17), from the level E_j(k+1 bar).
 
         (2.15): tau_1 = 0 if E <= 0, else k_s tau with k_s = min(1, E / E_d);
         (2.16)/(2.17): the magnitude is then limited component-wise to tau_lim,
         keeping the sign. With ``velocity`` and ``dt`` the one-sample budget
-        guard of the module docstring applies. Gravity compensation must not be
-        passed here (Remark 4): the caller adds it after saturation.
+        guard of the module docstring applies; ``mobility`` (an upper bound of
+        M^-1, n x n) and ``drift`` (n, the acceleration without the command) make
+        its prediction include the sample's acceleration: the work c a + c^2 b of
+        the command scaled by c, with a = dt tau.qdot + dt^2 |tau.drift| and
+        b = dt^2 tau^T M^-1 tau, is kept below the budget. Gravity compensation
+        must not be passed here (Remark 4): the caller adds it after saturation.
         """
         tau = np.asarray(command, dtype=float)
         if not np.all(np.isfinite(tau)):
@@ -194,11 +206,23 @@ class EnergyTank:
         if math.isfinite(limit):
             out = np.sign(out) * np.minimum(np.abs(out), limit)              # (2.16), (2.17)
         if velocity is not None and dt is not None and level > 0.0:
-            v = np.asarray(velocity, dtype=float)
-            predicted = float(out.ravel() @ v.ravel()) * dt
+            u = out.ravel()
+            a = float(u @ np.asarray(velocity, dtype=float).ravel()) * dt
+            b = 0.0
+            if drift is not None:
+                a += dt * dt * abs(float(u @ np.asarray(drift, dtype=float).ravel()))
+            if mobility is not None:
+                b = max(dt * dt * float(u @ (np.asarray(mobility, dtype=float) @ u)), 0.0)
+            if not (math.isfinite(a) and math.isfinite(b)):
+                raise ValueError('budget guard: velocity, mobility and drift must be finite')
             budget = cfg.budget_fraction * level
-            if predicted > budget:
-                out = out * (budget / predicted)
+            if a + b > budget:
+                # largest c in [0, 1] with c a + c^2 b <= budget (a may be negative: then c = 1 may fit)
+                if b > 0.0:
+                    c = 2.0 * budget / (a + math.sqrt(a * a + 4.0 * b * budget))
+                else:
+                    c = budget / a
+                out = out * min(max(c, 0.0), 1.0)
         nominal = float(np.max(np.abs(tau))) if tau.size else 0.0
         achieved = float(np.max(np.abs(out))) if out.size else 0.0
         self.last_scale = achieved / nominal if nominal > 0.0 else 1.0
