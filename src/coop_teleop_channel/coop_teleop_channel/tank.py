@@ -63,6 +63,8 @@ class TankConfig:
     peer_timeout_s: SETP pauses while nothing has been heard from the other tank for this long
                  (0 = never pause). Sending into a dead link only loses energy (safe, but it
                  empties both tanks within seconds); holding it back is safe too and keeps it.
+    mobility_margin: factor >= 1 on the caller's model of M^-1 in the budget guard (the slave
+                 tank's nominal arm models, coop_teleop_slave.step_model), for model error.
     """
 
     initial_J: float = 0.0
@@ -74,6 +76,7 @@ class TankConfig:
     budget_fraction: float = 0.5
     exchange_every: int = 1
     peer_timeout_s: float = 0.0
+    mobility_margin: float = 1.5
 
     def __post_init__(self) -> None:
         for name in ('initial_J', 'desired_J', 'beta', 'alpha', 'limit', 'budget_fraction', 'peer_timeout_s'):
@@ -87,6 +90,9 @@ class TankConfig:
             raise ValueError('tank parameter initial_J must be finite')
         if self.beta > 1.0:
             raise ValueError(f'tank parameter beta must be in [0, 1], got {self.beta!r}')
+        if not (float(self.mobility_margin) >= 1.0 and math.isfinite(float(self.mobility_margin))):
+            raise ValueError(f'tank parameter mobility_margin must be a finite number >= 1, got {self.mobility_margin!r}')
+        self.mobility_margin = float(self.mobility_margin)
         if not 0.0 < self.budget_fraction <= 1.0:
             raise ValueError(f'tank parameter budget_fraction must be in (0, 1], got {self.budget_fraction!r}')
         self.enabled = bool(self.enabled)

@@ -39,6 +39,22 @@ def diagnostics_layout(n: int, m: int, n_b: int, n_a: int) -> list[tuple[str, in
             ('b_hat', n_b), ('a_hat', n_a), ('command_age_s', 1)]
 
 
+def nominal_arm_model(scenario: dict, arm: str):
+    """The arm as its controller knows it: the robot file placed at the base, with the scenario's
+    ``controller.nominal_error`` (4.1.4: kinematic and dynamic parameters 10 % high)."""
+    arms = scenario.get('arms') or []
+    spec = next((a for a in arms if a.get('name') == arm), None)
+    if spec is None:
+        raise ScenarioError(f'arm {arm!r} is not in the scenario (arms: {[a.get("name") for a in arms]})')
+    err = dict((scenario.get('controller') or {}).get('nominal_error') or {})
+    unknown = sorted(set(err) - {'kinematic', 'dynamic'})
+    if unknown:
+        raise ScenarioError(f'controller.nominal_error: unknown key(s) {unknown}')
+    nominal = load_arm(spec['robot']).placed(spec.get('base_xyz', (0, 0, 0)), spec.get('base_rpy', (0, 0, 0)),
+                                             name=arm)
+    return nominal.scaled(1.0 + float(err.get('kinematic', 0.0)), 1.0 + float(err.get('dynamic', 0.0)))
+
+
 class TransportArmController:
     def __init__(self, controller: CooperativeArmController, arm_index: int, normals: np.ndarray,
                  object_mass: float, gravity, command_timeout_s: float = 0.5, max_velocity: float = 0.5,
@@ -72,13 +88,7 @@ class TransportArmController:
         spec = arms[index]
         cfg = section(scenario, 'controller', CONTROLLER_KEYS)
         op = section(scenario, 'operator', OPERATOR_KEYS)
-        err = dict(cfg.get('nominal_error') or {})
-        unknown = sorted(set(err) - {'kinematic', 'dynamic'})
-        if unknown:
-            raise ScenarioError(f'controller.nominal_error: unknown key(s) {unknown}')
-        nominal = load_arm(spec['robot']).placed(spec.get('base_xyz', (0, 0, 0)), spec.get('base_rpy', (0, 0, 0)),
-                                                 name=arm)
-        nominal = nominal.scaled(1.0 + float(err.get('kinematic', 0.0)), 1.0 + float(err.get('dynamic', 0.0)))
+        nominal = nominal_arm_model(scenario, arm)
         gravity = (scenario.get('plant') or {}).get('gravity', (0.0, 0.0, -9.81))
         try:
             gains = CooperativeGains.from_dict(cfg.get('gains'))

@@ -1,0 +1,75 @@
+"""What the shared slave tank expects the arms to do over the next sample (ROS-free).
+
+The budget guard of :meth:`coop_teleop_channel.tank.EnergyTank.saturate` keeps the
+predicted work of the approved torques over one sample below a fraction of the tank
+level. With only the velocity it predicts tau* . qdot dt, which misses the work of
+accelerating a light link from rest (an arm at rest squeezing, or an absurd command):
+the plant's integrator (semi-implicit Euler, as PyBullet steps) moves the arm by
+
+    Delta q = dt (qdot + dt qddot),   qddot = M^-1 (tau* + g_c - C qdot - g - J^T f)   (3.32)
+
+(g_c the gravity compensation added after the saturation, Remark 4; f the force the
+end-effector exerts on the object, so the arm feels -f). This model gives the tank
+the two extra terms, from each arm's *nominal* model (the one its controller uses:
+the robot file with ``controller.nominal_error``; the true parameters stay unknown):
+
+    mobility  kappa M^-1(q)                                     (block diagonal over the arms)
+    drift     M^-1 (g_c - C qdot - g - J^T f)                    (the acceleration without tau*)
+
+``kappa`` (``tanks.slave.mobility_margin``, TankConfig, default 1.5) covers the model error: the
+nominal inertias are 10 % high in 4.1.4, so the true M^-1 is ~1.1 times the nominal.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from coop_teleop_description.scenario import ScenarioError
+
+from .dynamics import ArmDynamics
+from .transport_control import nominal_arm_model
+
+
+class NextStepModel:
+    def __init__(self, scenario: dict, margin: float = 1.5) -> None:
+        if not (np.isfinite(margin) and margin >= 1.0):
+            raise ScenarioError(f'mobility margin must be a number >= 1, got {margin!r}')
+        self.margin = float(margin)
+        gravity = (scenario.get('plant') or {}).get('gravity', (0.0, 0.0, -9.81))
+        self.arms = []
+        for spec in scenario.get('arms') or []:
+            arm = nominal_arm_model(scenario, spec['name'])
+            dyn = ArmDynamics(arm, gravity=gravity)
+            ee = dyn.model.getFrameId(arm.ee_link_name)
+            self.arms.append((spec['name'], arm, dyn, ee))
+
+    @classmethod
+    def from_scenario(cls, scenario: dict, margin: float = 1.5) -> 'NextStepModel | None':
+        """The model for a torque-controlled transport; None for the 1-DOF testbed and position mode."""
+        if scenario.get('kind') != 'transport':
+            return None
+        if (scenario.get('controller') or {}).get('mode', 'torque') != 'torque':
+            return None
+        return cls(scenario, margin)
+
+    def terms(self, q: dict, dq: dict, gravity_comp: dict, forces: dict) -> tuple[np.ndarray, np.ndarray]:
+        """(mobility, drift) of all arms stacked in scenario order, for EnergyTank.saturate."""
+        blocks, drift = [], []
+        for name, _, dyn, ee in self.arms:
+            model, data = dyn.model, dyn.data
+            qi, dqi = np.asarray(q[name], float), np.asarray(dq[name], float)
+            Minv = pin.computeMinverse(model, data, qi)                     # upper triangle filled
+            Minv = np.triu(Minv) + np.triu(Minv, 1).T
+            blocks.append(self.margin * Minv)
+            J = pin.computeFrameJacobian(model, data, qi, ee, pin.LOCAL_WORLD_ALIGNED)[:3]
+            tau_rest = np.asarray(gravity_comp[name], float) - J.T @ np.asarray(forces[name], float)
+            drift.append(np.array(pin.aba(model, data, qi, dqi, tau_rest)))  # M^-1 (tau_rest - C qdot - g)
+        n = sum(b.shape[0] for b in blocks)
+        mobility = np.zeros((n, n))
+        i = 0
+        for b in blocks:
+            k = b.shape[0]
+            mobility[i:i + k, i:i + k] = b
+            i += k
+        return mobility, np.concatenate(drift)
