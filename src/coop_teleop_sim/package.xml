@@ -16,6 +16,8 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-pybullet-pip</exec_depend>
   <exec_depend>pinocchio</exec_depend>
+  <exec_depend>python3-robotraconteur-pip</exec_depend>
+  <exec_depend>python3-robotraconteurcompanion-pip</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

@@ -49,7 +49,11 @@ RUN_TIMEOUT_S = 120
 
 BRINGUP = 'coop_teleop_bringup'
 LAUNCH_DIR = SRC / BRINGUP / 'launch'
-LAUNCH_FILES = ('transport.launch.py', 'onedof.launch.py')
+LAUNCH_FILES = ('transport.launch.py', 'onedof.launch.py', 'transport_rr.launch.py')
+# the node executables a launch file does not start: the simulated graphs have the plant, the
+# hardware graph the Robot Raconteur bridge in its place
+NOT_STARTED = {'transport.launch.py': {'rr_bridge_node'}, 'onedof.launch.py': {'rr_bridge_node'},
+               'transport_rr.launch.py': {'plant_node'}}
 # packages whose executables are the nodes of the graph the launch files start
 NODE_PACKAGES = ('coop_teleop_sim', 'coop_teleop_channel', 'coop_teleop_master', 'coop_teleop_slave')
 
@@ -316,9 +320,11 @@ def test_launch_file_starts_declared_executables(name):
     text = path.read_text()
     declared = node_executables()
     for pkg, exes in declared.items():
-        for exe in exes:
+        for exe in exes - NOT_STARTED[name]:
             assert f"'{exe}'" in text or f'"{exe}"' in text, \
                 f'{name} does not start {pkg}/{exe} (declared in src/{pkg}/setup.py)'
+        for exe in exes & NOT_STARTED[name]:
+            assert f"'{exe}'" not in text and f'"{exe}"' not in text, f'{name} starts {exe}'
     calls = _node_calls(path)
     assert calls, f'{name}: no Node(...) actions found'
     for call in calls:
@@ -435,7 +441,8 @@ def _check_graph(nodes: list[dict], scenario: str, arms: list[str]) -> None:
     by_exe: dict[str, list[dict]] = {}
     for n in nodes:
         by_exe.setdefault(n['executable'], []).append(n)
-    assert sorted(by_exe) == sorted(exe for exes in node_executables().values() for exe in exes)
+    assert sorted(by_exe) == sorted(exe for exes in node_executables().values() for exe in exes
+                                    if exe != 'rr_bridge_node')
     for exe in ('plant_node', 'relay_node', 'master_node', 'slave_tank_node'):
         assert len(by_exe[exe]) == 1, f'{exe} started {len(by_exe[exe])} times'
     for n in nodes:
@@ -491,3 +498,30 @@ def test_onedof_launch_graph(monkeypatch):
 
     _, nodes = _evaluate_with_fakes(monkeypatch, path, scenario='onedof_case2')
     _check_graph(nodes, 'onedof_case2', ['slave'])
+
+
+def test_hardware_launch_graph(monkeypatch):
+    """transport_rr.launch.py: the bridge in place of the plant, everything on wall time."""
+    path = _launch_path('transport_rr.launch.py')
+    if _real_launch_available():
+        from launch import LaunchDescription
+        ld = _load_launch_module(path).generate_launch_description()
+        assert isinstance(ld, LaunchDescription)
+        return
+    declared, nodes = _evaluate_with_fakes(monkeypatch, path)
+    assert declared['scenario'] == 'transport_rr_planar'
+    by_exe = {}
+    for n in nodes:
+        by_exe.setdefault(n['executable'], []).append(n)
+    assert sorted(by_exe) == sorted(exe for exes in node_executables().values() for exe in exes
+                                    if exe != 'plant_node')
+    assert all(n['params']['scenario_file'] == 'transport_rr_planar' for n in nodes)
+    assert not any(n['params'].get('use_sim_time') for n in nodes)          # real time: no /clock
+    assert by_exe['master_node'][0]['params']['real_time'] is True
+    assert by_exe['relay_node'][0]['params']['poll_period_s'] > 0.0
+    assert [n['params']['arm'] for n in by_exe['arm_controller_node']] == ['right', 'left']
+    # the default arms are the scenario's
+    from coop_teleop_description.scenario import load_scenario
+    assert [a['name'] for a in load_scenario('transport_rr_planar')['arms']] == ['right', 'left']
+    with pytest.raises(ValueError, match='distinct'):
+        _evaluate_with_fakes(monkeypatch, path, arms='a,a')

@@ -14,7 +14,10 @@ Clutch: the std_srvs/SetBool service ``master/clutch`` (false = disengage).
 
 Trigger: in lockstep with a relay the node runs on ``lockstep/relay_done``
 (after the relay delivered everything due now); without a relay, set
-``trigger_topic`` to ``/clock``.
+``trigger_topic`` to ``/clock``. Real-time mode (hardware bridge): ``real_time:=true``
+runs the sample on a wall-clock timer of the node instead (use_sim_time false) with
+the scenario's period ``dt_s`` (the one the master model integrates with), stamped
+with the node's clock.
 """
 
 from __future__ import annotations
@@ -60,7 +63,14 @@ class MasterNode(Node):
                                  self._on_reflected, q)
         self.create_subscription(UInt8MultiArray, topics.channel_topic(topics.MASTER_RX, 'energy'),
                                  self._on_energy, q)
-        self.create_subscription(Clock, trigger, self._on_tick, topics.CONTROL_QOS)
+        if self.declare_parameter('real_time', False).value:
+            self.create_timer(float(self.scenario['dt_s']), self._on_timer)
+        else:
+            self.create_subscription(Clock, trigger, self._on_tick, topics.CONTROL_QOS)
+
+    def _on_timer(self) -> None:
+        if self.context.ok():            # a timer may still fire while the context shuts down
+            self._run(self.get_clock().now().nanoseconds)
 
     def _on_clutch(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         self.side.set_clutch(request.data)
@@ -82,7 +92,9 @@ class MasterNode(Node):
             self.rejections.reject(f'energy_{exc.reason}', str(exc))
 
     def _on_tick(self, msg: Clock) -> None:
-        t = time_ns(msg.clock)
+        self._run(time_ns(msg.clock))
+
+    def _run(self, t: int) -> None:
         if t <= self._last_t:
             return  # repeated tick
         self._last_t = t

@@ -171,6 +171,32 @@ def effort_request_from_msg(m: Float64MultiArray, n: int) -> tuple[int, np.ndarr
     return int(round(a[0] * 1e9)), a[1:1 + n], a[1 + n:]
 
 
+def position_request_msg(stamp_ns: int, q_ref, qdot_ref) -> Float64MultiArray:
+    """A position-controlled arm's request: [stamp sec, stamp nanosec, q_ref (n), qdot_ref (n)].
+
+    q_ref = integral of u and qdot_ref = u of the kinematic control (3.16); the stamp is
+    the tick of the joint state it answers, as in :func:`effort_request_msg`, but split
+    into whole seconds and nanoseconds: position-controlled arms run on wall-clock stamps
+    (~1.8e18 ns), which one float64 of seconds cannot carry to the nanosecond, and the
+    slave tank pairs requests and joint states by their exact stamp.
+    """
+    q_, v_ = np.ravel(q_ref), np.ravel(qdot_ref)
+    if q_.size != v_.size:
+        raise ValueError('q_ref and qdot_ref differ in size')
+    stamp_ns = int(stamp_ns)
+    head = [float(stamp_ns // 1_000_000_000), float(stamp_ns % 1_000_000_000)]
+    return array_msg(np.concatenate([head, q_, v_]), ('sec_nanosec_qref_qdotref',))
+
+
+def position_request_from_msg(m: Float64MultiArray, n: int) -> tuple[int, np.ndarray, np.ndarray]:
+    """(stamp ns, q_ref (n), qdot_ref (n)) of a position request; sizes, finiteness and stamp checked."""
+    a = array_from_msg(m, (2 + 2 * n,))
+    sec, nsec = a[0], a[1]
+    if sec < 0 or sec != int(sec) or not 0 <= nsec < 1e9 or nsec != int(nsec):
+        raise BadMessage(f'position request stamp ({sec!r} s, {nsec!r} ns) is not a valid time')
+    return int(sec) * 1_000_000_000 + int(nsec), a[2:2 + n], a[2 + n:]
+
+
 # ------------------------------------------------------------------ bytes
 def bytes_msg(data: bytes) -> UInt8MultiArray:
     m = UInt8MultiArray()

@@ -24,6 +24,9 @@ arms/<arm>/wrench                  geometry_msgs/WrenchStamped    measured conta
 arms/<arm>/ee_position             geometry_msgs/PointStamped     measured end-effector position p_i (Remark 6)
 arms/<arm>/effort_request          std_msgs/Float64MultiArray     [stamp s, tank-metered torque (n), gravity (n)]
 arms/<arm>/effort_command          std_msgs/Float64MultiArray     n: approved torque (ros2_control forward command)
+arms/<arm>/position_request        std_msgs/Float64MultiArray     [sec, nanosec, q_ref (n), qdot_ref (n)] (position mode)
+arms/<arm>/position_command        std_msgs/Float64MultiArray     n: approved joint reference (ros2_control forward
+                                                                  position controller convention; position mode)
 object/pose, object/twist          PoseStamped / TwistStamped     object state (ground truth from the plant)
 tanks/<side>                       std_msgs/Float64MultiArray     tank telemetry, labels in TANK_FIELDS
 lockstep/relay_done                rosgraph_msgs/Clock            relay has delivered everything due at that time
@@ -88,11 +91,15 @@ def relay_routes() -> list[tuple[str, str, str, str]]:
 ARM_TOPICS = {'joint_states': JointState, 'wrench': WrenchStamped, 'ee_position': PointStamped,
               'effort_request': Float64MultiArray, 'effort_command': Float64MultiArray,
               'diagnostics': Float64MultiArray}
+# Position-controlled arms (hardware bridge, controller.mode velocity): the arm controller
+# sends a position request instead of an effort request, the slave tank approves it into a
+# position command for the bridge. Kept apart from ARM_TOPICS so the torque graph is unchanged.
+POSITION_ARM_TOPICS = {'position_request': Float64MultiArray, 'position_command': Float64MultiArray}
 
 
 def arm_topic(arm: str, name: str) -> str:
     """Per-arm topic, e.g. ``arm_topic('right', 'joint_states')``."""
-    if name not in ARM_TOPICS:
+    if name not in ARM_TOPICS and name not in POSITION_ARM_TOPICS:
         raise ValueError(f'unknown arm topic {name!r}')
     if not arm or '/' in arm:
         raise ValueError(f'bad arm name {arm!r}')
@@ -105,8 +112,11 @@ def tank_topic(side: str) -> str:
     return f'{PREFIX}/tanks/{side}'
 
 
-def graph_topics(arms: list[str]) -> list[tuple[str, type]]:
-    """Every topic of a graph with these slave arms, with its message type (for recording)."""
+def graph_topics(arms: list[str], position_mode: bool = False) -> list[tuple[str, type]]:
+    """Every topic of a graph with these slave arms, with its message type (for recording).
+
+    ``position_mode`` adds the position request/command topics of position-controlled arms.
+    """
     out = [(CLOCK, Clock), (RELAY_DONE, Clock), (OBJECT_POSE, PoseStamped), (OBJECT_TWIST, TwistStamped),
            (MASTER_STATE, Float64MultiArray), (tank_topic('master'), Float64MultiArray),
            (tank_topic('slave'), Float64MultiArray)]
@@ -114,6 +124,8 @@ def graph_topics(arms: list[str]) -> list[tuple[str, type]]:
     out += [(dst, PAYLOAD_TYPES[name]) for _, name, _, dst in relay_routes()]
     for arm in arms:
         out += [(arm_topic(arm, name), t) for name, t in ARM_TOPICS.items()]
+        if position_mode:
+            out += [(arm_topic(arm, name), t) for name, t in POSITION_ARM_TOPICS.items()]
     return out
 
 

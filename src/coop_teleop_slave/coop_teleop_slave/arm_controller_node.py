@@ -13,6 +13,10 @@ Run-time parameters of the transport controller (validated):
 
 Bad input (non-finite or mis-sized messages) is rejected and counted; the
 controller keeps the last good value and never publishes a non-finite torque.
+
+Position-controlled arms (``controller.mode: velocity``, the hardware bridge): the
+node publishes ``position_request`` [sec, nanosec, q_ref (n), qdot_ref (n)] of the kinematic
+control (Table 3.1, Theorem 2) instead of ``effort_request``; the slave tank meters it.
 """
 
 from __future__ import annotations
@@ -26,7 +30,8 @@ from std_msgs.msg import Float64MultiArray
 from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_msg, effort_request_msg, force_from_msg, joints_from_msg,
-                                      linear_from_twist, position_from_point, position_from_pose, time_ns)
+                                      linear_from_twist, position_from_point, position_from_pose,
+                                      position_request_msg, time_ns)
 from coop_teleop_msgs.node_support import (RejectionCounter, declare_runtime_parameters,
                                            declare_scenario_parameters, run_node)
 
@@ -53,8 +58,11 @@ class ArmControllerNode(Node):
         self._last_t = -1
         q = topics.CONTROL_QOS
         a = self.arm
-        self.pub_request = self.create_publisher(Float64MultiArray, topics.arm_topic(a, 'effort_request'),
-                                                 topics.PUBLISH_QOS)
+        self.position_mode = bool(getattr(self.controller, 'position_mode', False))
+        self._request_msg = position_request_msg if self.position_mode else effort_request_msg
+        self.pub_request = self.create_publisher(
+            Float64MultiArray, topics.arm_topic(a, 'position_request' if self.position_mode else 'effort_request'),
+            topics.PUBLISH_QOS)
         self.pub_diag = self.create_publisher(Float64MultiArray, topics.arm_topic(a, 'diagnostics'),
                                               topics.PUBLISH_QOS)
         self.create_subscription(WrenchStamped, topics.arm_topic(a, 'wrench'), self._on_wrench, q)
@@ -121,7 +129,7 @@ class ArmControllerNode(Node):
         except ValueError as exc:
             self.rejections.reject('controller_input', str(exc))
             metered, gravity, diag = self.controller.hold(q, dq)
-        self.pub_request.publish(effort_request_msg(t, metered, gravity))
+        self.pub_request.publish(self._request_msg(t, metered, gravity))
         if diag is not None:
             self.pub_diag.publish(array_msg(np.concatenate([[t * 1e-9], diag])))
 

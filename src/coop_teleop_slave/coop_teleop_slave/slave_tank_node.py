@@ -12,6 +12,12 @@ side's sender of the reflected force f_e towards the master.
 Run-time parameters (validated): ``tank.desired_J``, ``tank.beta``,
 ``tank.alpha``, ``tank.limit``.
 
+Position-controlled arms (``controller.mode: velocity``, the hardware bridge): the
+node takes ``position_request`` instead of ``effort_request`` and publishes the
+approved joint references on ``position_command`` (n positions, the ros2_control
+forward position controller convention); the tank meters the position loop as a
+servo spring, see :mod:`coop_teleop_slave.slave_side`.
+
 Order of publication within a tick: energy packet and reflected force first,
 approved commands last, so that in lockstep the relay has the slave side's
 messages of tick k before the plant moves on to k + 1.
@@ -29,7 +35,8 @@ from coop_teleop_channel.tank_port import EnergyPacketError
 from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, bytes_msg, effort_request_from_msg,
-                                      force_from_msg, joints_from_msg, time_ns, wrench_msg)
+                                      force_from_msg, joints_from_msg, position_request_from_msg, time_ns,
+                                      wrench_msg)
 from coop_teleop_msgs.node_support import (RejectionCounter, declare_runtime_parameters,
                                            declare_scenario_parameters, run_node)
 
@@ -53,14 +60,18 @@ class SlaveTankNode(Node):
         self._force = {a: np.zeros(3) for a, _ in self.arms}
         self._last_t = -1
         q, pq = topics.CONTROL_QOS, topics.PUBLISH_QOS
+        self.position_mode = self.side.position_mode
+        request_topic, command_topic = (('position_request', 'position_command') if self.position_mode
+                                        else ('effort_request', 'effort_command'))
+        self._serve = self.side.serve_position if self.position_mode else self.side.serve
         self.pub_cmd = {}
         for a, n in self.arms:
-            self.pub_cmd[a] = self.create_publisher(Float64MultiArray, topics.arm_topic(a, 'effort_command'), pq)
+            self.pub_cmd[a] = self.create_publisher(Float64MultiArray, topics.arm_topic(a, command_topic), pq)
             self.create_subscription(JointState, topics.arm_topic(a, 'joint_states'),
                                      lambda m, a=a, n=n: self._on_joints(a, n, m), q)
             self.create_subscription(WrenchStamped, topics.arm_topic(a, 'wrench'),
                                      lambda m, a=a: self._on_wrench(a, m), q)
-            self.create_subscription(Float64MultiArray, topics.arm_topic(a, 'effort_request'),
+            self.create_subscription(Float64MultiArray, topics.arm_topic(a, request_topic),
                                      lambda m, a=a, n=n: self._on_request(a, n, m), q)
         self.pub_energy = self.create_publisher(UInt8MultiArray, topics.channel_topic(topics.SLAVE_TX, 'energy'), pq)
         self.pub_reflected = self.create_publisher(
@@ -95,12 +106,18 @@ class SlaveTankNode(Node):
 
     def _on_request(self, arm: str, n: int, msg: Float64MultiArray) -> None:
         try:
-            t, metered, gravity = effort_request_from_msg(msg, n)
+            if self.position_mode:
+                t, q_ref, _ = position_request_from_msg(msg, n)
+                request = q_ref
+            else:
+                t, metered, gravity = effort_request_from_msg(msg, n)
+                request = np.vstack([metered, gravity])
         except BadMessage as exc:
-            self.rejections.reject('bad_effort_request', f'{arm}: {exc}')
+            self.rejections.reject('bad_position_request' if self.position_mode else 'bad_effort_request',
+                                   f'{arm}: {exc}')
             return
         if t > self._last_t:
-            self._requests.setdefault(t, {}).setdefault(arm, np.vstack([metered, gravity]))
+            self._requests.setdefault(t, {}).setdefault(arm, request)
             self._maybe_serve(t)
 
     def _maybe_serve(self, t: int) -> None:
@@ -111,7 +128,7 @@ class SlaveTankNode(Node):
         self._last_t = t
         q = {a: states[a][0] for a, _ in self.arms}
         dq = {a: states[a][1] for a, _ in self.arms}
-        out = self.side.serve(t, q, dq, requests, self._force)
+        out = self._serve(t, q, dq, requests, self._force)
         for book in (self._states, self._requests):     # forget this tick and anything older
             for old in [s for s in book if s <= t]:
                 del book[old]

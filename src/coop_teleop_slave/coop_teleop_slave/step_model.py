@@ -36,6 +36,7 @@ class NextStepModel:
         if not (np.isfinite(margin) and margin >= 1.0):
             raise ScenarioError(f'mobility margin must be a number >= 1, got {margin!r}')
         self.margin = float(margin)
+        self.hold_damping = float((scenario.get('controller') or {}).get('hold_damping', 5.0))
         gravity = (scenario.get('plant') or {}).get('gravity', (0.0, 0.0, -9.81))
         self.arms = []
         for spec in scenario.get('arms') or []:
@@ -52,6 +53,17 @@ class NextStepModel:
         if (scenario.get('controller') or {}).get('mode', 'torque') != 'torque':
             return None
         return cls(scenario, margin)
+
+    def hold_request(self, arm: str, q, dq) -> np.ndarray:
+        """The request the tank serves for an arm whose controller is gone (2 x n, as an effort
+        request): damping -D qdot through the tank, the nominal gravity torque around it
+        (Remark 4), the same hold its controller would send (TransportArmController.hold)."""
+        for name, _, dyn, _ in self.arms:
+            if name == arm:
+                q = np.asarray(q, float)
+                return np.vstack([-self.hold_damping * np.asarray(dq, float),
+                                  np.array(pin.computeGeneralizedGravity(dyn.model, dyn.data, q))])
+        raise KeyError(arm)
 
     def terms(self, q: dict, dq: dict, gravity_comp: dict, forces: dict) -> tuple[np.ndarray, np.ndarray]:
         """(mobility, drift) of all arms stacked in scenario order, for EnergyTank.saturate."""

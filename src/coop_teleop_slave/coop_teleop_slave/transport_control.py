@@ -17,6 +17,14 @@ what the node graph adds around the control law:
   x ``operator.grasp_scale``;
 * the torque split of Remark 4: the estimated gravity torque g^(q) = Y(q,0,0,0) a^
   goes around the slave tank, the rest through it.
+
+Position-controlled arms (``controller.mode: velocity``, the hardware bridge): the
+controller runs the kinematic cooperative control of Table 3.1 / Theorem 2 and
+:meth:`TransportArmController.step` returns the position request
+``(q_ref, qdot_ref, diagnostics)`` with qdot_ref = u (3.16) and q_ref = integral of u dt,
+which the slave tank meters and saturates as a servo spring (``slave_side``); the
+hold request is then q_ref = q (stay in place), the position-mode analogue of the
+damping-plus-gravity hold of torque mode.
 """
 
 from __future__ import annotations
@@ -75,6 +83,7 @@ class TransportArmController:
         self.resume_ramp_s = float(resume_ramp_s)
         self._resume = 0.0                     # 0..1: blend of the velocity command after a lost link
         self.last_output = None
+        self.position_mode = controller.mode == 'velocity'     # position-controlled arm (hardware bridge)
         n_a = 0 if controller.a_hat is None else controller.a_hat.size
         self.layout = diagnostics_layout(self.n, controller.m, controller.l, n_a)
 
@@ -141,11 +150,12 @@ class TransportArmController:
 
     # ------------------------------------------------------------------ one tick
     def step(self, t_ns, q, dq, force, ee, command):
+        """One tick: torque mode -> (metered torque, gravity, diag); velocity mode -> (q_ref, qdot_ref, diag)."""
         if ee is None:
             raise ValueError('no end-effector position measured yet')
         if command.stamp_ns < 0:
             # nothing from the master yet: hold, do not squeeze or let go on a guess
-            return self.hold(q, dq)
+            return self.hold(q, dq, force)
         v, grasp, age = self.desired(t_ns, command)
         f_d = desired_contact_forces(self.normals, grasp, self.object_mass, None, self.gravity)[self.index]
         gravity = self.gravity_torque(q)
@@ -155,9 +165,8 @@ class TransportArmController:
         diag = np.concatenate([out.sigma if out.sigma is not None else np.zeros(self.n), out.eps, out.f_tilde,
                                out.f_tilde_f, v[ax], f_d[ax], out.b_hat,
                                out.a_hat if out.a_hat is not None else [], [age]])
-        if out.tau is None:
-            raise ValueError('velocity-mode controllers drive position-controlled arms (hardware bridge), '
-                             'not the torque-controlled plant')
+        if self.position_mode:
+            return out.q_ref, out.qdot_ref, diag            # Theorem 2: q_ref = integral of u, qdot_ref = u (3.16)
         return out.tau - gravity, gravity, diag
 
     # ------------------------------------------------------------------ run-time settings
@@ -198,6 +207,21 @@ class TransportArmController:
         else:
             setattr(self, name, value)
 
-    def hold(self, q, dq):
-        """Safe request when this tick's inputs cannot be used: damping plus gravity compensation."""
-        return -self.hold_damping * np.asarray(dq, dtype=float), self.gravity_torque(q), None
+    def hold(self, q, dq, force=None):
+        """Safe request when this tick's inputs cannot be used: damping plus gravity compensation
+        (torque mode), or stay where the arm is, q_ref = q and qdot_ref = 0 (position mode).
+
+        With the measured contact ``force`` (torque mode; used before the first master command,
+        when the inputs are fine but there is nothing to do yet) the hold also carries the
+        estimated contact torque F(q, f) b^ = J^(q)ᵀ f of (3.40), so the arm keeps the grasp it
+        has instead of relaxing onto the object's spring (with 200 ms of delay that relaxation
+        used to open a contact before the first command arrived)."""
+        if self.position_mode:
+            q = np.asarray(q, dtype=float)
+            return q.copy(), np.zeros(self.n), None
+        metered = -self.hold_damping * np.asarray(dq, dtype=float)
+        if force is not None:
+            f = np.asarray(force, dtype=float)
+            if f.shape == (3,) and np.all(np.isfinite(f)):
+                metered = metered + self.ctrl.kin.terms(np.asarray(q, float), None).F(f) @ self.ctrl.b_hat
+        return metered, self.gravity_torque(q), None

@@ -1,0 +1,62 @@
+"""Teleoperated transport on position-controlled arms: the Robot Raconteur bridge in place of the plant.
+
+    ros2 launch coop_teleop_bringup transport_rr.launch.py
+    ros2 launch coop_teleop_bringup transport_rr.launch.py scenario:=my_cell.yaml arms:=right,left
+
+Real-time graph (README, "Hardware: the Robot Raconteur bridge"): rr_bridge_node talks to the
+robots' Robot Raconteur services named in the scenario's ``hardware.arms`` and publishes the
+arms' sensors on wall time; relay_node polls its links every ``poll_period_s``, master_node
+samples on a wall timer of the scenario's ``dt_s`` (``real_time``), slave_tank_node and one
+arm_controller_node per arm run on the bridge's samples. No node uses /clock
+(use_sim_time false). The scenario must be a position-mode one (``controller.mode:
+velocity``, e.g. transport_rr_planar); start the robots' services (or tools/rr_test_robot.py)
+first. The launch shuts down when the bridge exits.
+"""
+
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction, Shutdown
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+DEFAULT_SCENARIO = 'transport_rr_planar'
+DEFAULT_ARMS = 'right,left'
+
+
+def _split(text: str, sep: str) -> list[str]:
+    return [s.strip() for s in text.split(sep) if s.strip()]
+
+
+def _graph(context, *args, **kwargs):
+    scenario = LaunchConfiguration('scenario').perform(context)
+    overrides = _split(LaunchConfiguration('overrides').perform(context), ';')
+    arms = _split(LaunchConfiguration('arms').perform(context), ',')
+    if not arms or len(set(arms)) != len(arms):
+        raise ValueError(f'launch argument arms must name distinct arms (e.g. arms:=right,left), got {arms}')
+    params = {'scenario_file': scenario}
+    if overrides:
+        params['scenario_overrides'] = overrides
+    nodes = [
+        Node(package='coop_teleop_sim', executable='rr_bridge_node', output='screen', parameters=[params],
+             on_exit=[Shutdown(reason='rr_bridge_node exited')]),
+        Node(package='coop_teleop_channel', executable='relay_node', output='screen',
+             parameters=[dict(params, poll_period_s=0.002)]),
+        Node(package='coop_teleop_master', executable='master_node', output='screen',
+             parameters=[dict(params, real_time=True)]),
+        Node(package='coop_teleop_slave', executable='slave_tank_node', output='screen', parameters=[params]),
+    ]
+    nodes += [Node(package='coop_teleop_slave', executable='arm_controller_node', name=f'arm_controller_{arm}',
+                   output='screen', parameters=[dict(params, arm=arm)])
+              for arm in arms]
+    return nodes
+
+
+def generate_launch_description():
+    return LaunchDescription([
+        DeclareLaunchArgument('scenario', default_value=DEFAULT_SCENARIO,
+                              description='position-mode scenario YAML: a name under config/scenarios or a path'),
+        DeclareLaunchArgument('arms', default_value=DEFAULT_ARMS,
+                              description="comma-separated slave arm names, as in the scenario's arms[].name"),
+        DeclareLaunchArgument('overrides', default_value='',
+                              description="';'-separated key.sub=value scenario overrides (optional)"),
+        OpaqueFunction(function=_graph),
+    ])

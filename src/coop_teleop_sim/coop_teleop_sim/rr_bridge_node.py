@@ -1,0 +1,191 @@
+"""Hardware bridge node: position-controlled robots over Robot Raconteur in place of the plant node.
+
+Same sensor contract as the plant node, in real time (wall clock, no /clock):
+every ``dt_s`` of the scenario (a wall timer; 100 Hz in ``transport_rr_planar``)
+it publishes, for every arm and with one stamp (the wall-clock time of the
+sample, ns), ``arms/<arm>/wrench`` (the force the end-effector exerts on the
+object), ``arms/<arm>/ee_position`` and, last, ``arms/<arm>/joint_states``. It
+subscribes to ``arms/<arm>/position_command`` (n joint positions, the approved
+references of the slave tank) and hands them to the ROS-free bridge
+(:mod:`coop_teleop_sim.rr_bridge_core`), whose own thread writes a reference to
+every robot at ``hardware.rate_hz`` (500 Hz by default) and reads the joint angles.
+
+The contact force comes from ``hardware.force.source``: ``deformation`` computes
+it from the end-effector positions as in thesis 4.2.2, (4.30)
+(:func:`~coop_teleop_sim.rr_bridge_core.deformation_forces`); ``service`` reads a
+``com.robotraconteur.sensor.WrenchSensor`` per arm (``hardware.arms.<arm>.force_url``).
+The end-effector position is the forward kinematics of the robot file with the
+measured joint angles (what the robot's own kinematics would report).
+
+While any arm's service is lost nothing is published (the controllers and the
+slave tank pause, the robots hold their last reference in their own loop), the
+outage is logged once and counted (``rejections['arm_disconnected']``); when the
+service is back the bridge resumes from the measured joint angles.
+
+Parameters: ``scenario_file``, ``scenario_overrides`` (e.g.
+``hardware.arms.right.url=rr+tcp://192.168.1.10:52511?service=robot``),
+``stats_period_s`` (log the loop statistics this often; 0 = only at exit),
+``gil_switch_interval_s`` (0.5 ms: Python's thread switch interval for this process, so the
+500 Hz loop thread does not wait up to the default 5 ms behind executor callbacks; 0 keeps it).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray
+
+from coop_teleop_description import load_arm
+from coop_teleop_description.scenario import ScenarioError, load_scenario, section
+from coop_teleop_msgs import topics
+from coop_teleop_msgs.convert import BadMessage, array_from_msg, joint_state_msg, point_msg, wrench_msg
+from coop_teleop_msgs.node_support import RejectionCounter, declare_scenario_parameters, run_node
+
+from .rr_bridge_core import BridgeConfig, RRBridge, deformation_forces, object_length_from_poses
+
+
+class BridgeModel:
+    """What the node computes from the readings (ROS-free): end-effector positions and forces."""
+
+    def __init__(self, scenario: dict, cfg: BridgeConfig) -> None:
+        if scenario.get('kind') != 'transport':
+            raise ScenarioError('the hardware bridge drives transport scenarios (arms: [...])')
+        self.cfg = cfg
+        self.arms = {}
+        self.normals = {}
+        self.q0 = {}
+        for spec in scenario['arms']:
+            arm = load_arm(spec['robot']).placed(spec.get('base_xyz', (0, 0, 0)), spec.get('base_rpy', (0, 0, 0)),
+                                                 name=spec['name'])
+            self.arms[spec['name']] = arm
+            d = np.asarray(spec.get('grasp_normal', (1.0, 0.0, 0.0)), dtype=float)
+            self.normals[spec['name']] = d / np.linalg.norm(d)
+            self.q0[spec['name']] = np.asarray(spec.get('q0', np.zeros(arm.n)), dtype=float)
+        obj = section(scenario, 'object')
+        self.stiffness = cfg.force_stiffness if cfg.force_stiffness is not None else float(obj.get('stiffness', 500.0))
+        if cfg.force_length_m is not None:
+            self.length = cfg.force_length_m
+        else:
+            p0 = {a: arm.ee_position(self.q0[a]) for a, arm in self.arms.items()}
+            self.length = object_length_from_poses(p0, self.normals, float(obj.get('initial_squeeze_N', 0.0)),
+                                                   self.stiffness)
+        self.rng = np.random.default_rng(int(scenario.get('seed', 0)))
+
+    def ee_positions(self, q: dict) -> dict:
+        return {a: self.arms[a].ee_position(q[a]) for a in self.arms}
+
+    def forces(self, positions: dict, service_forces: dict | None = None) -> dict:
+        if self.cfg.force_source == 'service':
+            out = {a: np.asarray(service_forces[a], dtype=float) for a in self.arms}
+        else:
+            out = deformation_forces(positions, self.normals, self.length, self.stiffness)   # (4.30)
+        if self.cfg.force_noise_std_N > 0:
+            out = {a: f + self.rng.normal(0.0, self.cfg.force_noise_std_N, 3) for a, f in out.items()}
+        return out
+
+
+class RRBridgeNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__('rr_bridge', **kwargs)
+        path, overrides = declare_scenario_parameters(self)
+        self.stats_period_s = float(self.declare_parameter('stats_period_s', 10.0).value)
+        # the 500 Hz loop is a Python thread: with the default 5 ms GIL switch interval it can wait up to
+        # 5 ms behind the executor's callbacks; a shorter interval bounds that wait (process-wide setting)
+        switch = float(self.declare_parameter('gil_switch_interval_s', 0.0005).value)
+        if switch > 0:
+            sys.setswitchinterval(switch)
+        self.scenario = load_scenario(path, overrides)
+        self.cfg = BridgeConfig.from_scenario(self.scenario)
+        self.model = BridgeModel(self.scenario, self.cfg)
+        self.dt = float(self.scenario['dt_s'])
+        self.rejections = RejectionCounter(self)
+        self.joint_names = {a: [f'{a}_{j}' for j in arm.joint_names] for a, arm in self.model.arms.items()}
+        self.samples = 0
+        self.skipped = 0
+        self.bridge = RRBridge(self.cfg, [(a, arm.n) for a, arm in self.model.arms.items()], log=self._log)
+        pq, q = topics.PUBLISH_QOS, topics.CONTROL_QOS
+        self.pub = {}
+        for a, arm in self.model.arms.items():
+            self.pub[a] = (self.create_publisher(topics.ARM_TOPICS['wrench'], topics.arm_topic(a, 'wrench'), pq),
+                           self.create_publisher(topics.ARM_TOPICS['ee_position'], topics.arm_topic(a, 'ee_position'),
+                                                 pq),
+                           self.create_publisher(topics.ARM_TOPICS['joint_states'],
+                                                 topics.arm_topic(a, 'joint_states'), pq))
+            self.create_subscription(Float64MultiArray, topics.arm_topic(a, 'position_command'),
+                                     lambda m, a=a, n=arm.n: self._on_command(a, n, m), q)
+        self.bridge.start()
+        self.create_timer(self.dt, self._on_timer)
+        if self.stats_period_s > 0:
+            self.create_timer(self.stats_period_s, self._log_stats)
+        self.get_logger().info(f'bridge to {", ".join(f"{a}: {c.url}" for a, c in self.cfg.arms.items())}; '
+                               f'{self.cfg.rate_hz:g} Hz references, sensors every {self.dt * 1e3:g} ms, '
+                               f'force from {self.cfg.force_source}')
+
+    def _log(self, level: str, text: str) -> None:
+        logger = self.get_logger()          # one call site per severity (rclpy requires it)
+        if level == 'error':
+            logger.error(text)
+        elif level == 'warn':
+            logger.warning(text)
+        else:
+            logger.info(text)
+
+    def _on_command(self, arm: str, n: int, msg: Float64MultiArray) -> None:
+        try:
+            q_ref = array_from_msg(msg, (n,))
+            self.bridge.command(arm, q_ref)
+        except (BadMessage, ValueError) as exc:
+            self.rejections.reject('bad_position_command', f'{arm}: {exc}')
+
+    def _on_timer(self) -> None:
+        if not self.context.ok():       # a timer may still fire while the context shuts down
+            return
+        snap = self.bridge.snapshot()
+        lost = [a for a, r in snap.items()
+                if not r.connected or (self.cfg.force_source == 'service' and r.force is None)]
+        if lost:
+            self.skipped += 1
+            if self.samples > 0:            # not yet connected at start-up is not an outage
+                self.rejections.reject('arm_disconnected', f'no sensor data: {lost} not connected; robots hold')
+            return
+        t = self.get_clock().now().nanoseconds
+        q = {a: r.q for a, r in snap.items()}
+        positions = self.model.ee_positions(q)
+        forces = self.model.forces(positions, {a: r.force for a, r in snap.items()})
+        for a in self.model.arms:
+            wrench_pub, ee_pub, _ = self.pub[a]
+            wrench_pub.publish(wrench_msg(forces[a], t))
+            ee_pub.publish(point_msg(positions[a], t))
+        for a, r in snap.items():                     # joint states last: they trigger the controllers
+            self.pub[a][2].publish(joint_state_msg(self.joint_names[a], r.q, r.dq, np.zeros(r.q.size), t))
+        self.samples += 1
+
+    def stats(self) -> dict:
+        out = self.bridge.stats()
+        out.update(samples_published=self.samples, samples_skipped=self.skipped,
+                   rejections=self.rejections.as_dict())
+        return out
+
+    def _log_stats(self) -> None:
+        s = self.stats()
+        self.get_logger().info(
+            f'bridge loop {s["rate_hz_achieved"]:.1f} Hz (nominal {s["rate_hz_nominal"]:g}), period p50 '
+            f'{s["period_ms_p50"]:.3f} ms p99 {s["period_ms_p99"]:.3f} ms, missed {s["missed_cycles"]}; '
+            f'published {self.samples}, skipped {self.skipped}')
+
+    def destroy_node(self):
+        self.bridge.stop()
+        return super().destroy_node()
+
+
+def main(args=None) -> None:
+    def on_exit(node):
+        node.get_logger().info('bridge statistics: ' + json.dumps(node.stats()))
+    run_node(RRBridgeNode, args, on_exit=on_exit)
+
+
+if __name__ == '__main__':
+    main()

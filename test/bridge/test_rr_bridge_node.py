@@ -1,0 +1,89 @@
+"""The bridge node alone against the test robot: the sensor contract (one stamp, wall clock, joint
+state last), (4.30) forces on the wire, and bad position commands rejected, counted, never written."""
+
+import math
+import time
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PointStamped, WrenchStamped
+from rclpy.context import Context
+from rclpy.experimental.events_executor import EventsExecutor
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from coop_teleop_msgs import topics
+from coop_teleop_msgs.convert import array_msg, time_ns
+
+from conftest import PLANAR_Q0, port_for
+
+
+def test_bridge_node_publishes_the_plant_contract_and_rejects_bad_commands(test_robot_factory):
+    from coop_teleop_sim.rr_bridge_node import RRBridgeNode
+    robot = test_robot_factory(port_for(7), PLANAR_Q0)
+    overrides = [f'hardware.arms.{a}.url={robot.url(a)}' for a in PLANAR_Q0] + ['hardware.force.noise_std_N=0.0']
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        node = RRBridgeNode(context=ctx, parameter_overrides=[
+            Parameter('scenario_file', Parameter.Type.STRING, 'transport_rr_planar'),
+            Parameter('scenario_overrides', Parameter.Type.STRING_ARRAY, overrides),
+            Parameter('stats_period_s', Parameter.Type.DOUBLE, 0.0)])
+        probe = rclpy.create_node('probe', context=ctx)
+        seen = []                                     # (kind, arm, stamp ns, payload) in arrival order
+        for a in PLANAR_Q0:
+            probe.create_subscription(JointState, topics.arm_topic(a, 'joint_states'), lambda m, a=a: seen.append(
+                ('js', a, time_ns(m.header.stamp), np.array(m.position))), topics.CONTROL_QOS)
+            probe.create_subscription(WrenchStamped, topics.arm_topic(a, 'wrench'), lambda m, a=a: seen.append(
+                ('f', a, time_ns(m.header.stamp), np.array([m.wrench.force.x, m.wrench.force.y]))),
+                topics.CONTROL_QOS)
+            probe.create_subscription(PointStamped, topics.arm_topic(a, 'ee_position'), lambda m, a=a: seen.append(
+                ('p', a, time_ns(m.header.stamp), np.array([m.point.x, m.point.y]))), topics.CONTROL_QOS)
+        pub = {a: probe.create_publisher(Float64MultiArray, topics.arm_topic(a, 'position_command'),
+                                         topics.PUBLISH_QOS) for a in PLANAR_Q0}
+        ex = EventsExecutor(context=ctx)
+        ex.add_node(node)
+        ex.add_node(probe)
+
+        def spin(seconds):
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.01)
+        spin(1.5)
+        bad = array_msg([math.nan, 0.0, 0.0])
+        pub['right'].publish(bad)                               # non-finite
+        pub['left'].publish(array_msg([1.0, 2.0]))              # wrong size
+        spin(0.5)
+        assert node.rejections.counts['bad_position_command'] == 2
+        # the sensor contract: per stamp, every arm's three readings, the joint state after the other two
+        js = [s for s in seen if s[0] == 'js']
+        assert len(js) > 50
+        wall = time.time_ns()
+        assert all(abs(s[2] - wall) < 10e9 for s in js)                      # wall-clock stamps, not sim time
+        stamp = js[len(js) // 2][2]
+        tick = [s for s in seen if s[2] == stamp]
+        assert sorted((k, a) for k, a, _, _ in tick) == sorted((k, a) for k in ('js', 'f', 'p') for a in PLANAR_Q0)
+        for a in PLANAR_Q0:
+            kinds = [k for k, arm, _, _ in tick if arm == a]
+            assert kinds.index('js') > max(kinds.index('f'), kinds.index('p'))
+        # (4.30) at the initial poses: the 2 N initial squeeze, along the grasp normals
+        f = {a: p for k, a, _, p in tick if k == 'f'}
+        np.testing.assert_allclose(f['right'], [-2.0, 0.0], atol=1e-3)
+        np.testing.assert_allclose(f['left'], [2.0, 0.0], atol=1e-3)
+        # nothing bad reached the robot: it holds its initial pose
+        q = {a: p for k, a, _, p in tick if k == 'js'}
+        for a in PLANAR_Q0:
+            np.testing.assert_allclose(q[a], PLANAR_Q0[a], atol=1e-6)
+        # a good command moves it
+        target = np.asarray(PLANAR_Q0['right']) + 0.02
+        for _ in range(20):
+            pub['right'].publish(array_msg(target))
+            spin(0.02)
+        spin(0.5)
+        last = [p for k, a, _, p in seen if k == 'js' and a == 'right'][-1]
+        np.testing.assert_allclose(last, target, atol=2e-3)
+        probe.destroy_node()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)

@@ -1,0 +1,106 @@
+"""The teleoperated transport with the Robot Raconteur bridge and the test robot in place of
+the plant, in real time (wall clock, no /clock), force by (4.30) as in thesis 4.2.2.
+
+One 16 s run: the grasp-force error must settle within 5 s of the first master command to
+about 1 N (thesis 4.2.2: "achieves the desired force in a time of 5 s with errors of around
+1 N"); the service is stopped at 9 s and restarted 1.5 s later, and the run must survive it:
+reported, held, resumed without a jump, and settled again. The figures (bridge rate, period
+jitter p50/p99, missed cycles, reconnection) are printed (pytest -s) and kept in
+figures.json of the test's tmp dir. Repeat by hand: python test/bridge/rr_graph.py --duration 16 --restart-at 9
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from rr_graph import figures, run_rr_graph
+
+DURATION, STOP_AT, OUTAGE = 16.0, 9.0, 1.5
+
+
+@pytest.fixture(scope='module')
+def rr_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp('rr_graph')
+    r = run_rr_graph(DURATION, STOP_AT, OUTAGE, state_dir=str(out))
+    fig = figures(r)
+    (out / 'figures.json').write_text(json.dumps(fig, indent=1))
+    print('\nbridge transport figures:', json.dumps(fig, indent=1))
+    return r, fig
+
+
+def test_grasp_force_error_settles_within_5_s_to_about_1_N(rr_run):
+    r, fig = rr_run
+    for arm in ('right', 'left'):
+        f = fig[arm]
+        assert f['first_command_s'] < 3.0                                   # the graph came up
+        assert f['settle_time_s (|f~| <= 1 N from then on, before any outage)'] <= 5.0
+        assert f['f_tilde_rms_after_5s_N'] <= 1.0                            # "errors of around 1 N"
+        assert f['f_tilde_max_after_5s_N'] <= 2.0
+        d = r['diag'][arm]
+        assert np.linalg.norm(d[:, 6:8], axis=1)[:5].max() > 5.0           # it started 8 N off (2 N of 10 N)
+    assert fig['tank_min_J']['slave'] >= 0.0 and fig['tank_min_J']['master'] >= 0.0
+    for name, counts in r['rejections'].items():                            # nothing malformed on the wire
+        assert not {k: v for k, v in counts.items() if k != 'arm_disconnected'}, (name, counts)
+
+
+def test_bridge_keeps_its_rate_and_reports_its_timing(rr_run):
+    _, fig = rr_run
+    b = fig['bridge']
+    # 2 shared cores (load average 4-6 while others work), the whole graph and the test robot in Python:
+    # loose floors that still catch a stalled or runaway loop; the figures themselves are printed
+    assert b['rate_hz_achieved'] >= 0.3 * b['rate_hz_nominal']
+    assert abs(b['period_ms_p50'] - 2.0) < 1.0
+    assert b['period_ms_p99'] < 30.0
+    assert b['missed_cycles'] < 0.7 * (b['cycles'] + b['missed_cycles'])   # of the deadlines
+    for arm in b['arms'].values():
+        assert arm['writes'] > 0.2 * b['cycles']                            # references really reached the robot
+        assert arm['max_reference_step_rad'] <= 1.0 / 500 + 1e-12           # max_reference_speed 1 rad/s at 500 Hz
+
+
+def test_service_stop_and_restart_is_survived_without_a_jump(rr_run):
+    r, fig = rr_run
+    b = fig['bridge']
+    assert b['samples_skipped'] > 0                                         # the outage was seen by the node
+    stopped, restarted = r['events']['stopped_at'], r['events']['restarted_at']   # restarted: service is up
+    for name, arm in b['arms'].items():
+        # one outage from the stop; under heavy load a stall of the readings beyond stale_timeout_s can add
+        # another (it must be survived the same way)
+        assert arm['connected'] and arm['disconnects'] >= 1 and arm['reconnects'] == arm['disconnects'], (name, arm)
+        # back soon after the service is up again: one back-off period (max 1 s), plus up to two attempts
+        # against the half-started service that time out (connect_timeout_s 2 s each), plus 1 s of slack
+        assert OUTAGE <= max(arm['outages_s']) < (restarted - stopped) + 1.0 + 2 * 2.0 + 1.0
+        assert max(arm['resume_step_rad']) < 0.01         # first reference after it = measured q, near the held one
+        assert max(arm['resume_q_jump_rad']) < 0.01       # the robot held its position
+    for arm in ('right', 'left'):
+        js = r['joints'][arm]
+        t, q = js[:, 0], js[:, 1:]
+        gap = np.diff(t)
+        assert gap.max() > OUTAGE                                           # no joint states while it was away
+        steps = np.abs(np.diff(q, axis=0)).max(axis=1)
+        # q continuous, across the outage too: never faster than the reference rate limit (1 rad/s; samples
+        # may come late on a loaded machine, so per elapsed time), plus 2 mrad of slack
+        assert np.all(steps <= 1.0 * gap + 0.002), (steps.max(), gap[np.argmax(steps)])
+        cmd = r['command'][arm]
+        assert np.all(np.isfinite(cmd))
+        after = cmd[cmd[:, 0] > restarted]
+        assert after.shape[0] > 30          # commands flowed again (>= 0.3 s of them at 100 Hz; fewer on a loaded machine)
+        # the slave side settles again after the outage
+        d = r['diag'][arm]
+        late = d[:, 0] >= d[-1, 0] - 2.0
+        assert np.sqrt(np.mean(np.linalg.norm(d[late, 6:8], axis=1) ** 2)) <= 1.0
+        assert d[late, 0].min() > stopped
+
+
+def test_motoman_arms_over_the_standard_robot_type_hold_the_grasp(tmp_path):
+    """Table D.1 arms (8 joints each, task x, y, z) through com.robotraconteur.robotics.robot.Robot wires."""
+    r = run_rr_graph(10.0, scenario_name='transport_rr_motoman', state_dir=str(tmp_path))
+    fig = figures(r)
+    print('\nmotoman figures:', json.dumps(fig, indent=1))
+    for arm in ('right', 'left'):
+        assert fig[arm]['settle_time_s (|f~| <= 1 N from then on, before any outage)'] <= 5.0
+        assert fig[arm]['f_tilde_rms_after_5s_N'] <= 1.0
+        assert fig['bridge']['arms'][arm]['writes'] > 0.2 * fig['bridge']['cycles']
+        b = fig['bridge']['arms'][arm]
+        assert b['connected'] and b['reconnects'] == b['disconnects']   # (0 unless the load stalled it)
+    assert fig['tank_min_J']['slave'] >= 0.0
