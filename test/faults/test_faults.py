@@ -154,12 +154,10 @@ def test_faults_json_and_table(tmp_path, monkeypatch):
     assert 'pass/fail' in table and 'PASS' in table
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    'known defect (tank.py): the one-sample budget guard predicts the work of the next sample as '
-    'tau . qdot dt, which misses the 1/2 tau^T M^-1 tau dt^2 of accelerating a light link from rest; '
-    'the absurd-but-bounded commands of this case drive the slave tank below zero (~0.08 J). '
-    'max_created_J now counts tank deficits even when the channel lost energy, so it shows.'))
 def test_numerical_faults_keep_the_grasp_and_create_no_energy(numerical):
+    # (absurd-but-bounded commands drove the slave tank ~0.08 J below zero while the budget guard
+    # predicted the next sample's work from the velocity only; the nominal model now gives it
+    # the acceleration too, coop_teleop_slave.step_model)
     row = [r for r in numerical[0].values() if r['measured'].startswith('max_created_J')]
     assert numerical[1]['passivity']['max_created_J'] <= 1e-9, row
 
