@@ -42,11 +42,11 @@ controller:                 # per-arm adaptive cascade controller (Table 3.2 + 3
   gains:                    # Table 4.2 names: K_v, lambda_k, K_d, Lambda_d = Gamma_d, Lambda_k = Gamma_k
     K_v: 0.01               # Table 4.2
     lambda_k: 20.0          # Table 4.2 has 1 rad/s: the force loop rings; 4 k K_v is critically damped
-    K_d: 10.0               # Table 4.2 has 20: a sampled damper needs dt K_d / min eig(M) < 2, and
-                            #   min eig(M) of planar3 is ~0.010 kg m^2, so 20 at 1 kHz diverges; 10 is
-                            #   half that limit and damps the object's ~5 Hz mode on its contact springs
-                            #   (the sensor noise excites it) better than 5: last-10 s velocity error
-                            #   0.92 -> 0.58 mm/s (ROS-free loop, 0 delay)
+    K_d: 5.0                # Table 4.2 has 20: a sampled damper needs dt K_d / min eig(M) < 2, and
+                            #   min eig(M) of planar3 is ~0.010 kg m^2, so 20 at 1 kHz diverges. (10
+                            #   damps the object's ~5 Hz mode on its contact springs better, last-10 s
+                            #   velocity error 0.92 -> 0.58 mm/s, but makes the return from a link
+                            #   outage rougher than normal operation: see coop-teleop faults)
     lambda_d: 1.0           # only the q_d diagnostic of the cascade (3.49)
     Gamma_k: 0.2            # Table 4.2 has 100: with the 0.1 N sensor noise the F^T sigma term of (3.42)
                             #   then shakes b^ and ||eps|| stays ~6 mm; the prediction loop keeps its
