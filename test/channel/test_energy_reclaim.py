@@ -152,3 +152,21 @@ def test_two_tank_ports_keep_their_energy_over_a_lossy_link():
     assert abs(a.tank.level - b.tank.level) < 1.0         # and SETP still equalises (3 J apart at t = 0)
     assert a.tank.ledger.reclaimed > 0.0 and b.tank.ledger.reclaimed > 0.0
     assert decode(a.tick(20_000 * dt, 0.0)).ack is not None
+
+
+def test_a_restarted_tank_starts_empty_and_is_filled_by_its_peer():
+    """A node that joins a running loop must not bring the scenario's initial energy in again."""
+    cfg = dict(desired_J=1.0, beta=0.01, exchange_every=1)
+    peer = TankPort(TankConfig(initial_J=2.0, **cfg), 1, 2)
+    late = TankPort(TankConfig(initial_J=2.0, **cfg), 2, 1)
+    late.start_empty()
+    assert late.tank.level == 0.0 and late.tank.balance_error() == 0.0
+    for k in range(3000):
+        for src, dst in ((peer, late), (late, peer)):
+            packet = src.tick(k * 1_000_000, 0.0)
+            if packet is not None:
+                dst.receive(packet)
+    assert peer.tank.level + late.tank.level == pytest.approx(2.0, abs=0.05)   # the 2 J, now shared
+    assert late.tank.level > 0.8
+    with pytest.raises(RuntimeError):
+        late.start_empty()

@@ -20,7 +20,7 @@ from coop_teleop_bringup.runner import run
 from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import time_ns
-from coop_teleop_msgs.energy_codec import EnergyPacket, encode
+from coop_teleop_msgs.energy_codec import PACKET_SIZE, EnergyPacket, encode
 
 CASES = ['onedof_case1', 'onedof_case2', 'onedof_case3', 'onedof_case4']
 
@@ -117,7 +117,7 @@ class Attacker(Node):
         self.k = 0
 
     def on_packet(self, msg):
-        if len(msg.data) == 40 and msg.data[8] != 99:       # a genuine packet (sender 1): replay it later
+        if len(msg.data) == PACKET_SIZE and msg.data[8] != 99:   # a genuine packet (sender 1): replay it later
             self.seen.append(bytes(msg.data))
 
     def on_clock(self, msg):

@@ -94,6 +94,19 @@ class TankPort:
         max_packet = float((scenario.get('tanks') or {}).get('max_packet_J', 100.0))
         return cls(tank_config(scenario, side), me, peer, hmac_key(scenario), max_packet)
 
+    def start_empty(self) -> None:
+        """Start with an empty tank: for a node that joins a loop already running (restarted).
+
+        The scenario's ``initial_J`` is the energy of the system at t = 0; a node restarted
+        later must not bring that energy in a second time, so it starts at 0 J and is filled
+        by the peer through SETP. Only before the first tick."""
+        t = self.tank
+        if t.ledger.samples:
+            raise RuntimeError('start_empty() after the first tick')
+        t.level = 0.0
+        t.ledger.initial = 0.0
+        t.ledger.min_level = 0.0
+
     def receive(self, data) -> float:
         packet = self.receiver.accept(data)   # raises EnergyPacketError, counted by the receiver
         if self.tank.config.enabled:

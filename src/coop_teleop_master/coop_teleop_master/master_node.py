@@ -34,7 +34,7 @@ from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, bytes_msg, force_from_msg,
                                       pose_msg, time_ns, twist_msg, wrench_msg)
-from coop_teleop_msgs.node_support import (RejectionCounter, declare_runtime_parameters,
+from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_runtime_parameters,
                                            declare_scenario_parameters, run_node)
 
 from .master_side import MasterSide
@@ -63,6 +63,10 @@ class MasterNode(Node):
                                  self._on_reflected, q)
         self.create_subscription(UInt8MultiArray, topics.channel_topic(topics.MASTER_RX, 'energy'),
                                  self._on_energy, q)
+        # the slave tank's own energy stream (not the relay's copy): only to notice that the slave side
+        # is gone; the operator then feels no stale reflected force (SETP pauses by its peer timeout)
+        self.peers = PeerWatch(self, on_change=self._on_peer)
+        self.peers.probe('slave_tank', topics.channel_topic(topics.SLAVE_TX, 'energy'), UInt8MultiArray)
         if self.declare_parameter('real_time', False).value:
             self.create_timer(float(self.scenario['dt_s']), self._on_timer)
         else:
@@ -71,6 +75,10 @@ class MasterNode(Node):
     def _on_timer(self) -> None:
         if self.context.ok():            # a timer may still fire while the context shuts down
             self._run(self.get_clock().now().nanoseconds)
+
+    def _on_peer(self, label: str, alive: bool) -> None:
+        if not alive:
+            self.side.f_env = np.zeros_like(np.asarray(self.side.f_env, dtype=float))
 
     def _on_clutch(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         self.side.set_clutch(request.data)
@@ -97,6 +105,10 @@ class MasterNode(Node):
     def _run(self, t: int) -> None:
         if t <= self._last_t:
             return  # repeated tick
+        if self._last_t < 0 and t > 0 and self.get_parameter('use_sim_time').value:
+            # joining a lockstep loop already running (a restart): bring no energy in
+            self.side.port.start_empty()
+            self.get_logger().warning(f'joined a running loop at t = {t * 1e-9:.3f} s: the master tank starts empty')
         self._last_t = t
         out = self.side.tick(t)
         if out.packet is not None:

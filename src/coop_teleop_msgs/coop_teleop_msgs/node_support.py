@@ -122,3 +122,62 @@ def declare_runtime_parameters(node: Node, values: dict, apply) -> None:
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(on_set)
+
+
+class PeerWatch:
+    """Notices, through QoS liveliness events, when the publishers a node depends on die.
+
+    Every coop_teleop publisher offers AUTOMATIC liveliness with the lease of
+    :data:`coop_teleop_msgs.topics.LIVELINESS_LEASE_S` (the DDS participant asserts it,
+    whatever the Python code is doing), so a process that is killed is declared
+    not alive one lease after its last assertion, and a node destroyed in the same
+    process at once. ``callbacks(label)`` gives the ``event_callbacks`` for a
+    subscription the node already has; ``probe(label, topic, type)`` adds a
+    subscription whose only purpose is the liveliness of that topic's publishers
+    (its messages are ignored). ``alive(label)`` is False from the moment the
+    publishers of that label are gone until one of them is back; every change is
+    logged once and kept in ``events`` as (monotonic wall time, label, alive
+    count), for the detection times. ``on_change(label, alive)`` is called
+    after each change.
+    """
+
+    def __init__(self, node: Node, on_change=None) -> None:
+        self._node = node
+        self._on_change = on_change
+        self._alive: dict[str, int] = {}
+        self._seen: set[str] = set()
+        self.events: list[tuple[float, str, int]] = []
+
+    def callbacks(self, label: str):
+        from rclpy.event_handler import SubscriptionEventCallbacks
+        self._alive.setdefault(label, 0)
+        return SubscriptionEventCallbacks(liveliness=lambda info, label=label: self._changed(label, info))
+
+    def probe(self, label: str, topic: str, msg_type) -> None:
+        from . import topics
+        self._node.create_subscription(msg_type, topic, lambda msg: None, topics.CONTROL_QOS,
+                                       event_callbacks=self.callbacks(label), raw=True)
+
+    def _changed(self, label: str, info) -> None:
+        was = self._alive.get(label, 0) > 0
+        self._alive[label] = int(info.alive_count)
+        now_alive = info.alive_count > 0
+        if now_alive:
+            self._seen.add(label)
+        if now_alive == was:
+            return
+        self.events.append((time.monotonic(), label, int(info.alive_count)))
+        log = self._node.get_logger()
+        if now_alive:
+            log.info(f'publisher of {label} alive ({info.alive_count})')
+        else:
+            log.error(f'publisher of {label} lost (liveliness): going to the safe state')
+        if self._on_change is not None:
+            self._on_change(label, now_alive)
+
+    def alive(self, label: str) -> bool:
+        return self._alive.get(label, 0) > 0
+
+    def lost(self, label: str) -> bool:
+        """True once the label's publishers had been alive and are gone (not before they first appear)."""
+        return label in self._seen and not self.alive(label)

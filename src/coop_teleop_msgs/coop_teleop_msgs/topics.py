@@ -38,7 +38,8 @@ from __future__ import annotations
 from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,
+from rclpy.duration import Duration
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
 from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 
@@ -135,10 +136,19 @@ def graph_topics(arms: list[str], position_mode: bool = False) -> list[tuple[str
 # subscriptions keep a short queue (CONTROL_QOS): in lockstep there is one
 # sample per tick, and in real time the newest matters. The channel's own
 # losses come from the link models only.
+# Liveliness: AUTOMATIC with a lease of LIVELINESS_LEASE_S on both sides, so a
+# node that dies (SIGKILL) is noticed by its subscribers one lease later
+# (node_support.PeerWatch). A publisher from outside the graph must offer a
+# lease no longer than that to be matched (e.g. ros2 topic pub
+# --qos-liveliness automatic --qos-liveliness-lease-duration 1).
+LIVELINESS_LEASE_S = 1.0
+_LEASE = Duration(seconds=LIVELINESS_LEASE_S)
 PUBLISH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                          reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
+                         durability=DurabilityPolicy.VOLATILE,
+                         liveliness=LivelinessPolicy.AUTOMATIC, liveliness_lease_duration=_LEASE)
 CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
+                         durability=DurabilityPolicy.VOLATILE,
+                         liveliness=LivelinessPolicy.AUTOMATIC, liveliness_lease_duration=_LEASE)
 RECORD_QOS = PUBLISH_QOS

@@ -25,14 +25,14 @@ import numpy as np
 from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped, WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 
 from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_msg, effort_request_msg, force_from_msg, joints_from_msg,
                                       linear_from_twist, position_from_point, position_from_pose,
                                       position_request_msg, time_ns)
-from coop_teleop_msgs.node_support import (RejectionCounter, declare_runtime_parameters,
+from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_runtime_parameters,
                                            declare_scenario_parameters, run_node)
 
 from .arm_control import MasterCommand, build_arm_controller
@@ -69,9 +69,17 @@ class ArmControllerNode(Node):
         self.create_subscription(PointStamped, topics.arm_topic(a, 'ee_position'), self._on_ee, q)
         self.create_subscription(PoseStamped, topics.channel_topic(topics.SLAVE_RX, 'pose'), self._on_pose, q)
         self.create_subscription(TwistStamped, topics.channel_topic(topics.SLAVE_RX, 'twist'), self._on_twist, q)
+        # the master's own energy stream (not the relay's copy, and only ~100 Hz): only to notice
+        # that the master is gone
+        self.peers = PeerWatch(self, on_change=self._on_peer)
+        self.peers.probe('master', topics.channel_topic(topics.MASTER_TX, 'energy'), UInt8MultiArray)
         self.create_subscription(WrenchStamped, topics.channel_topic(topics.SLAVE_RX, 'grasp_force'),
                                  self._on_grasp, q)
         self.create_subscription(JointState, topics.arm_topic(a, 'joint_states'), self._on_joints, q)
+
+    def _on_peer(self, label: str, alive: bool) -> None:
+        if not alive and hasattr(self.controller, 'master_lost'):
+            self.controller.master_lost(self.command)      # hold: the velocity command falls to zero
 
     # ------------------------------------------------------------------ inputs
     def _guard(self, reason: str, fn, msg):
@@ -122,6 +130,11 @@ class ArmControllerNode(Node):
         t = self._joints[0]
         if t <= self._last_t or self._force[0] != t or self._ee[0] != t:
             return
+        if self._last_t < 0 and t > 0 and hasattr(self.controller, 'join_running') \
+                and self.get_parameter('use_sim_time').value:
+            # a lockstep loop already running (this node was restarted): blend in, do not switch on
+            self.controller.join_running()
+            self.get_logger().warning(f'joined a running loop at t = {t * 1e-9:.3f} s: blending the control in')
         self._last_t = t
         _, q, dq = self._joints
         try:

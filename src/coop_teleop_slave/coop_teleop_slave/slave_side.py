@@ -81,6 +81,16 @@ class SlaveTankSide:
         self.servo_stiffness, self.servo_time_constant_s = servo_model(scenario) if self.position_mode \
             else (None, None)
 
+    def hold_request(self, arm: str, q, dq):
+        """What to serve for an arm whose controller is gone: in torque mode the 2 x n hold
+        request (damping through the tank, nominal gravity around it, step_model), in position
+        mode the reference q (stay where it is)."""
+        if self.position_mode:
+            return np.array(q, dtype=float)
+        if self.step_model is None:                     # the 1-DOF testbed: no force at all
+            return np.zeros((2, len(q)))
+        return self.step_model.hold_request(arm, q, dq)
+
     def serve_position(self, t_ns: int, q: dict, dq: dict, requests: dict, forces: dict) -> SlaveTankOutput:
         """Position mode: meter (2.11) with the servo torque, exchange, saturate the reference offset.
 

@@ -18,12 +18,23 @@ approved joint references on ``position_command`` (n positions, the ros2_control
 forward position controller convention); the tank meters the position loop as a
 servo spring, see :mod:`coop_teleop_slave.slave_side`.
 
+Dead peers (QoS liveliness, :class:`~coop_teleop_msgs.node_support.PeerWatch`): when an
+arm controller is gone, its arm is served with the hold request (damping through the
+tank, the nominal gravity torque around it; position mode: stay where it is) once the
+other arms' requests of the tick are in and ``lost_grace_s`` has passed, so the other
+arms go on; a master that is gone is logged (the controllers hold by their command
+timeout, SETP pauses by its peer timeout). A tank node that joins a lockstep loop
+already running (restarted: its first tick is not t = 0) starts empty, so a restart
+brings no energy in; SETP fills it from the master.
+
 Order of publication within a tick: energy packet and reflected force first,
 approved commands last, so that in lockstep the relay has the slave side's
 messages of tick k before the plant moves on to k + 1.
 """
 
 from __future__ import annotations
+
+import time
 
 import numpy as np
 from geometry_msgs.msg import WrenchStamped
@@ -37,7 +48,7 @@ from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, bytes_msg, effort_request_from_msg,
                                       force_from_msg, joints_from_msg, position_request_from_msg, time_ns,
                                       wrench_msg)
-from coop_teleop_msgs.node_support import (RejectionCounter, declare_runtime_parameters,
+from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_runtime_parameters,
                                            declare_scenario_parameters, run_node)
 
 from .slave_side import SlaveTankSide
@@ -59,6 +70,10 @@ class SlaveTankNode(Node):
         self._requests: dict[int, dict] = {}    # tick -> arm -> 2 x n request
         self._force = {a: np.zeros(3) for a, _ in self.arms}
         self._last_t = -1
+        self.peers = PeerWatch(self)
+        self.lost_grace_s = float(self.declare_parameter('lost_grace_s', 0.02).value)
+        self.held_ticks = 0
+        self._complete_at: dict[int, float] = {}   # tick -> wall time all joint states of it were in
         q, pq = topics.CONTROL_QOS, topics.PUBLISH_QOS
         self.position_mode = self.side.position_mode
         request_topic, command_topic = (('position_request', 'position_command') if self.position_mode
@@ -72,13 +87,17 @@ class SlaveTankNode(Node):
             self.create_subscription(WrenchStamped, topics.arm_topic(a, 'wrench'),
                                      lambda m, a=a: self._on_wrench(a, m), q)
             self.create_subscription(Float64MultiArray, topics.arm_topic(a, request_topic),
-                                     lambda m, a=a, n=n: self._on_request(a, n, m), q)
+                                     lambda m, a=a, n=n: self._on_request(a, n, m), q,
+                                     event_callbacks=self.peers.callbacks(f'request/{a}'))
         self.pub_energy = self.create_publisher(UInt8MultiArray, topics.channel_topic(topics.SLAVE_TX, 'energy'), pq)
         self.pub_reflected = self.create_publisher(
             WrenchStamped, topics.channel_topic(topics.SLAVE_TX, 'reflected_force'), topics.PUBLISH_QOS)
         self.pub_tank = self.create_publisher(Float64MultiArray, topics.tank_topic('slave'), topics.PUBLISH_QOS)
         self.create_subscription(UInt8MultiArray, topics.channel_topic(topics.SLAVE_RX, 'energy'),
                                  self._on_energy, q)
+        # the master's own energy stream (not the relay's copy): only to notice that the master is gone
+        self.peers.probe('master', topics.channel_topic(topics.MASTER_TX, 'energy'), UInt8MultiArray)
+        self.create_timer(0.005, self._on_hold_check)
 
     # ------------------------------------------------------------------ inputs
     def _on_joints(self, arm: str, n: int, msg: JointState) -> None:
@@ -120,16 +139,39 @@ class SlaveTankNode(Node):
             self._requests.setdefault(t, {}).setdefault(arm, request)
             self._maybe_serve(t)
 
+    def _on_hold_check(self) -> None:
+        """Serve the newest complete tick with hold requests for the arms whose controller is gone."""
+        for t in sorted(self._complete_at, reverse=True)[:1]:
+            if t <= self._last_t:
+                continue
+            requests = self._requests.setdefault(t, {})
+            missing = [a for a, _ in self.arms if a not in requests]
+            if not missing or not all(self.peers.lost(f'request/{a}') for a in missing):
+                continue
+            if time.monotonic() - self._complete_at[t] < self.lost_grace_s:
+                continue
+            for a in missing:
+                q, dq = self._states[t][a]
+                requests[a] = self.side.hold_request(a, q, dq)
+            self.held_ticks += 1
+            self._maybe_serve(t)
+
     def _maybe_serve(self, t: int) -> None:
         """Serve tick t once every arm's joint state and request of that tick are in (any order)."""
         states, requests = self._states.get(t, {}), self._requests.get(t, {})
+        if len(states) == len(self.arms) and t not in self._complete_at:
+            self._complete_at[t] = time.monotonic()
         if len(states) < len(self.arms) or len(requests) < len(self.arms):
             return
+        if self._last_t < 0 and t > 0 and self.get_parameter('use_sim_time').value:
+            # joining a lockstep loop that is already running (a restart): bring no energy in
+            self.side.port.start_empty()
+            self.get_logger().warning(f'joined a running loop at t = {t * 1e-9:.3f} s: the slave tank starts empty')
         self._last_t = t
         q = {a: states[a][0] for a, _ in self.arms}
         dq = {a: states[a][1] for a, _ in self.arms}
         out = self._serve(t, q, dq, requests, self._force)
-        for book in (self._states, self._requests):     # forget this tick and anything older
+        for book in (self._states, self._requests, self._complete_at):   # forget this tick and anything older
             for old in [s for s in book if s <= t]:
                 del book[old]
         if out.packet is not None:

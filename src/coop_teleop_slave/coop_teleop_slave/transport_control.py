@@ -82,6 +82,8 @@ class TransportArmController:
         self.hold_damping = float(hold_damping)
         self.resume_ramp_s = float(resume_ramp_s)
         self._resume = 0.0                     # 0..1: blend of the velocity command after a lost link
+        self._join = 1.0                       # 0..1: blend from the hold to the control law (join_running)
+        self._master_lost_at = -1              # newest command stamp when the master was reported gone
         self.last_output = None
         self.position_mode = controller.mode == 'velocity'     # position-controlled arm (hardware bridge)
         n_a = 0 if controller.a_hat is None else controller.a_hat.size
@@ -130,8 +132,8 @@ class TransportArmController:
         speed = float(np.linalg.norm(v))
         if speed > self.max_velocity:
             v = v * (self.max_velocity / speed)
-        if age_ns > self.command_timeout_ns:
-            v = np.zeros(3)                    # lost link: the velocity command falls to zero
+        if age_ns > self.command_timeout_ns or command.stamp_ns <= self._master_lost_at:
+            v = np.zeros(3)                    # lost link or master: the velocity command falls to zero
             self._resume = 0.0
         elif self._resume < 1.0:
             # the link is back (or first command): blend the velocity in, so nothing jumps
@@ -167,7 +169,24 @@ class TransportArmController:
                                out.a_hat if out.a_hat is not None else [], [age]])
         if self.position_mode:
             return out.q_ref, out.qdot_ref, diag            # Theorem 2: q_ref = integral of u, qdot_ref = u (3.16)
-        return out.tau - gravity, gravity, diag
+        metered = out.tau - gravity
+        if self._join < 1.0:
+            # joined a running loop (restarted): blend from the grasp-keeping hold into the law
+            self._join = min(1.0, self._join + self.ctrl.dt / self.resume_ramp_s)
+            s = self._join * self._join * (3.0 - 2.0 * self._join)
+            metered = s * metered + (1.0 - s) * self.hold(q, dq, force)[0]
+        return metered, gravity, diag
+
+    def master_lost(self, command) -> None:
+        """The master is gone (liveliness): what it sent is not followed any more; commands sent
+        after this (a restarted master) are blended in again like after a lost link."""
+        self._master_lost_at = max(command.stamp_ns, 0)
+
+    def join_running(self) -> None:
+        """This controller starts inside a loop that is already running (a restarted node): its
+        estimates start again from the nominal model, so its torque is blended in from the
+        grasp-keeping hold over ``resume_ramp_s`` (smooth step) instead of switched on."""
+        self._join = 0.0
 
     # ------------------------------------------------------------------ run-time settings
     SCALARS = ('velocity_scale', 'grasp_scale', 'max_velocity', 'max_grasp_force_N')
