@@ -273,7 +273,7 @@ def run_graph_in_process(scenario_name: str, overrides: list[str], out_dir: Path
     la0 = loadavg()
     try:
         summary = runner.run(scenario_name, out_dir, overrides, processes=False, progress=False,
-                             plots=False, bag=False)
+                             plots=False, bag=False, snapshots=False)
     finally:
         patches.undo()
     plant = summary.get('plant') or {}
@@ -305,7 +305,7 @@ def run_graph_processes(scenario_name: str, overrides: list[str], out_dir: Path)
     la0 = loadavg()
     t0 = time.monotonic()
     summary = runner.run(scenario_name, out_dir, overrides, processes=True, progress=False,
-                         plots=False, bag=False)
+                         plots=False, bag=False, snapshots=False)
     total = time.monotonic() - t0
     stats = plant_stats_from_log(Path(summary['out_dir']) / 'logs' / 'plant.log')
     sim = summary['sim_time_s']
@@ -396,13 +396,18 @@ def fmt(x, width=9, prec=1) -> str:
     return f'{x:{width}.{prec}f}'
 
 
+def machine_line(meta: dict) -> str:
+    """CPUs, Python and the load average at start and end of a benchmark (the machine is shared)."""
+    return (f'machine: {meta["cpus"]} CPU(s), Python {meta["python"]}; load average (1/5/15 min) '
+            f'at start {meta["loadavg_start"]}, at end {meta.get("loadavg_end")}')
+
+
 def print_report(res: dict) -> None:
     p = print
     meta = res['meta']
     p(f'bench_graph: scenario {meta["scenario"]}, {meta["duration_s"]:g} s of sim time at dt = '
       f'{meta["dt_s"] * 1e3:g} ms, arms {meta["arms"]}')
-    p(f'machine: {meta["cpus"]} CPU(s), Python {meta["python"]}; load average (1/5/15 min) '
-      f'at start {meta["loadavg_start"]}, at end {meta["loadavg_end"]}')
+    p(machine_line(meta))
     p(f'executor (in-process graph, observed): {", ".join(res["in_process"]["executor"]) or "none observed"}')
     if res.get('processes'):
         p(f'executor (multi-process graph): {res["processes"]["executor"]}')

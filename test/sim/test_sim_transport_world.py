@@ -275,3 +275,21 @@ def test_render_has_the_arms_and_object(engine, tmp_path):
         assert (tmp_path / 'snap.png').stat().st_size > 100 and path.endswith('snap.png')
     finally:
         w.close()
+
+
+def test_gui_without_display_warns_and_runs_headless(monkeypatch):
+    """plant.gui: true with no display: a RuntimeWarning naming DISPLAY, then the DIRECT client."""
+    monkeypatch.delenv('DISPLAY', raising=False)
+    monkeypatch.delenv('WAYLAND_DISPLAY', raising=False)
+    with pytest.warns(RuntimeWarning, match='no display'):
+        w = TransportWorld(scenario('plant.gui=true'))
+    try:
+        assert w.plant.gui is False
+        w.step(zero(w))
+        assert w.render(80, 60).shape == (60, 80, 3)
+    finally:
+        w.close()
+    with pytest.raises(ScenarioError, match='plant.gui must be true or false'):
+        TransportWorld(scenario('plant.gui=yes please'))
+    with pytest.raises(ScenarioError, match='plant.gui needs plant.engine: pybullet'):
+        TransportWorld(scenario('plant.gui=true', 'plant.engine=rigid'))

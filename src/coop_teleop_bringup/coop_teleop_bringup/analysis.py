@@ -175,6 +175,12 @@ def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(sq)))
 
 
+def _received_series(rows):
+    """(receive time [s], (N, 3) linear velocity) of recorded TwistStamped messages."""
+    t = np.array([t_ns * 1e-9 for t_ns, _ in rows])
+    return t, np.array([[m.twist.linear.x, m.twist.linear.y, m.twist.linear.z] for _, m in rows]).reshape(-1, 3)
+
+
 def transport_series(messages, scenario: dict, arms: list[str]) -> dict:
     """Everything the transport metrics and figures need, from recorded messages.
 
@@ -184,6 +190,8 @@ def transport_series(messages, scenario: dict, arms: list[str]) -> dict:
     from coop_teleop_slave.transport_control import TransportArmController
     series = {'object': vector_series(messages(topics.OBJECT_POSE), 'position'),
               'object_velocity': vector_series(messages(topics.OBJECT_TWIST), 'linear'),
+              # the master's desired object velocity as delivered to the slaves, by receive time
+              'commanded_velocity': _received_series(messages(topics.channel_topic(topics.SLAVE_RX, 'twist'))),
               'tank_master': array_series(messages(topics.tank_topic('master'))),
               'tank_slave': array_series(messages(topics.tank_topic('slave'))),
               'master_state': array_series(messages(topics.MASTER_STATE)), 'arms': {}}
@@ -236,8 +244,11 @@ def transport_metrics(series: dict, scenario: dict) -> dict:
         _, dn = normal_deformation(series, scenario, arm)
         min_def.append(float(dn.min()))
         released = released or bool(np.any(dn <= 0.0))
-    # object velocity error: plant ground truth against the desired velocity the slaves apply
-    # paired by time stamp: the diagnostics start when the first master command arrives
+    # object velocity error: plant ground truth against the operator's desired object velocity
+    # pdot_o^d as the channel delivered it to the slaves (times operator.velocity_scale), paired
+    # by time: what the slaves make of it (the blend-in of the first command or after a lost
+    # link, the bounds) counts as error. Before the first command arrives the desired velocity
+    # is zero. (Diagnostics ticks; they start with the first controller step.)
     t_v, v_o = series['object_velocity']
     d0 = series['arms'][arms[0]]['diag']
     axes = series['arms'][arms[0]]['task_axes']
@@ -245,7 +256,11 @@ def transport_metrics(series: dict, scenario: dict) -> dict:
     idx = np.searchsorted(np.round(t_v, 9), np.round(t, 9))
     ok = (idx < len(t_v)) & (np.abs(t_v[np.minimum(idx, len(t_v) - 1)] - t) < 1e-9)
     t, idx = t[ok], idx[ok]
-    verr = v_o[idx][:, axes] - d0['pdot_o_d'][ok]
+    t_c, v_c = series.get('commanded_velocity', (np.zeros(0), np.zeros((0, 3))))
+    scale = float((scenario.get('operator') or {}).get('velocity_scale', 1.0))
+    k = np.searchsorted(np.round(t_c, 9), np.round(t, 9), side='right') - 1
+    v_ref = np.where((k >= 0)[:, None], scale * v_c[np.maximum(k, 0)] if len(t_c) else 0.0, 0.0)
+    verr = v_o[idx][:, axes] - v_ref[:, axes]
     w_first, w_last = _windows(t)
     ferr = np.max(np.vstack([f[ok] for f in f_err]), axis=0)      # worst arm at each tick
     emax = np.max(np.vstack([e[ok] for e in eps_max]), axis=0)
@@ -258,4 +273,26 @@ def transport_metrics(series: dict, scenario: dict) -> dict:
         'contact_released': released,
         'desired_speed_mean_last_20s': desired_speed,
         'grasp_force_desired_N': float(np.linalg.norm(series['arms'][arms[0]]['diag']['f_d'][-1])),
+        'manipulability': manipulability_stats(series, scenario),
     }
+
+
+def manipulability_stats(series: dict, scenario: dict, every_s: float = 0.01) -> dict:
+    """Per arm: min / mean / max of w = sqrt(det(J_p J_pᵀ)) over the task axes (true model),
+    from the recorded joint states every ``every_s`` (the thesis keeps the DIA10's in 0.1-0.2)."""
+    from coop_teleop_description import load_arm
+    out = {}
+    for i, (arm, s) in enumerate(series['arms'].items()):
+        spec = scenario['arms'][i]
+        t, q = s['joints'][0], s['joints'][1]
+        if not t.size:
+            continue
+        model = load_arm(spec['robot']).placed(spec.get('base_xyz', (0, 0, 0)), spec.get('base_rpy', (0, 0, 0)))
+        step = max(1, int(round(every_s / max(float(scenario['dt_s']), 1e-12))))
+        # (a recording may hold rejected, non-finite joint states injected by a fault test: skip them)
+        w = np.array([model.manipulability(qk, s['task_axes']) for qk in q[::step] if np.all(np.isfinite(qk))])
+        if not w.size:
+            continue
+        out[arm] = {'min': float(w.min()), 'mean': float(w.mean()), 'max': float(w.max()),
+                    'initial': float(w[0]), 'final': float(w[-1])}
+    return out

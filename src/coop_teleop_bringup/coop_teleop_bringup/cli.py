@@ -20,6 +20,10 @@ def main(argv: list[str] | None = None) -> int:
     p_run.add_argument('--no-progress', action='store_true')
     p_run.add_argument('--no-bag', action='store_true', help='skip the rosbag2 recording')
     p_run.add_argument('--no-plots', action='store_true')
+    p_run.add_argument('--no-snapshots', action='store_true',
+                       help='skip the rendered scene pictures snapshot_{start,middle,end}.png')
+    p_run.add_argument('--gui', action='store_true',
+                       help='open the PyBullet GUI (transport; needs a display, else a warning and headless)')
     p_run.add_argument('--domain-id', type=int, default=None,
                        help='DDS domain of the run (default: a private one, so runs never hear each other)')
 
@@ -49,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             summary = run(args.scenario, args.out, args.overrides, processes=args.processes,
                           progress=not args.no_progress, plots=not args.no_plots, bag=not args.no_bag,
-                          domain_id=args.domain_id)
+                          domain_id=args.domain_id, snapshots=not args.no_snapshots, gui=args.gui)
         except ScenarioError as exc:
             print(f'coop-teleop: {exc}', file=sys.stderr)
             return 2

@@ -7,7 +7,9 @@ every node runs as its own process, started through its console script, and
 this process only records.
 
 Results go to ``out_dir``: ``summary.json``, ``bag/`` (rosbag2: metadata.yaml
-+ MCAP), ``timeseries/*.csv`` and ``*.png`` figures.
++ MCAP), ``timeseries/*.csv``, ``*.png`` figures and, for a transport, the
+plant's rendered ``snapshot_{start,middle,end}.png`` (the plant node's
+``snapshot_dir`` parameter is set to ``out_dir``).
 """
 
 from __future__ import annotations
@@ -70,7 +72,8 @@ def node_parameters(scenario_path: str, overrides: list[str], sim_time: bool = T
     return params
 
 
-def create_graph(scenario_path: str, overrides: list[str], scenario: dict, context: Context) -> dict:
+def create_graph(scenario_path: str, overrides: list[str], scenario: dict, context: Context,
+                 snapshot_dir: str | Path | None = None) -> dict:
     """Every node of the scenario's graph, in one context (not yet spinning)."""
     from coop_teleop_channel.relay_node import RelayNode
     from coop_teleop_master.master_node import MasterNode
@@ -80,7 +83,8 @@ def create_graph(scenario_path: str, overrides: list[str], scenario: dict, conte
 
     params = node_parameters(scenario_path, overrides)
     nodes = {
-        'plant': PlantNode(context=context, parameter_overrides=node_parameters(scenario_path, overrides, False)),
+        'plant': PlantNode(context=context, parameter_overrides=node_parameters(scenario_path, overrides, False)
+                           + [Parameter('snapshot_dir', Parameter.Type.STRING, str(snapshot_dir or ''))]),
         'relay': RelayNode(context=context, parameter_overrides=params),
         'master': MasterNode(context=context, parameter_overrides=params),
         'slave_tank': SlaveTankNode(context=context, parameter_overrides=params),
@@ -108,8 +112,14 @@ def private_domain_id() -> int:
 
 
 def start_processes(scenario_path: str, overrides: list[str], scenario: dict, log_dir: Path,
-                    domain_id: int) -> dict:
-    """Every node as its own process via its console script, all on ``domain_id``."""
+                    domain_id: int, snapshot_dir: str | Path | None = None, node_prefix: dict | None = None) -> dict:
+    """Every node as its own process via its console script, all on ``domain_id``.
+
+    ``node_prefix`` maps a node key ('plant', 'relay', 'master', 'slave_tank', 'arm_<name>')
+    to a command its process is started under, e.g. ``['ip', 'netns', 'exec', 'master_host']``
+    to put the master on another (network-namespace) host, or ``['taskset', '-c', '1']``.
+    """
+    node_prefix = dict(node_prefix or {})
     log_dir.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
     base = ['--ros-args', '-p', f'scenario_file:={scenario_path}']
@@ -122,12 +132,17 @@ def start_processes(scenario_path: str, overrides: list[str], scenario: dict, lo
     # the plant starts once every sim-time node and the recorder subscribe to /clock:
     # one time source per node, plus the relay's and the recorder's own subscriptions
     n_clock = (len(specs) - 1) + 1 + 2
+    unknown = sorted(set(node_prefix) - {key for key, _, _ in specs})
+    if unknown:
+        raise ValueError(f'node_prefix: no node(s) {unknown}; nodes: {[key for key, _, _ in specs]}')
     for key, exe, extra in specs:
-        args = [_executable(exe)] + base + extra
+        args = list(node_prefix.get(key, [])) + [_executable(exe)] + base + extra
         if key == 'plant':
             # and a moment more, for discovery of every other topic to settle
             args += ['-p', f'expected_clock_subscribers:={n_clock}', '-p', 'extra_sensor_subscribers:=1',
                      '-p', 'start_delay_s:=1.5']
+            if snapshot_dir:
+                args += ['-p', f'snapshot_dir:={Path(snapshot_dir).resolve()}']
         if key != 'plant':
             args += ['-p', 'use_sim_time:=true']
         log = open(log_dir / f'{key}.log', 'w')
@@ -154,16 +169,30 @@ def stop_processes(procs: dict) -> dict:
 
 def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[str] | tuple = (),
         processes: bool = False, progress: bool = True, plots: bool = True, bag: bool = True,
-        extra_nodes=None, domain_id: int | None = None) -> dict:
+        extra_nodes=None, domain_id: int | None = None, snapshots: bool = True,
+        gui: bool = False, node_prefix: dict | None = None) -> dict:
     """Run one scenario to the end and write its results; returns the summary.
+
+    ``node_prefix``: with ``processes``, a command to start some nodes under
+    (:func:`start_processes`).
 
     ``extra_nodes(context)`` may return more nodes to spin with the graph
     (tests use it to inject faults and bad input). The graph talks on
     ``domain_id`` (default: a private domain, so that two runs on one machine
     never hear each other; pass the ROS_DOMAIN_ID of a shell to watch a run).
+    ``snapshots``: the plant renders start/middle/end pictures into ``out_dir``
+    (transport scenarios). ``gui``: open PyBullet's GUI (override ``plant.gui=true``;
+    without a display the plant warns and stays headless).
     """
     overrides = list(overrides)
     scenario = load_scenario(scenario_name, overrides)
+    if gui:
+        if scenario['kind'] == 'transport':
+            overrides.append('plant.gui=true')
+            scenario = load_scenario(scenario_name, overrides)
+        else:
+            print(f'coop-teleop: --gui: the {scenario["kind"]} world has no PyBullet window; ignored',
+                  file=sys.stderr)
     scenario_path = scenario['_source']
     out = Path(out_dir) if out_dir else default_out_dir(scenario)
     out.mkdir(parents=True, exist_ok=True)
@@ -182,9 +211,11 @@ def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[s
         executor.add_node(recorder)
         if processes:
             nodes = {}
-            procs = start_processes(scenario_path, overrides, scenario, out / 'logs', domain)
+            procs = start_processes(scenario_path, overrides, scenario, out / 'logs', domain,
+                                    snapshot_dir=out if snapshots else None, node_prefix=node_prefix)
         else:
-            nodes = create_graph(scenario_path, overrides, scenario, context)
+            nodes = create_graph(scenario_path, overrides, scenario, context,
+                                 snapshot_dir=out if snapshots else None)
             for node in nodes.values():
                 executor.add_node(node)
         extras = list(extra_nodes(context)) if extra_nodes else []

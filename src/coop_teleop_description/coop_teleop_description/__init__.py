@@ -9,6 +9,7 @@ ROS-free: numpy and PyYAML only.
 
 from .paths import config_dir
 from .arm import DHJoint, LinkInertia, ArmDescription, load_arm, available_arms, rpy_to_matrix, matrix_to_rpy
+from .tree import RobotTree, load_tree
 
 __all__ = ['DHJoint', 'LinkInertia', 'ArmDescription', 'load_arm', 'config_dir',
-           'available_arms', 'rpy_to_matrix', 'matrix_to_rpy']
+           'available_arms', 'rpy_to_matrix', 'matrix_to_rpy', 'RobotTree', 'load_tree']

@@ -382,6 +382,25 @@ class ArmDescription:
         """End-effector position (origin of DH frame n) in the world (reference implementation)."""
         return self.frame_transforms(q)[-1, :3, 3].copy()
 
+    def position_jacobian(self, q) -> np.ndarray:
+        """Geometric position Jacobian J_p (3, n) of the end-effector, world frame:
+        column i = z_{i-1} x (p_n - o_{i-1}) (revolute) or z_{i-1} (prismatic)."""
+        F = self.frame_transforms(q)
+        p = F[-1, :3, 3]
+        J = np.empty((3, self.n))
+        for i, j in enumerate(self.joints):
+            z, o = F[i, :3, 2], F[i, :3, 3]
+            J[:, i] = np.cross(z, p - o) if j.kind == 'revolute' else z
+        return J
+
+    def manipulability(self, q, axes=None) -> float:
+        """Yoshikawa's w = sqrt(det(J Jᵀ)) of the position Jacobian rows ``axes`` (default all 3):
+        the measure the thesis keeps within 0.1-0.2 for the DIA10 arms."""
+        J = self.position_jacobian(q)
+        if axes is not None:
+            J = J[list(axes)]
+        return float(math.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
+
     # ------------------------------------------------------------------ URDF
     def urdf(self, prefix: str = '', include_base: bool = True) -> str:
         """URDF loadable by PyBullet and Pinocchio; see :func:`coop_teleop_description.urdf.arm_to_urdf`."""
@@ -510,12 +529,25 @@ def available_arms() -> list:
 def load_arm(name_or_path) -> ArmDescription:
     """Load a robot by name (``config/robots/<name>.yaml``) or from a YAML path.
 
+    ``'<tree>:<branch>'`` (e.g. ``'motoman_dia10:right'``) is one branch of a robot
+    tree without its shared rows (the DIA10 arm without the torso: joints 2-8), see
+    :meth:`coop_teleop_description.tree.RobotTree.branch_base`.
+
     Raises ValueError for an unknown name, unknown/missing keys, wrong sizes,
     negative masses or non-physical inertias (the message says where).
     """
     if isinstance(name_or_path, dict):
         return arm_from_dict(name_or_path)
     s = str(name_or_path)
+    if ':' in s and '/' not in s:
+        # 'tree:branch': the branch's own rows of a robot tree, base = identity (the shared
+        # rows are held fixed; place the arm at their end frame with base_xyz / base_rpy)
+        from .tree import load_tree
+        tree_name, branch = s.split(':', 1)
+        tree = load_tree(tree_name)
+        if branch not in tree.branches:
+            raise ValueError(f'robot tree {tree_name!r} has no branch {branch!r}; branches: {list(tree.branches)}')
+        return tree.branches[branch]
     p = Path(s).expanduser()
     if not (p.suffix in ('.yaml', '.yml') or p.is_file() or '/' in s):
         try:
@@ -532,6 +564,9 @@ def load_arm(name_or_path) -> ArmDescription:
         raise ValueError(f'robot file {str(p)!r} is not valid YAML: {e}') from None
     if not isinstance(spec, dict):
         raise ValueError(f'robot file {str(p)!r}: expected a mapping at the top level')
+    if 'branches' in spec:
+        raise ValueError(f'robot file {p.name} is a robot tree (arms sharing joints), not one serial arm: '
+                         'load it with coop_teleop_description.load_tree, or use one of its branch files')
     try:
         return arm_from_dict(spec, default_name=p.stem)
     except ValueError as e:

@@ -3,7 +3,9 @@
 A scenario is one YAML mapping. ``extends: other.yaml`` (a path relative to
 the file, or a name under ``config/scenarios``) deep-merges the file onto its
 parent, so the cases of a study differ only in what they change. Overrides of
-the form ``key.sub=value`` (values parsed as YAML) are applied last.
+the form ``key.sub=value`` (values parsed as YAML) are applied last; then an
+``arm_ring`` section (N arms evenly around the object, ``formations.py``) is
+replaced by the ``arms`` list it stands for.
 
 Each consumer validates its own section (unknown keys, signs, sizes) with a
 clear error; this module checks only the structure common to all scenarios.
@@ -19,7 +21,7 @@ import yaml
 TOP_LEVEL_KEYS = {
     'scenario', 'description', 'kind', 'duration_s', 'dt_s', 'seed', 'extends',
     'plant', 'master', 'slave', 'channel', 'tanks', 'arms', 'object', 'controller',
-    'operator', 'metrics', 'recording', 'security', 'faults', 'hardware',
+    'operator', 'metrics', 'recording', 'security', 'faults', 'hardware', 'arm_ring',
 }
 KINDS = ('onedof', 'transport')
 
@@ -129,6 +131,8 @@ def load_scenario(name_or_path: str | Path, overrides: list[str] | tuple[str, ..
     path = resolve_scenario_path(name_or_path)
     data = apply_overrides(_load_raw(path, ()), overrides)
     data = validate_common(data, str(path))
+    from .formations import expand_arm_ring      # arms evenly around the object (formations.py)
+    expand_arm_ring(data)
     data.setdefault('_source', str(path))
     return data
 

@@ -13,7 +13,8 @@ applied along v_m, tau_m = J^T f_e v_m (2.6) (J = I for a Cartesian device).
 Operator (4.1.4: "the operator actions is modeled with a PI controller"): the
 hand tracks a reference handle position with a PID law. The reference moves
 in the plane with the desired object velocity of 4.1.4,
-pdot^ref = (0.1 pi / 16)[-sin(pi t / 16), cos(pi t / 16), 0] / velocity_scale,
+pdot^ref = (0.1 pi / 16)[-sin(pi t / 16) e1 + cos(pi t / 16) e2] / velocity_scale
+((e1, e2) = :func:`plane_axes`: x and y for the horizontal plane),
 and sits at the depth that asks for ``grasp_force_N`` (ramped in over
 ``grasp_ramp_s`` from the initial grasp force), so the operator keeps pressing
 however hard the reflected force pushes back.
@@ -30,8 +31,23 @@ import numpy as np
 
 from coop_teleop_description.scenario import ScenarioError, section
 
-MASTER_KEYS = {'mass', 'damping', 'plane_point', 'plane_normal', 'plane_stiffness', 'operator'}
+MASTER_KEYS = {'mass', 'damping', 'plane_point', 'plane_normal', 'plane_stiffness', 'operator', 'device'}
+DEVICES = ('cartesian', 'phantom3r')
 OPERATOR_MODEL_KEYS = {'kp', 'kd', 'ki', 'speed', 'omega', 'grasp_force_N', 'grasp_ramp_s', 'initial_grasp_N'}
+
+
+def plane_axes(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """In-plane unit axes (e1, e2) of the virtual plane with unit normal v_m: e1 = the world x axis
+    projected into the plane (y if x is along v_m), e2 = v_m x e1.  For v_m = z: e1 = x, e2 = y
+    exactly, the horizontal circle of 4.1.4; a tilted plane makes the operator's circle, and
+    hence the commanded object path, three-dimensional (the DIA10 transport)."""
+    n = np.asarray(normal, dtype=float)
+    for axis in (np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])):
+        e1 = axis - float(axis @ n) * n
+        if np.linalg.norm(e1) > 1e-6:
+            e1 = e1 / np.linalg.norm(e1)
+            return e1, np.cross(n, e1)
+    raise ScenarioError(f'master.plane_normal {n.tolist()} has no in-plane axis')
 
 
 def _unit(v, what: str) -> np.ndarray:
@@ -60,6 +76,7 @@ class HapticMaster:
         self.mass, self.damping = float(mass), float(damping)
         self.plane_point = np.asarray(plane_point, dtype=float)
         self.normal = _unit(plane_normal, 'master.plane_normal')
+        self.plane_axes = plane_axes(self.normal)
         self.k_plane = float(plane_stiffness)
         self.kp, self.kd, self.ki = float(kp), float(kd), float(ki)
         self.speed, self.omega = float(speed), float(omega)
@@ -82,8 +99,12 @@ class HapticMaster:
             raise ScenarioError(f'master.operator: unknown key(s) {unknown}; known: {sorted(OPERATOR_MODEL_KEYS)}')
         scaling = section(scenario, 'operator')
         op.setdefault('initial_grasp_N', float((scenario.get('object') or {}).get('initial_squeeze_N', 0.0)))
-        return cls(**cfg, **op, velocity_scale=float(scaling.get('velocity_scale', 1.0)),
-                   force_scale=float(scaling.get('force_scale', 1.0)))
+        device = cfg.pop('device', 'cartesian')
+        if device not in DEVICES:
+            raise ScenarioError(f'master.device must be one of {DEVICES}, got {device!r}')
+        model = Phantom3RMaster if device == 'phantom3r' else cls
+        return model(**cfg, **op, velocity_scale=float(scaling.get('velocity_scale', 1.0)),
+                     force_scale=float(scaling.get('force_scale', 1.0)))
 
     # ------------------------------------------------------------------ operator
     def _target_grasp(self, t: float) -> float:
@@ -97,9 +118,11 @@ class HapticMaster:
         """Reference handle position and velocity of the operator at time t."""
         a = self.speed / self.velocity_scale
         w = self.omega
-        # in-plane circle (4.1.4) in the plane's x-y, starting at the plane point
-        p = np.array([a / w * (math.cos(w * t) - 1.0), a / w * math.sin(w * t), 0.0])
-        v = np.array([-a * math.sin(w * t), a * math.cos(w * t), 0.0])
+        # in-plane circle (4.1.4) in the plane's (e1, e2), starting at the plane point
+        e1, e2 = self.plane_axes
+        c, sn = math.cos(w * t), math.sin(w * t)
+        p = (a / w * (c - 1.0)) * e1 + (a / w * sn) * e2
+        v = (-a * sn) * e1 + (a * c) * e2
         depth = self._target_grasp(t) / self.k_plane
         return self.plane_point + p - depth * self.normal, v
 
@@ -137,4 +160,76 @@ class HapticMaster:
         a = (f_op + np.asarray(actuator_force, dtype=float) - self.damping * self.v) / self.mass
         self.v = self.v + a * dt
         self.p = self.p + self.v * dt
+        self.t += dt
+
+
+class Phantom3RMaster(HapticMaster):
+    """A Phantom-like 3R haptic device (``master.device: phantom3r``) instead of the Cartesian mass.
+
+    Kinematics: base yaw q1 about z, shoulder q2 and elbow q3 about horizontal axes,
+    links l1 = l2 = 0.21 m (a PHANToM Premium 1.5-like workspace):
+
+        p = p_b + [c1 r, s1 r, l1 s2 + l2 s23],   r = l1 c2 + l2 c23.
+
+    Dynamics in joint space, gravity compensated by the device ((2.5) with g_m
+    cancelled as in (2.6)):
+
+        M(q) q̈ + B q̇ = J(q)ᵀ (f_op + f_m),   M(q) = m Jᵀ J + I_r 1,
+
+    i.e. the handle is a point mass m (``mass``) at the tip plus a rotor inertia
+    I_r = 1e-4 kg m² per joint, B = ``damping`` x l1² per joint (the Cartesian
+    device's damping seen at the tip), f_m = τ_m mapped through Jᵀ: the
+    reflected force acts along the plane normal as in (2.6), τ_m = Jᵀ f_e v_m.
+    Integrated semi-implicitly (q̇ then q) per sample; the handle position and
+    velocity the rest of the master side sees are p(q) and J(q) q̇.  The device
+    base p_b is placed so that the start of the operator's reference is reached
+    at the well-conditioned pose q_home = (0, π/4, -π/2) (handle 0.30 m in front).
+    """
+
+    LINKS = (0.21, 0.21)
+    ROTOR_INERTIA = 1e-4          # kg m^2 per joint
+    Q_HOME = (0.0, math.pi / 4, -math.pi / 2)
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.q = np.array(self.Q_HOME, dtype=float)
+        self.dq = np.zeros(3)
+        self.base = self.p - self._fk(self.q)
+        self.B = self.damping * self.LINKS[0] ** 2
+
+    def _fk(self, q) -> np.ndarray:
+        l1, l2 = self.LINKS
+        r = l1 * math.cos(q[1]) + l2 * math.cos(q[1] + q[2])
+        return np.array([math.cos(q[0]) * r, math.sin(q[0]) * r,
+                         l1 * math.sin(q[1]) + l2 * math.sin(q[1] + q[2])])
+
+    def jacobian(self, q=None) -> np.ndarray:
+        q = self.q if q is None else q
+        l1, l2 = self.LINKS
+        c1, s1 = math.cos(q[0]), math.sin(q[0])
+        r = l1 * math.cos(q[1]) + l2 * math.cos(q[1] + q[2])
+        dr2 = -l1 * math.sin(q[1]) - l2 * math.sin(q[1] + q[2])
+        dr3 = -l2 * math.sin(q[1] + q[2])
+        dz2 = l1 * math.cos(q[1]) + l2 * math.cos(q[1] + q[2])
+        dz3 = l2 * math.cos(q[1] + q[2])
+        return np.array([[-s1 * r, c1 * dr2, c1 * dr3],
+                         [c1 * r, s1 * dr2, s1 * dr3],
+                         [0.0, dz2, dz3]])
+
+    def manipulability(self) -> float:
+        J = self.jacobian()
+        return float(abs(np.linalg.det(J)))
+
+    def step(self, actuator_force: np.ndarray, dt: float) -> None:
+        f_op = self.operator_force()
+        self.last_operator_force = f_op
+        p_ref, _ = self._reference(self.t)
+        self._integral += (p_ref - self.p) * dt
+        J = self.jacobian()
+        M = self.mass * J.T @ J + self.ROTOR_INERTIA * np.eye(3)
+        tau = J.T @ (f_op + np.asarray(actuator_force, dtype=float)) - self.B * self.dq
+        self.dq = self.dq + np.linalg.solve(M, tau) * dt
+        self.q = self.q + self.dq * dt
+        self.p = self.base + self._fk(self.q)
+        self.v = self.jacobian() @ self.dq
         self.t += dt

@@ -16,6 +16,23 @@ within ``command_timeout_s`` (wall time) the tick's messages are published
 again (nodes ignore repeats); after ``hold_timeout_s`` the plant applies the
 hold command to that arm (zero torque beyond gravity compensation) and goes
 on, counting the missed ticks, so a dead slave node cannot freeze the world.
+
+A dead command publisher is noticed sooner, through QoS liveliness
+(:class:`~coop_teleop_msgs.node_support.PeerWatch`, one lease after a SIGKILL):
+from then on every tick applies the hold command to the arms whose
+``effort_command`` publisher is gone, ``lost_grace_s`` (20 ms wall) after the
+sensors went out, so the world goes on in sim time
+with those arms holding (gravity compensation plus damping, the true model)
+until a publisher is back; ``stats()['liveliness']`` lists the events and
+``held_ticks`` counts the ticks held this way.
+
+Snapshots: with the parameter ``snapshot_dir`` (empty = off) a world that can
+render (the transport world) writes ``snapshot_start.png`` (t = 0, before the
+first step), ``snapshot_middle.png`` (tick n/2) and ``snapshot_end.png`` (after
+the last tick) there, with PyBullet's TinyRenderer (headless); the states are
+copied during the run and drawn after the last tick (no mid-run stall). The runner sets
+it to the run folder, so this works in one process and with one process per
+node alike.
 """
 
 from __future__ import annotations
@@ -33,7 +50,7 @@ from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_from_msg, clock_msg, joint_state_msg,
                                       point_msg, pose_msg, time_ns, twist_msg, wrench_msg)
-from coop_teleop_msgs.node_support import RejectionCounter, declare_scenario_parameters, run_node
+from coop_teleop_msgs.node_support import PeerWatch, RejectionCounter, declare_scenario_parameters, run_node
 
 from .world import build_world
 
@@ -52,6 +69,10 @@ class PlantNode(Node):
         # before the first tick, so that nobody misses the start of the run
         self.extra_sensor_subscribers = int(self.declare_parameter('extra_sensor_subscribers', 0).value)
 
+        self.snapshot_dir = str(self.declare_parameter('snapshot_dir', '').value)
+        self.snapshots: list[str] = []
+        self._captured: dict = {}        # label -> world state kept for the snapshots
+
         self.world = build_world(self.scenario)
         self.dt_ns = int(round(float(self.scenario['dt_s']) * 1e9))
         self.n_ticks = int(round(float(self.scenario['duration_s']) / float(self.scenario['dt_s'])))
@@ -64,6 +85,12 @@ class PlantNode(Node):
         self.wall_start = None
         self.wall_end = None
 
+        self.peers = PeerWatch(self)
+        self.held_ticks = 0
+        # a command publisher reported lost may be a false alarm of a loaded machine (its commands
+        # still come): wait this long (wall) for the tick's command before holding the arm
+        self.lost_grace_s = float(self.declare_parameter('lost_grace_s', 0.02).value)
+        self._sensors_at = None
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.PUBLISH_QOS)
         self.pubs = {}
         self.commands: dict[str, np.ndarray] = {}
@@ -77,7 +104,8 @@ class PlantNode(Node):
                 self.create_publisher(PointStamped, topics.arm_topic(arm, 'ee_position'), topics.PUBLISH_QOS),
             )
             self.create_subscription(Float64MultiArray, topics.arm_topic(arm, 'effort_command'),
-                                     lambda m, a=arm: self._on_command(a, m), topics.CONTROL_QOS)
+                                     lambda m, a=arm: self._on_command(a, m), topics.CONTROL_QOS,
+                                     event_callbacks=self.peers.callbacks(f'effort_command/{arm}'))
         self.object_pubs = None
         if hasattr(self.world, 'object_state'):
             self.object_pubs = (self.create_publisher(PoseStamped, topics.OBJECT_POSE, topics.PUBLISH_QOS),
@@ -87,6 +115,7 @@ class PlantNode(Node):
         self._tick_published_at = 0.0
         self._ready_since = None
         self._watchdog = self.create_timer(0.05, self._on_watchdog)
+        self.create_timer(0.005, self._on_hold_check)
 
     # ------------------------------------------------------------------ time
     @property
@@ -121,7 +150,8 @@ class PlantNode(Node):
                 self._ready_since = now
             if now - self._ready_since >= self.start_delay_s:
                 self.started = True
-                self.wall_start = now
+                self._snapshot('start')
+                self.wall_start = time.monotonic()
                 self.get_logger().info(f'starting lockstep run: {self.n_ticks} ticks of {self.dt_ns} ns')
                 self._publish_tick()
             return
@@ -164,6 +194,22 @@ class PlantNode(Node):
             wr.publish(wrench_msg(reading.force, t))
             ee.publish(point_msg(reading.ee_position, t))
             js.publish(joint_state_msg(self.world.joint_names[arm], reading.q, reading.dq, reading.effort, t))
+        self._sensors_at = time.monotonic()
+
+    def _on_hold_check(self) -> None:
+        """Arms whose command publisher is gone (liveliness) and whose command is not in after
+        ``lost_grace_s``: hold them and step, instead of waiting for hold_timeout_s."""
+        if not self.started or self.done or self._awaiting_relay or self._sensors_at is None:
+            return
+        missing = [a for a in self.world.arm_names if a not in self.commands]
+        if not missing or not all(self.peers.lost(f'effort_command/{a}') for a in missing):
+            return
+        if time.monotonic() - self._sensors_at < self.lost_grace_s:
+            return
+        for a in missing:
+            self.commands[a] = self.world.hold_command(a)
+        self.held_ticks += 1
+        self._step()
 
     # ------------------------------------------------------------------ commands
     def _on_command(self, arm: str, msg: Float64MultiArray) -> None:
@@ -185,12 +231,37 @@ class PlantNode(Node):
         self.commands = {}
         self._republished_this_tick = False
         self.k += 1
+        if self.k == self.n_ticks // 2 and self.k < self.n_ticks:
+            self._snapshot('middle')
         if self.k >= self.n_ticks:
-            self.done = True
             self.wall_end = time.monotonic()
+            self._snapshot('end')
+            self.done = True
             self.get_logger().info(f'run finished at t = {self.t_ns / 1e9:.3f} s')
             return
         self._publish_tick()
+
+    def _snapshot(self, label: str) -> None:
+        """Keep the state for ``snapshot_<label>.png`` (``snapshot_dir`` set, world can render).
+
+        Only a copy of the state is taken during the run: rendering takes ~0.1-0.5 s, and
+        blocking the executor that long mid-run would stall every node in the process
+        (liveliness leases, watchdogs). At 'end', after the last tick, the three pictures
+        are drawn and written."""
+        if not self.snapshot_dir or not hasattr(self.world, 'capture'):
+            return
+        self._captured[label] = self.world.capture()
+        if label != 'end':
+            return
+        from pathlib import Path
+        from .transport_world import save_snapshot
+        try:
+            folder = Path(self.snapshot_dir)
+            folder.mkdir(parents=True, exist_ok=True)
+            for name, state in self._captured.items():
+                self.snapshots.append(save_snapshot(self.world, folder / f'snapshot_{name}.png', state=state))
+        except Exception as exc:     # a picture must never stop the run
+            self.rejections.reject('snapshot_failed', f'{label}: {exc}')
 
     def flush(self, timeout_s: float = 2.0) -> None:
         """Wait until every subscriber acknowledged what was published (before the process exits)."""
@@ -201,8 +272,11 @@ class PlantNode(Node):
 
     def stats(self) -> dict:
         wall = (self.wall_end or time.monotonic()) - (self.wall_start or time.monotonic())
+        t0 = self.wall_start or 0.0
         return {'ticks': self.k, 'missed_ticks': self.missed_ticks, 'republished_ticks': self.republished,
-                'rejected': self.rejections.as_dict(), 'wall_time_s': wall}
+                'held_ticks': self.held_ticks,
+                'liveliness': [(round(t - t0, 4), label, n) for t, label, n in self.peers.events],
+                'rejected': self.rejections.as_dict(), 'wall_time_s': wall, 'snapshots': list(self.snapshots)}
 
 
 def main(args=None) -> None:

@@ -45,7 +45,21 @@ from .plant_state import (PlantEnergy, PlantState, check_joint_vectors, check_pl
                           measured_state, stored_energy)
 from .rigid_plant import build_pinocchio_model
 
-__all__ = ['PyBulletArmsPlant']
+__all__ = ['PyBulletArmsPlant', 'gui_available']
+
+
+def gui_available(warn: bool = False) -> bool:
+    """True if a display exists for PyBullet's GUI (``DISPLAY`` or ``WAYLAND_DISPLAY`` set).
+
+    With ``warn`` a missing display is reported once per call as a
+    ``RuntimeWarning`` saying that the run goes on headless (DIRECT)."""
+    if os.environ.get('DISPLAY') or os.environ.get('WAYLAND_DISPLAY'):
+        return True
+    if warn:
+        import warnings
+        warnings.warn('PyBullet GUI requested but no display (DISPLAY is not set): running headless '
+                      '(DIRECT); snapshots still work', RuntimeWarning, stacklevel=3)
+    return False
 
 _MOVABLE = (p.JOINT_REVOLUTE, p.JOINT_PRISMATIC)
 
@@ -65,10 +79,14 @@ class PyBulletArmsPlant(OwnsPhysicsClient):
     measured contact force (seeded by ``seed``).  ``object_half_extents`` sets the
     box drawn for the object (and its inertia).  The plant owns ``grasp_object``
     (it keeps it in sync with PyBullet's body; do not share one instance).
+    ``gui=True`` opens PyBullet's GUI window instead of the headless DIRECT
+    client when a display exists (``DISPLAY`` or ``WAYLAND_DISPLAY`` set);
+    without one it warns and stays DIRECT (see :func:`gui_available`).  The
+    dynamics are the same either way (lockstep: the window shows each tick).
     """
 
     def __init__(self, arms, grasp_object, dt, gravity=(0.0, 0.0, -9.81),
-                 force_noise_std=0.0, seed=0, object_half_extents=(0.08, 0.03, 0.03)):
+                 force_noise_std=0.0, seed=0, object_half_extents=(0.08, 0.03, 0.03), gui=False):
         self.arms, self.obj, self.dt, self.gravity, self.force_noise_std = check_plant_arguments(
             arms, grasp_object, dt, gravity, force_noise_std)
         he = np.asarray(object_half_extents, dtype=float).reshape(-1)
@@ -78,9 +96,10 @@ class PyBulletArmsPlant(OwnsPhysicsClient):
         self._seed = seed
         # Pinocchio models of the same URDFs: energy bookkeeping only (not the dynamics)
         self._pin = [build_pinocchio_model(a, self.gravity) for a in self.arms]
-        self._cid = p.connect(p.DIRECT)
+        self.gui = bool(gui) and gui_available(warn=True)
+        self._cid = p.connect(p.GUI if self.gui else p.DIRECT)
         if self._cid < 0:
-            raise RuntimeError('could not start a PyBullet DIRECT physics client')
+            raise RuntimeError(f'could not start a PyBullet {"GUI" if self.gui else "DIRECT"} physics client')
         try:
             self._build()
         except Exception:
@@ -89,6 +108,7 @@ class PyBulletArmsPlant(OwnsPhysicsClient):
         if self.obj is not None:
             self._obj0 = (self.obj.position, self.obj.velocity)
         self.reset([np.zeros(n) for n in self.sizes])
+        self._sync_gui()
 
     # ------------------------------------------------------------------ set-up
     def _build(self) -> None:
@@ -241,6 +261,14 @@ class PyBulletArmsPlant(OwnsPhysicsClient):
         self._t = self._steps * self.dt
         self._update(tau=taus)
         return self._state
+
+    def _sync_gui(self) -> None:
+        """Point the GUI camera at the scene once (no-op without a GUI)."""
+        if self.gui:
+            pts = list(self._p_ee) + ([self.obj.position] if self.obj is not None else [])
+            p.resetDebugVisualizerCamera(cameraDistance=1.6, cameraYaw=0.0, cameraPitch=-60.0,
+                                         cameraTargetPosition=np.mean(pts, axis=0).tolist(),
+                                         physicsClientId=self._cid)
 
     def render(self, width: int = 320, height: int = 240, target=None, distance: float = 1.6,
                yaw: float = 0.0, pitch: float = -89.0, fov: float = 50.0) -> np.ndarray:

@@ -13,7 +13,9 @@ Scenario sections read here (everything else is the controllers' business):
     ``[0, 0, -9.81]``, the same default the slave controllers and both plants use;
     the planar scenarios give ``[0, 0, 0]``); ``force_noise_std`` [N] (default 0);
     ``hold_damping`` D [N m s/rad] of :meth:`TransportWorld.hold_command` (default
-    :attr:`TransportWorld.HOLD_DAMPING` = 5).
+    :attr:`TransportWorld.HOLD_DAMPING` = 5); ``gui`` (default false): open PyBullet's
+    GUI window when a display exists, else warn and run headless (``coop-teleop run
+    --gui`` sets it; ``engine: pybullet`` only).
 ``object``
     ``mass`` [kg] > 0, ``stiffness`` [N/m] > 0, ``position`` p_o (3,) at t = 0,
     ``initial_squeeze_N`` >= 0 (scalar, or one value per arm), optional
@@ -47,9 +49,11 @@ brake-like hold when its controller is silent.  It does NOT compensate the conta
 force, so a squeezing arm relaxes onto the object's spring and comes to rest.
 
 Rendering (``render()``): PyBullet's TinyRenderer, camera looking down -z at the
-arms and the object.  With ``engine: rigid`` a private render-only
+arms and the object for a planar (gravity-free, horizontal) scene, from an oblique
+angle (yaw 60°, pitch -25°) otherwise.  With ``engine: rigid`` a private render-only
 :class:`PyBulletArmsPlant` (its own DIRECT client, never stepped) is created on the
-first call and posed to the current state before each snapshot.
+first call and posed to the current state before each snapshot; the same mirror
+draws a state saved earlier with ``capture()`` (``render(state=...)``).
 """
 
 from __future__ import annotations
@@ -69,7 +73,7 @@ from .world import ArmReading
 
 __all__ = ['TransportWorld', 'save_snapshot']
 
-PLANT_KEYS = {'engine', 'gravity', 'force_noise_std', 'hold_damping'}
+PLANT_KEYS = {'engine', 'gravity', 'force_noise_std', 'hold_damping', 'gui'}
 OBJECT_KEYS = {'mass', 'stiffness', 'position', 'initial_squeeze_N', 'tangential_stiffness',
                'half_extents'}
 ARM_KEYS = {'name', 'robot', 'base_xyz', 'base_rpy', 'q0', 'grasp_normal', 'task_axes'}
@@ -148,6 +152,11 @@ class TransportWorld:
             raise ScenarioError(f'plant.engine must be one of {ENGINES}, got {engine!r}')
         gravity = _vector('plant.gravity', plant_cfg.get('gravity', [0.0, 0.0, -9.81]), 3)
         noise = _number('plant.force_noise_std', plant_cfg.get('force_noise_std', 0.0), 0.0)
+        gui = plant_cfg.get('gui', False)
+        if not isinstance(gui, bool):
+            raise ScenarioError(f'plant.gui must be true or false, got {gui!r}')
+        if gui and engine != 'pybullet':
+            raise ScenarioError('plant.gui needs plant.engine: pybullet (the rigid engine has no window)')
         self.hold_damping = _number('plant.hold_damping',
                                     plant_cfg.get('hold_damping', self.HOLD_DAMPING), 0.0)
         for key in ('mass', 'stiffness', 'position'):
@@ -223,7 +232,7 @@ class TransportWorld:
         if engine == 'pybullet':
             from .pybullet_plant import PyBulletArmsPlant
             self.plant = PyBulletArmsPlant(arms, obj, self.dt, gravity=gravity, force_noise_std=noise,
-                                           seed=seed, object_half_extents=he)
+                                           seed=seed, object_half_extents=he, gui=gui)
         else:
             from .rigid_plant import RigidArmsPlant
             self.plant = RigidArmsPlant(arms, obj, self.dt, gravity=gravity, force_noise_std=noise,
@@ -330,10 +339,15 @@ class TransportWorld:
                        'object_kinetic': e.object_kinetic, 'arm_kinetic': e.arm_kinetic},
         }
 
-    def render(self, width: int = 640, height: int = 480) -> np.ndarray:
-        """RGB (height, width, 3) uint8 snapshot, camera looking down -z at arms and object."""
-        s = self._state
-        if self.engine == 'pybullet':
+    def capture(self):
+        """A copy of the current state, to :meth:`render` later (cheap: no rendering now)."""
+        return copy.deepcopy(self._state)
+
+    def render(self, width: int = 640, height: int = 480, state=None) -> np.ndarray:
+        """RGB (height, width, 3) uint8 snapshot of the current state, or of a ``state`` from
+        :meth:`capture` (drawn in the render-only mirror plant, the live plant is untouched)."""
+        s = self._state if state is None else state
+        if self.engine == 'pybullet' and state is None:
             plant = self.plant
         else:
             if self._renderer is None:
@@ -346,9 +360,13 @@ class TransportWorld:
         pts = np.array([a.base[:3, 3] for a in self.arms] + list(s.p_ee) + [s.p_o])
         target = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
         fov = 50.0
-        half = 0.5 * float(np.max(pts.max(axis=0)[:2] - pts.min(axis=0)[:2])) + 0.2
+        # planar (horizontal, gravity-free) scenes from above; 3-D scenes from an oblique angle
+        planar = bool(np.allclose(self.gravity, 0.0)) and float(np.ptp(pts[:, 2])) < 1e-6
+        half = 0.5 * float(np.max(np.ptp(pts, axis=0) if not planar else np.ptp(pts[:, :2], axis=0))) + 0.2
         distance = max(0.8, half / math.tan(math.radians(fov / 2)))
-        return plant.render(width, height, target=target, distance=distance, fov=fov)
+        if planar:
+            return plant.render(width, height, target=target, distance=distance, fov=fov)
+        return plant.render(width, height, target=target, distance=1.3 * distance, fov=fov, yaw=60.0, pitch=-25.0)
 
     def close(self) -> None:
         for plant in (getattr(self, 'plant', None), getattr(self, '_renderer', None)):
@@ -363,9 +381,9 @@ class TransportWorld:
         self.close()
 
 
-def save_snapshot(world, path, width: int = 640, height: int = 480) -> str:
-    """Write ``world.render(width, height)`` to ``path`` as a PNG (matplotlib.image.imsave)."""
+def save_snapshot(world, path, width: int = 640, height: int = 480, state=None) -> str:
+    """Write ``world.render(width, height[, state])`` to ``path`` as a PNG (matplotlib.image.imsave)."""
     from matplotlib import image as mpimg   # no GUI backend needed
-    img = world.render(width, height)
+    img = world.render(width, height) if state is None else world.render(width, height, state=state)
     mpimg.imsave(str(path), img)
     return str(path)
