@@ -151,10 +151,12 @@ def test_restarted_nodes_start_empty_and_blend_in(run):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    'known gap: a restarted slave tank starts empty (so that a restart creates no energy) and the '
-    'arms are then almost torque-free until SETP has refilled it (~1 s), while the plant had been '
-    'holding them: the squeezed contact springs push the arms apart and the object moves at up to '
-    '~0.6 m/s (desired 0.02 m/s). The tank should take over only once it holds a working level.'))
+    'known gap: a restarted slave tank starts empty (so that a restart creates no energy), so '
+    'k_s = E/E_d of (2.15) is ~0 and the arms get gravity compensation only, no damping and no '
+    'squeeze, until SETP has refilled it (~1 s); the ~0.2 J in the squeezed contact springs then '
+    'sloshes undamped and the object moves at up to ~0.6 m/s (desired 0.02 m/s). A static hold '
+    'costs no energy, but (2.15) cannot tell; the plant should keep holding (with the contact '
+    'force compensated) until the restarted tank holds a working level.'))
 def test_restarted_nodes_rejoin_without_a_jump(run):
     _, _, rec, _ = run
     twist = np.array([[m.twist.linear.x, m.twist.linear.y] for _, m in rec.messages(topics.OBJECT_TWIST)])
