@@ -105,7 +105,7 @@ class MasterNode(Node):
     def _run(self, t: int) -> None:
         if t <= self._last_t:
             return  # repeated tick
-        if self._last_t < 0 and t > 0 and self.get_parameter('use_sim_time').value:
+        if self._last_t < 0 and t > topics.JOIN_AFTER_NS and self.get_parameter('use_sim_time').value:
             # joining a lockstep loop already running (a restart): bring no energy in
             self.side.port.start_empty()
             self.get_logger().warning(f'joined a running loop at t = {t * 1e-9:.3f} s: the master tank starts empty')

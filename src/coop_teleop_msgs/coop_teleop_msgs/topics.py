@@ -142,6 +142,10 @@ def graph_topics(arms: list[str], position_mode: bool = False) -> list[tuple[str
 # lease no longer than that to be matched (e.g. ros2 topic pub
 # --qos-liveliness automatic --qos-liveliness-lease-duration 1).
 LIVELINESS_LEASE_S = 1.0
+# A node whose first lockstep tick is later than this joined a loop already running (it was
+# restarted): tanks then start empty, controllers blend in. (A node may miss tick 0 in a
+# multi-process start-up race; a restart comes much later than 50 ms of sim time.)
+JOIN_AFTER_NS = 50_000_000
 _LEASE = Duration(seconds=LIVELINESS_LEASE_S)
 PUBLISH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                          reliability=ReliabilityPolicy.RELIABLE,

@@ -130,7 +130,7 @@ class ArmControllerNode(Node):
         t = self._joints[0]
         if t <= self._last_t or self._force[0] != t or self._ee[0] != t:
             return
-        if self._last_t < 0 and t > 0 and hasattr(self.controller, 'join_running') \
+        if self._last_t < 0 and t > topics.JOIN_AFTER_NS and hasattr(self.controller, 'join_running') \
                 and self.get_parameter('use_sim_time').value:
             # a lockstep loop already running (this node was restarted): blend in, do not switch on
             self.controller.join_running()

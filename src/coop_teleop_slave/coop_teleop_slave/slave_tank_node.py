@@ -163,7 +163,7 @@ class SlaveTankNode(Node):
             self._complete_at[t] = time.monotonic()
         if len(states) < len(self.arms) or len(requests) < len(self.arms):
             return
-        if self._last_t < 0 and t > 0 and self.get_parameter('use_sim_time').value:
+        if self._last_t < 0 and t > topics.JOIN_AFTER_NS and self.get_parameter('use_sim_time').value:
             # joining a lockstep loop that is already running (a restart): bring no energy in
             self.side.port.start_empty()
             self.get_logger().warning(f'joined a running loop at t = {t * 1e-9:.3f} s: the slave tank starts empty')
