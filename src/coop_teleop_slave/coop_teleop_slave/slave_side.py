@@ -99,26 +99,34 @@ class SlaveTankSide:
         """
         tank = self.port.tank
         K = self.servo_stiffness
-        metered = 0.0
-        for a, _ in self.arms:
-            if self._q_prev[a] is not None:
-                metered += tank.meter(self._approved[a], q[a] - self._q_prev[a])     # (2.11) with tau_p
-            self._q_prev[a] = np.array(q[a], dtype=float)
-        packet = self.port.tick(t_ns, metered)                                      # (2.12), (2.13)
+        packet = self._meter_and_exchange(t_ns, q)                                  # (2.11) with tau_p
         reflected = self.reflection.force(forces)
         names = [a for a, _ in self.arms]
         offset = np.concatenate([np.asarray(requests[a], dtype=float).ravel() - q[a] for a in names])
         response = 1.0 - np.exp(-self.dt / self.servo_time_constant_s)
         velocity = np.concatenate([dq[a] for a in names]) + offset * (response / self.dt)
-        approved = tank.saturate(K * offset, velocity, self.dt)                     # (2.15)-(2.17) on tau_p
-        commands = {}
-        i = 0
-        for a, n in self.arms:
-            part = approved[i:i + n]
-            i += n
-            self._approved[a] = part
-            commands[a] = np.asarray(q[a], dtype=float) + part / K                  # q + k_s (q_ref - q)
+        approved = self._split(tank.saturate(K * offset, velocity, self.dt))        # (2.15)-(2.17) on tau_p
+        commands = {a: np.asarray(q[a], dtype=float) + part / K for a, part in approved.items()}  # q + k_s (q_ref - q)
         return SlaveTankOutput(packet, reflected, commands, self.port.telemetry(t_ns))
+
+    def _meter_and_exchange(self, t_ns: int, q: dict) -> bytes | None:
+        """(2.11) with the commands approved last sample, then (2.12)/(2.13); the packet to send."""
+        tank = self.port.tank
+        metered = 0.0
+        for a, _ in self.arms:
+            if self._q_prev[a] is not None:
+                metered += tank.meter(self._approved[a], q[a] - self._q_prev[a])
+            self._q_prev[a] = np.array(q[a], dtype=float)
+        return self.port.tick(t_ns, metered)
+
+    def _split(self, approved: np.ndarray) -> dict:
+        """The stacked approved commands, per arm; kept as what the next sample meters."""
+        out, i = {}, 0
+        for a, n in self.arms:
+            out[a] = approved[i:i + n]
+            i += n
+        self._approved = dict(out)
+        return out
 
     def serve(self, t_ns: int, q: dict, dq: dict, requests: dict, forces: dict) -> SlaveTankOutput:
         """Meter (2.11) over all arms, exchange (2.12)/(2.13), saturate (2.15)-(2.17) with one k_s.
@@ -127,12 +135,7 @@ class SlaveTankSide:
         gravity compensation, which is added after the saturation (Remark 4).
         """
         tank = self.port.tank
-        metered = 0.0
-        for a, _ in self.arms:
-            if self._q_prev[a] is not None:
-                metered += tank.meter(self._approved[a], q[a] - self._q_prev[a])     # (2.11)
-            self._q_prev[a] = np.array(q[a], dtype=float)
-        packet = self.port.tick(t_ns, metered)                                      # (2.12), (2.13)
+        packet = self._meter_and_exchange(t_ns, q)                                  # (2.11)-(2.13)
         reflected = self.reflection.force(forces)
         names = [a for a, _ in self.arms]
         requested = np.concatenate([requests[a][0] for a in names])
@@ -141,12 +144,6 @@ class SlaveTankSide:
         if self.step_model is not None and tank.config.enabled:
             mobility, drift = self.step_model.terms(q, dq, {a: requests[a][1] for a in names}, forces)
             model = {'mobility': mobility, 'drift': drift}
-        approved = tank.saturate(requested, velocity, self.dt, **model)             # (2.15)-(2.17)
-        commands = {}
-        offset = 0
-        for a, n in self.arms:
-            part = approved[offset:offset + n]
-            offset += n
-            self._approved[a] = part
-            commands[a] = part + requests[a][1]                                     # Remark 4
+        approved = self._split(tank.saturate(requested, velocity, self.dt, **model))   # (2.15)-(2.17)
+        commands = {a: part + requests[a][1] for a, part in approved.items()}      # Remark 4
         return SlaveTankOutput(packet, reflected, commands, self.port.telemetry(t_ns))
