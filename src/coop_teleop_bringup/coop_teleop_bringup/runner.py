@@ -251,9 +251,13 @@ def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[s
         wall = time.monotonic() - wall0
         if failure:
             raise RuntimeError(failure[0])
-        # let the last tick's telemetry reach the recorder
-        t_end = time.monotonic() + (0.5 if processes else 0.1)
-        while time.monotonic() < t_end:
+        # let the last tick's telemetry reach the recorder; with processes on a loaded machine the
+        # last samples may come late: wait (up to 5 s) until every tick's joint states are in
+        def caught_up() -> bool:
+            return all(len(recorder.data[topics.arm_topic(a, 'joint_states')]) >= n_ticks for a in arms)
+        now = time.monotonic()
+        t_min, t_end = now + (0.5 if processes else 0.1), now + (5.0 if processes else 0.1)
+        while time.monotonic() < t_min or (not caught_up() and time.monotonic() < t_end):
             executor.spin_once(timeout_sec=0.02)
         bar.update(n_ticks)
         bar.close()
