@@ -19,17 +19,15 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction, Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from coop_teleop_bringup.launch_args import split_list
+
 DEFAULT_SCENARIO = 'onedof_case4'
 ARM = 'slave'   # the only arm of a 1-DOF scenario
 
 
-def _split(text: str, sep: str) -> list[str]:
-    return [s.strip() for s in text.split(sep) if s.strip()]
-
-
 def _graph(context, *args, **kwargs):
     scenario = LaunchConfiguration('scenario').perform(context)
-    overrides = _split(LaunchConfiguration('overrides').perform(context), ';')
+    overrides = split_list(LaunchConfiguration('overrides').perform(context), ';')
 
     scenario_params = {'scenario_file': scenario}
     if overrides:

@@ -20,30 +20,16 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction, Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from coop_teleop_bringup.launch_args import arm_names, split_list
+
 DEFAULT_SCENARIO = 'transport_base'
 DEFAULT_ARMS = 'right,left'
 
 
-def _split(text: str, sep: str) -> list[str]:
-    return [s.strip() for s in text.split(sep) if s.strip()]
-
-
-def _arm_names(text: str) -> list[str]:
-    arms = _split(text, ',')
-    if not arms:
-        raise ValueError('launch argument arms must name at least one arm (e.g. arms:=right,left)')
-    if len(set(arms)) != len(arms):
-        raise ValueError(f'launch argument arms has duplicate names: {arms}')
-    bad = [a for a in arms if not (a[0].isalpha() and all(c.isalnum() or c == '_' for c in a))]
-    if bad:
-        raise ValueError(f'arm names must be valid ROS name parts (letters, digits, _): {bad}')
-    return arms
-
-
 def _graph(context, *args, **kwargs):
     scenario = LaunchConfiguration('scenario').perform(context)
-    overrides = _split(LaunchConfiguration('overrides').perform(context), ';')
-    arms = _arm_names(LaunchConfiguration('arms').perform(context))
+    overrides = split_list(LaunchConfiguration('overrides').perform(context), ';')
+    arms = arm_names(LaunchConfiguration('arms').perform(context))
 
     scenario_params = {'scenario_file': scenario}
     if overrides:

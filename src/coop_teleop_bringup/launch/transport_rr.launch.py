@@ -18,20 +18,16 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction, Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from coop_teleop_bringup.launch_args import arm_names, split_list
+
 DEFAULT_SCENARIO = 'transport_rr_planar'
 DEFAULT_ARMS = 'right,left'
 
 
-def _split(text: str, sep: str) -> list[str]:
-    return [s.strip() for s in text.split(sep) if s.strip()]
-
-
 def _graph(context, *args, **kwargs):
     scenario = LaunchConfiguration('scenario').perform(context)
-    overrides = _split(LaunchConfiguration('overrides').perform(context), ';')
-    arms = _split(LaunchConfiguration('arms').perform(context), ',')
-    if not arms or len(set(arms)) != len(arms):
-        raise ValueError(f'launch argument arms must name distinct arms (e.g. arms:=right,left), got {arms}')
+    overrides = split_list(LaunchConfiguration('overrides').perform(context), ';')
+    arms = arm_names(LaunchConfiguration('arms').perform(context))
     params = {'scenario_file': scenario}
     if overrides:
         params['scenario_overrides'] = overrides
