@@ -10,9 +10,11 @@ What must hold (issue "Faults, bad input and attacks"):
   freezing; the slave tank notices a dead arm controller and a dead master the same way;
 * nothing non-finite or above the limits is ever commanded, no energy is created (a
   restarted tank starts empty), and the object is never released;
-* a restarted node brings no energy in (a restarted tank starts empty) and a restarted
-  controller blends its torque in from the grasp-keeping hold; "without a jump" is not
-  met yet after a tank restart (strict xfail below, with the reason).
+* a restarted node brings no energy in (a restarted tank starts empty) and rejoins
+  without a jump: a restarted controller blends its torque in from the grasp-keeping hold,
+  a restarted slave tank brakes the arms where they are until SETP has filled it to its
+  desired level (in this short run it never is: the dead tank's energy died with it, so
+  the arms stay braked; the release itself is tested without ROS in test_tank_rejoin.py).
 
 The detection times (kill -> the liveliness event in the watching node's log) are
 printed; the bound is the lease (topics.LIVELINESS_LEASE_S) plus scheduling slack.
@@ -159,14 +161,9 @@ def test_restarted_nodes_start_empty_and_blend_in(run):
     assert 'blending the control in' in (logs / 'arm_left.restarted.log').read_text()
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    'known gap: a restarted slave tank starts empty (so that a restart creates no energy), so '
-    'k_s = E/E_d of (2.15) is ~0 and the arms get gravity compensation only, no damping and no '
-    'squeeze, until SETP has refilled it (~1 s); the ~0.2 J in the squeezed contact springs then '
-    'sloshes undamped and the object moves at up to ~0.6 m/s (desired 0.02 m/s). A static hold '
-    'costs no energy, but (2.15) cannot tell; the plant should keep holding (with the contact '
-    'force compensated) until the restarted tank holds a working level.'))
 def test_restarted_nodes_rejoin_without_a_jump(run):
-    _, _, rec, _ = run
+    out, _, rec, _ = run
     twist = np.array([[m.twist.linear.x, m.twist.linear.y] for _, m in rec.messages(topics.OBJECT_TWIST)])
-    assert np.linalg.norm(twist, axis=1).max() < 0.1    # desired speed 0.02 m/s; a jump would be far above
+    # desired speed 0.02 m/s; an empty restarted tank without the brake let the object slosh at ~0.6 m/s
+    assert np.linalg.norm(twist, axis=1).max() < 0.03
+    assert 'brakes the arms until it is filled' in (out / 'logs' / 'slave_tank.restarted.log').read_text()

@@ -149,14 +149,36 @@ def test_hold_command_keeps_an_arm_still_under_gravity(engine):
         w.close()
 
 
-def test_hold_command_is_damping_only_with_gravity_off():
+def _contact_torque(w, arm):
+    """J(q)ᵀ f with the plant's true Jacobian and force (gravity off: the brake's whole static torque)."""
+    import pinocchio as pin
+    i = w.arm_names.index(arm)
+    model, data, ee = w._pin[arm]
+    J = pin.computeFrameJacobian(model, data, w.sensors()[arm].q, ee, pin.LOCAL_WORLD_ALIGNED)[:3]
+    return J.T @ w.ground_truth()['force_true'][arm]
+
+
+def test_hold_command_brakes_where_the_arm_is_with_the_grasp_it_had():
     w = TransportWorld(scenario())
     try:
-        np.testing.assert_allclose(w.hold_command('left'), 0.0, atol=1e-12)
+        d0 = w.ground_truth()['normal_deformation']
+        assert min(d0.values()) > 1e-3                      # a squeezed grasp to keep
+        np.testing.assert_allclose(w.hold_command('left'), _contact_torque(w, 'left'), atol=1e-12)
+        for _ in range(1000):                               # 1 s with both arms braked
+            w.step({a: w.hold_command(a) for a in w.arm_names})
+        gt = w.ground_truth()
+        for a in w.arm_names:
+            # measured: the deformation changes by < 1 % (the brake spring gives a little)
+            assert abs(gt['normal_deformation'][a] - d0[a]) < 0.02 * d0[a], (a, d0, gt['normal_deformation'])
+            assert not gt['ever_released'][a]
+        assert np.linalg.norm(gt['object_velocity']) < 1e-3
+        # a sample without the hold ends the brake: the next hold latches where the arm is then,
+        # with the torque it had then (zero here; damping on top): no torque step
         for _ in range(20):
             w.step(zero(w))
         dq = w.sensors()['left'].dq
-        np.testing.assert_allclose(w.hold_command('left'), -TransportWorld.HOLD_DAMPING * dq, atol=1e-12)
+        assert np.linalg.norm(dq) > 1e-3
+        np.testing.assert_allclose(w.hold_command('left'), -TransportWorld.HOLD_DAMPING * dq, atol=1e-9)
         with pytest.raises(KeyError, match='unknown arm'):
             w.hold_command('middle')
     finally:

@@ -22,18 +22,27 @@ from coop_teleop_slave.arm_control import MasterCommand, build_arm_controller
 from coop_teleop_slave.slave_side import SlaveTankSide
 
 
-def run_floor(scenario: dict) -> dict:
-    """Run the scenario; returns recorded arrays (the same quantities the graph records)."""
+def run_floor(scenario: dict, tank_death: tuple[float, float] | None = None,
+              record_object: bool = False) -> dict:
+    """Run the scenario; returns recorded arrays (the same quantities the graph records).
+
+    ``tank_death = (dies_s, restarts_s)``: the slave tank is gone from ``dies_s`` on (the plant
+    holds every arm with its brake, ``hold_command``, nothing goes to the master) and a new one
+    joins at ``restarts_s`` (``SlaveTankSide.rejoin``), as in the node-death test without ROS.
+    """
     world = build_world(scenario)
     master = MasterSide(scenario)
     tank = SlaveTankSide(scenario)
+    dt_s = float(scenario['dt_s'])
+    dies_k, restarts_k = ((int(round(tank_death[0] / dt_s)), int(round(tank_death[1] / dt_s)))
+                          if tank_death is not None else (None, None))
     links = links_from_scenario(scenario)
     controllers = {a: build_arm_controller(scenario, a) for a, _ in tank.arms}
     command = MasterCommand()
     dt_ns = int(round(scenario['dt_s'] * 1e9))
     n_ticks = int(round(scenario['duration_s'] / scenario['dt_s']))
     rec = {'tank_master': [], 'tank_slave': [], 'master_state': [],
-           'joints': {a: [] for a in controllers}, 'commands': {a: [] for a in controllers}}
+           'joints': {a: [] for a in controllers}, 'commands': {a: [] for a in controllers}, 'object': []}
     m2s, s2m = links['master_to_slave'], links['slave_to_master']
     rejected: dict[str, int] = {}
 
@@ -87,16 +96,29 @@ def run_floor(scenario: dict) -> dict:
                 q[a], dq[a], forces[a] = r.q, r.dq, r.force
                 rec['joints'][a].append(np.concatenate([[t * 1e-9], r.q, r.dq, r.effort]))
             c3 = time.perf_counter()
-            served = tank.serve(t, q, dq, requests, forces)  # slave tank node
-            if served.packet is not None:
-                s2m.send(t, ('energy', served.packet, t))
-            s2m.send(t, ('reflected_force', served.reflected_force, t))
-            rec['tank_slave'].append(served.telemetry)
-            for a, cmd in served.commands.items():
+            if k == restarts_k:                             # a new slave tank joins the running loop
+                tank = SlaveTankSide(scenario)
+                tank.rejoin()
+            if dies_k is not None and dies_k <= k < restarts_k:
+                commands = {a: world.hold_command(a) for a in controllers}   # no tank: the plant holds
+            else:
+                served = tank.serve(t, q, dq, requests, forces,  # slave tank node
+                                    {a: r.effort for a, r in readings.items()})
+                if served.packet is not None:
+                    s2m.send(t, ('energy', served.packet, t))
+                s2m.send(t, ('reflected_force', served.reflected_force, t))
+                rec['tank_slave'].append(served.telemetry)
+                commands = served.commands
+            for a, cmd in commands.items():
                 rec['commands'][a].append(cmd)
             c4 = time.perf_counter()
-            world.step(served.commands)                     # plant steps
+            world.step(commands)                            # plant steps
             c5 = time.perf_counter()
+            if record_object:                               # after the step: the state at t + dt
+                gt = world.ground_truth()
+                rec['object'].append(np.concatenate([[t * 1e-9 + dt_s], gt['object_position'],
+                                                     gt['object_velocity'],
+                                                     list(gt['normal_deformation'].values())]))
             cost['links'] += c1 - c0
             cost['master'] += c2 - c1
             cost['controllers'] += c3 - c2
@@ -109,6 +131,7 @@ def run_floor(scenario: dict) -> dict:
            'master_state': np.array(rec['master_state']),
            'joints': {a: np.array(v) for a, v in rec['joints'].items()},
            'commands': {a: np.array(v) for a, v in rec['commands'].items()},
+           'object': np.array(rec['object']),   # record_object: [t, p_o (3), pdot_o (3), deformation per arm]
            'wall_time_s': wall, 'ticks': n_ticks, 'rejected': rejected,
            'cost_per_tick_us': {k: v / n_ticks * 1e6 for k, v in cost.items()}}
     return out

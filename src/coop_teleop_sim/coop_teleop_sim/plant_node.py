@@ -14,7 +14,8 @@ So every node sees the same inputs at the same tick whatever the CPU speed,
 and a run is reproducible from its seed. If an arm's command does not come
 within ``command_timeout_s`` (wall time) the tick's messages are published
 again (nodes ignore repeats); after ``hold_timeout_s`` the plant applies the
-hold command to that arm (zero torque beyond gravity compensation) and goes
+hold command to that arm (the robot's brake: gravity compensation and a passive joint
+spring and damper around where the arm was, with the torque it had) and goes
 on, counting the missed ticks, so a dead slave node cannot freeze the world.
 
 A dead command publisher is noticed sooner, through QoS liveliness
@@ -22,7 +23,7 @@ A dead command publisher is noticed sooner, through QoS liveliness
 from then on every tick applies the hold command to the arms whose
 ``effort_command`` publisher is gone, ``lost_grace_s`` (20 ms wall) after the
 sensors went out, so the world goes on in sim time
-with those arms holding (gravity compensation plus damping, the true model)
+with those arms braked (the world's ``hold_command``, the true model)
 until a publisher is back; ``stats()['liveliness']`` lists the events and
 ``held_ticks`` counts the ticks held this way.
 

@@ -12,8 +12,9 @@ Scenario sections read here (everything else is the controllers' business):
     (:class:`RigidArmsPlant`, Pinocchio ABA); ``gravity``: world gravity (default
     ``[0, 0, -9.81]``, the same default the slave controllers and both plants use;
     the planar scenarios give ``[0, 0, 0]``); ``force_noise_std`` [N] (default 0);
-    ``hold_damping`` D [N m s/rad] of :meth:`TransportWorld.hold_command` (default
-    :attr:`TransportWorld.HOLD_DAMPING` = 5); ``gui`` (default false): open PyBullet's
+    ``hold_damping`` D [N m s/rad] and ``hold_stiffness`` K_b [N m/rad] of
+    :meth:`TransportWorld.hold_command` (defaults :attr:`TransportWorld.HOLD_DAMPING` = 5,
+    :attr:`TransportWorld.HOLD_STIFFNESS` = 1000); ``gui`` (default false): open PyBullet's
     GUI window when a display exists, else warn and run headless (``coop-teleop run
     --gui`` sets it; ``engine: pybullet`` only).
 ``object``
@@ -43,10 +44,14 @@ t = 0), ``force`` = the measured f_i (force of end-effector i ON the object, wor
 frame, plus the plant's seeded Gaussian noise, the thesis's f_i) and ``ee_position``
 = p_i (world, noise-free: the joint encoders are exact in this simulation).
 
-Hold (``hold_command(arm)``): τ = g_i(q_i) - D q̇_i, gravity compensation with the
-TRUE model (Pinocchio, the plant's gravity) plus joint damping D: the robot's own
-brake-like hold when its controller is silent.  It does NOT compensate the contact
-force, so a squeezing arm relaxes onto the object's spring and comes to rest.
+Hold (``hold_command(arm)``): the robot's own brake when its controller is silent,
+τ = g_i(q_i) + τ_0 + K_b (q_0 - q_i) - D q̇_i with the TRUE model (Pinocchio, the
+plant's gravity): gravity compensation, and a joint spring K_b and damper D around the
+configuration q_0 the arm had when the hold began, preloaded with the torque it had then
+(τ_0 = the torque applied over the last sample less g_i(q_0); before the first sample the
+contact torque J_i(q_0)ᵀ f_i), so the hold takes over without a torque step and a
+squeezing arm keeps its grasp instead of relaxing onto the object's spring. The set point and preload stay fixed while the hold lasts
+(latched on its first sample): a passive spring, it brings no energy in.
 
 Rendering (``render()``): PyBullet's TinyRenderer, camera looking down -z at the
 arms and the object for a planar (gravity-free, horizontal) scene, from an oblique
@@ -73,7 +78,7 @@ from .world import ArmReading
 
 __all__ = ['TransportWorld', 'save_snapshot']
 
-PLANT_KEYS = {'engine', 'gravity', 'force_noise_std', 'hold_damping', 'gui'}
+PLANT_KEYS = {'engine', 'gravity', 'force_noise_std', 'hold_damping', 'hold_stiffness', 'gui'}
 OBJECT_KEYS = {'mass', 'stiffness', 'position', 'initial_squeeze_N', 'tangential_stiffness',
                'half_extents'}
 ARM_KEYS = {'name', 'robot', 'base_xyz', 'base_rpy', 'q0', 'grasp_normal', 'task_axes'}
@@ -137,7 +142,8 @@ def _arm_specs(scenario: dict) -> list:
 class TransportWorld:
     """n arms (true parameters) grasping the deformable object, in PyBullet or Pinocchio."""
 
-    HOLD_DAMPING = 5.0   # D of hold_command [N m s/rad]
+    HOLD_DAMPING = 5.0       # D of hold_command [N m s/rad]
+    HOLD_STIFFNESS = 1000.0  # K_b of hold_command [N m/rad]
 
     def __init__(self, scenario: dict) -> None:
         if scenario.get('kind', 'transport') != 'transport':
@@ -159,6 +165,8 @@ class TransportWorld:
             raise ScenarioError('plant.gui needs plant.engine: pybullet (the rigid engine has no window)')
         self.hold_damping = _number('plant.hold_damping',
                                     plant_cfg.get('hold_damping', self.HOLD_DAMPING), 0.0)
+        self.hold_stiffness = _number('plant.hold_stiffness',
+                                      plant_cfg.get('hold_stiffness', self.HOLD_STIFFNESS), 0.0)
         for key in ('mass', 'stiffness', 'position'):
             if key not in obj_cfg:
                 raise ScenarioError(f'object.{key} is missing')
@@ -225,9 +233,11 @@ class TransportWorld:
                 raise ScenarioError(f'object.half_extents must be positive, got {he.tolist()}')
         self._half_extents = he
 
-        # true-model Pinocchio copies for the hold command's gravity term
+        # true-model Pinocchio copies for the hold command's gravity and contact terms
         from .rigid_plant import build_pinocchio_model
-        self._pin = {a.name: build_pinocchio_model(a, gravity)[:2] for a in arms}
+        self._pin = {a.name: build_pinocchio_model(a, gravity) for a in arms}
+        self._brakes: dict[str, tuple] = {}   # arm -> (q0, tau0, step it was last applied in)
+        self._steps = 0
 
         if engine == 'pybullet':
             from .pybullet_plant import PyBulletArmsPlant
@@ -283,12 +293,23 @@ class TransportWorld:
                 for i, name in enumerate(self.arm_names)}
 
     def hold_command(self, arm: str) -> np.ndarray:
-        """g_i(q_i) - D q̇_i: true-model gravity compensation plus joint damping (see module doc)."""
+        """The robot's own brake when its controller is silent (true model, see module doc):
+        g_i(q) + tau_0 + K_b (q_0 - q) - D q̇, latched on the first sample of a run of holds."""
         i = self._index(arm)
-        model, data = self._pin[arm]
+        model, data, ee = self._pin[arm]
         q, dq = self._state.q[i], self._state.dq[i]
-        return np.asarray(pin.computeGeneralizedGravity(model, data, q), dtype=float).copy() \
-            - self.hold_damping * dq
+        brake = self._brakes.get(arm)
+        g = np.asarray(pin.computeGeneralizedGravity(model, data, q), dtype=float).copy()
+        if brake is None or brake[2] < self._steps - 1:          # not held in the last sample: latch
+            if self._steps == 0:                                 # nothing applied yet: the contact torque
+                J = pin.computeFrameJacobian(model, data, q, ee, pin.LOCAL_WORLD_ALIGNED)[:3]
+                tau0 = J.T @ np.asarray(self._state.f_true[i], dtype=float)
+            else:                                                # the torque the arm had, less gravity
+                tau0 = np.asarray(self._state.tau[i], dtype=float) - g
+            brake = (np.array(q, dtype=float), tau0)
+        self._brakes[arm] = (brake[0], brake[1], self._steps)
+        q0, tau0 = brake[0], brake[1]
+        return g + tau0 + self.hold_stiffness * (q0 - q) - self.hold_damping * dq
 
     def step(self, commands: dict[str, np.ndarray]) -> None:
         """One sample with one torque vector per arm; missing, extra, mis-sized or
@@ -312,6 +333,7 @@ class TransportWorld:
                 raise ValueError(f'command for {a!r} is not finite: {tau}')
             taus.append(tau)
         self._state = self.plant.step(taus)
+        self._steps += 1
         self.t = self._state.t
 
     def object_state(self) -> tuple[np.ndarray, np.ndarray]:

@@ -66,6 +66,9 @@ def servo_model(scenario: dict) -> tuple[float, float]:
     return out[0], out[1]
 
 
+REJOIN_BLEND_S = 2.0    # a rejoining tank, once filled to E_d, blends its commands in over this time [s]
+
+
 class SlaveTankSide:
     def __init__(self, scenario: dict) -> None:
         self.dt = float(scenario['dt_s'])
@@ -80,16 +83,37 @@ class SlaveTankSide:
             (scenario.get('controller') or {}).get('mode', 'torque') == 'velocity'
         self.servo_stiffness, self.servo_time_constant_s = servo_model(scenario) if self.position_mode \
             else (None, None)
+        self._brakes: dict[str, tuple] = {}    # arm -> (q0, tau0) of its brake (hold_request)
+        self._braked_now: set[str] = set()     # arms braked in the sample being served
+        self._rejoin: float | None = None      # blend factor while rejoining (rejoin), else None
 
-    def hold_request(self, arm: str, q, dq):
-        """What to serve for an arm whose controller is gone: in torque mode the 2 x n hold
-        request (damping through the tank, nominal gravity around it, step_model), in position
-        mode the reference q (stay where it is)."""
+    def hold_request(self, arm: str, q, dq, applied=None, force=None):
+        """What to serve for an arm whose controller is gone: in torque mode the brake hold
+        (step_model.NextStepModel.brake), latched on the first tick of a run of holds at the
+        arm's q with the torque ``applied`` to it over the last sample (joint state effort; else
+        the measured contact ``force`` sets the preload), as a 2 x n request whose whole torque
+        is in the unmetered row (it is passive on its own and must work with an empty tank); in
+        position mode the reference q (stay where it is)."""
         if self.position_mode:
             return np.array(q, dtype=float)
         if self.step_model is None:                     # the 1-DOF testbed: no force at all
             return np.zeros((2, len(q)))
-        return self.step_model.hold_request(arm, q, dq)
+        if arm not in self._brakes:
+            self._brakes[arm] = (np.array(q, dtype=float), self.step_model.brake_preload(arm, q, applied, force))
+        self._braked_now.add(arm)
+        q0, tau0 = self._brakes[arm]
+        return np.vstack([np.zeros(len(q)), self.step_model.brake(arm, q, dq, q0, tau0)])
+
+    def rejoin(self) -> None:
+        """This tank joins a loop already running (a restarted node): it starts empty (a restart
+        brings no energy in, TankPort.start_empty) and, until SETP has filled it to its desired
+        level, :meth:`serve` brakes every arm where it is, with the grasp it finds (torque mode;
+        in position mode an empty tank already means "stay where you are"); then the approved
+        commands are blended in over ``REJOIN_BLEND_S``. An empty tank alone would leave the
+        arms with gravity compensation only (k_s = 0 in (2.15)): no damping and no squeeze, and
+        the energy in the squeezed contacts would slosh undamped."""
+        self.port.start_empty()
+        self._rejoin = None if self.position_mode or self.step_model is None else 0.0
 
     def serve_position(self, t_ns: int, q: dict, dq: dict, requests: dict, forces: dict) -> SlaveTankOutput:
         """Position mode: meter (2.11) with the servo torque, exchange, saturate the reference offset.
@@ -128,22 +152,59 @@ class SlaveTankSide:
         self._approved = dict(out)
         return out
 
-    def serve(self, t_ns: int, q: dict, dq: dict, requests: dict, forces: dict) -> SlaveTankOutput:
+    def serve(self, t_ns: int, q: dict, dq: dict, requests: dict, forces: dict,
+              applied: dict | None = None) -> SlaveTankOutput:
         """Meter (2.11) over all arms, exchange (2.12)/(2.13), saturate (2.15)-(2.17) with one k_s.
 
         ``requests[arm]`` is the 2 x n request: row 0 metered torque, row 1
         gravity compensation, which is added after the saturation (Remark 4).
+        ``applied[arm]`` (optional) is the torque the arm had over the last sample (its
+        joint state's effort), for the brake of a rejoining tank (:meth:`rejoin`).
         """
+        applied = applied or {}
         tank = self.port.tank
         packet = self._meter_and_exchange(t_ns, q)                                  # (2.11)-(2.13)
         reflected = self.reflection.force(forces)
         names = [a for a, _ in self.arms]
+        blend = self._rejoin_step(tank)
+        if blend == 0.0:                        # rejoining, tank still filling: brake every arm
+            requests = {a: self.hold_request(a, q[a], dq[a], applied.get(a), forces.get(a)) for a in names}
         requested = np.concatenate([requests[a][0] for a in names])
         velocity = np.concatenate([dq[a] for a in names])
         model = {}
         if self.step_model is not None and tank.config.enabled:
             mobility, drift = self.step_model.terms(q, dq, {a: requests[a][1] for a in names}, forces)
             model = {'mobility': mobility, 'drift': drift}
-        approved = self._split(tank.saturate(requested, velocity, self.dt, **model))   # (2.15)-(2.17)
-        commands = {a: part + requests[a][1] for a, part in approved.items()}      # Remark 4
+        approved = tank.saturate(requested, velocity, self.dt, **model)             # (2.15)-(2.17)
+        if 0.0 < blend < 1.0:                   # rejoining: brake -> approved commands
+            brakes = {a: self.hold_request(a, q[a], dq[a], applied.get(a), forces.get(a))[1] for a in names}
+            parts = self._split(blend * approved)
+            commands = {a: parts[a] + blend * requests[a][1] + (1.0 - blend) * brakes[a] for a in names}
+        else:
+            commands = {a: part + requests[a][1] for a, part in self._split(approved).items()}  # Remark 4
+        self._brakes = {a: b for a, b in self._brakes.items() if a in self._braked_now}
+        self._braked_now = set()
         return SlaveTankOutput(packet, reflected, commands, self.port.telemetry(t_ns))
+
+    @property
+    def rejoining(self) -> bool:
+        """True from :meth:`rejoin` until the approved commands are fully blended in."""
+        return self._rejoin is not None
+
+    @property
+    def braking(self) -> bool:
+        """True while a rejoining tank still brakes every arm (its level is below E_d)."""
+        return self._rejoin == 0.0
+
+    def _rejoin_step(self, tank) -> float:
+        """1 in normal operation; while rejoining 0 until the tank holds its desired level
+        (k_s = 1), then rising to 1 over REJOIN_BLEND_S."""
+        if self._rejoin is None:
+            return 1.0
+        if self._rejoin == 0.0 and tank.level < tank.config.desired_J:
+            return 0.0
+        self._rejoin = min(1.0, self._rejoin + self.dt / REJOIN_BLEND_S)
+        s = self._rejoin
+        if s >= 1.0:
+            self._rejoin = None
+        return s * s * (3.0 - 2.0 * s)          # smooth step, as the controllers' resume ramp

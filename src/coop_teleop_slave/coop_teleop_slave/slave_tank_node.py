@@ -19,13 +19,15 @@ forward position controller convention); the tank meters the position loop as a
 servo spring, see :mod:`coop_teleop_slave.slave_side`.
 
 Dead peers (QoS liveliness, :class:`~coop_teleop_msgs.node_support.PeerWatch`): when an
-arm controller is gone, its arm is served with the hold request (damping through the
-tank, the nominal gravity torque around it; position mode: stay where it is) once the
+arm controller is gone, its arm is served with the brake hold (a passive joint spring
+and damper around where the arm was, with the contact torque it had and the nominal
+gravity torque; position mode: stay where it is) once the
 other arms' requests of the tick are in and ``lost_grace_s`` has passed, so the other
 arms go on; a master that is gone is logged (the controllers hold by their command
 timeout, SETP pauses by its peer timeout). A tank node that joins a lockstep loop
 already running (restarted: its first tick is not t = 0) starts empty, so a restart
-brings no energy in; SETP fills it from the master.
+brings no energy in; it brakes every arm until SETP has filled it to its desired level,
+then blends the approved commands in (SlaveTankSide.rejoin).
 
 Order of publication within a tick: energy packet and reflected force first,
 approved commands last, so that in lockstep the relay has the slave side's
@@ -108,7 +110,9 @@ class SlaveTankNode(Node):
             return
         t = time_ns(msg.header.stamp)
         if t > self._last_t:
-            self._states.setdefault(t, {})[arm] = (q, dq)
+            effort = np.asarray(msg.effort, dtype=float)     # applied torque, optional (for the brake)
+            applied = effort if effort.shape == (n,) and np.all(np.isfinite(effort)) else None
+            self._states.setdefault(t, {})[arm] = (q, dq, applied)
             self._maybe_serve(t)
 
     def _on_wrench(self, arm: str, msg: WrenchStamped) -> None:
@@ -151,8 +155,8 @@ class SlaveTankNode(Node):
             if time.monotonic() - self._complete_at[t] < self.lost_grace_s:
                 continue
             for a in missing:
-                q, dq = self._states[t][a]
-                requests[a] = self.side.hold_request(a, q, dq)
+                q, dq, applied = self._states[t][a]
+                requests[a] = self.side.hold_request(a, q, dq, applied, self._force[a])
             self.held_ticks += 1
             self._maybe_serve(t)
 
@@ -165,12 +169,22 @@ class SlaveTankNode(Node):
             return
         if self._last_t < 0 and t > topics.JOIN_AFTER_NS and self.get_parameter('use_sim_time').value:
             # joining a lockstep loop that is already running (a restart): bring no energy in
-            self.side.port.start_empty()
-            self.get_logger().warning(f'joined a running loop at t = {t * 1e-9:.3f} s: the slave tank starts empty')
+            self.side.rejoin()
+            self.get_logger().warning(f'joined a running loop at t = {t * 1e-9:.3f} s: the slave tank starts empty '
+                                      'and brakes the arms until it is filled')
         self._last_t = t
         q = {a: states[a][0] for a, _ in self.arms}
         dq = {a: states[a][1] for a, _ in self.arms}
-        out = self._serve(t, q, dq, requests, self._force)
+        was = (self.side.rejoining, self.side.braking)
+        if self.position_mode:
+            out = self._serve(t, q, dq, requests, self._force)
+        else:
+            out = self._serve(t, q, dq, requests, self._force, {a: states[a][2] for a, _ in self.arms})
+        if was[1] and not self.side.braking:
+            self.get_logger().info(f'the slave tank holds {self.side.port.tank.level:.2f} J at t = {t * 1e-9:.3f} s: '
+                                   'blending the approved commands in')
+        elif was[0] and not self.side.rejoining:
+            self.get_logger().info(f'rejoined at t = {t * 1e-9:.3f} s: the approved commands are in')
         for book in (self._states, self._requests, self._complete_at):   # forget this tick and anything older
             for old in [s for s in book if s <= t]:
                 del book[old]

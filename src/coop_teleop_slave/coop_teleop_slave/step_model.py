@@ -31,12 +31,21 @@ from .dynamics import ArmDynamics
 from .transport_control import nominal_arm_model
 
 
+BRAKE_STIFFNESS = 1000.0    # K_b of the brake hold [N m/rad] (controller.brake_stiffness)
+
+
 class NextStepModel:
     def __init__(self, scenario: dict, margin: float = 1.5) -> None:
         if not (np.isfinite(margin) and margin >= 1.0):
             raise ScenarioError(f'mobility margin must be a number >= 1, got {margin!r}')
         self.margin = float(margin)
-        self.hold_damping = float((scenario.get('controller') or {}).get('hold_damping', 5.0))
+        ctrl = scenario.get('controller') or {}
+        for key, default in (('hold_damping', 5.0), ('brake_stiffness', BRAKE_STIFFNESS)):
+            v = ctrl.get(key, default)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v < 0:
+                raise ScenarioError(f'controller.{key} must be a finite number >= 0, got {v!r}')
+        self.hold_damping = float(ctrl.get('hold_damping', 5.0))
+        self.brake_stiffness = float(ctrl.get('brake_stiffness', BRAKE_STIFFNESS))
         gravity = (scenario.get('plant') or {}).get('gravity', (0.0, 0.0, -9.81))
         self.arms = []
         for spec in scenario.get('arms') or []:
@@ -54,16 +63,43 @@ class NextStepModel:
             return None
         return cls(scenario, margin)
 
-    def hold_request(self, arm: str, q, dq) -> np.ndarray:
-        """The request the tank serves for an arm whose controller is gone (2 x n, as an effort
-        request): damping -D qdot through the tank, the nominal gravity torque around it
-        (Remark 4), the same hold its controller would send (TransportArmController.hold)."""
-        for name, _, dyn, _ in self.arms:
-            if name == arm:
-                q = np.asarray(q, float)
-                return np.vstack([-self.hold_damping * np.asarray(dq, float),
-                                  np.array(pin.computeGeneralizedGravity(dyn.model, dyn.data, q))])
+    def _arm(self, arm: str):
+        for entry in self.arms:
+            if entry[0] == arm:
+                return entry
         raise KeyError(arm)
+
+    def brake_preload(self, arm: str, q, applied=None, force=None) -> np.ndarray:
+        """tau_0 of a brake latched at q: the torque ``applied`` to the arm over the last sample
+        (the joint state's effort) less the nominal gravity torque, so the brake takes over the
+        torque the arm had, without a step; without it J(q)^T f, the torque that balances the
+        measured contact force f (the arm feels -f, (3.32)); else zero."""
+        _, _, dyn, ee = self._arm(arm)
+        q = np.asarray(q, float)
+        if applied is not None:
+            tau = np.asarray(applied, float)
+            if tau.shape == q.shape and np.all(np.isfinite(tau)):
+                return tau - np.array(pin.computeGeneralizedGravity(dyn.model, dyn.data, q))
+        if force is not None:
+            f = np.asarray(force, float)
+            if f.shape == (3,) and np.all(np.isfinite(f)):
+                J = pin.computeFrameJacobian(dyn.model, dyn.data, q, ee, pin.LOCAL_WORLD_ALIGNED)[:3]
+                return J.T @ f
+        return np.zeros(len(q))
+
+    def brake(self, arm: str, q, dq, q0, tau0) -> np.ndarray:
+        """The brake hold around the set point q0 (nominal model):
+
+            tau = g(q) + tau_0 + K_b (q0 - q) - D qdot
+
+        Remark 4's gravity torque plus a joint spring and damper with a FIXED set point and a
+        constant preload tau_0: passive on its own (storage: kinetic + ½ (q - q0)^T K_b (q - q0)
+        - tau_0^T q + the gravity-model error's potential), so it needs no tank and works with
+        an empty one. ``controller.brake_stiffness`` K_b, ``controller.hold_damping`` D."""
+        _, _, dyn, _ = self._arm(arm)
+        q = np.asarray(q, float)
+        return (np.array(pin.computeGeneralizedGravity(dyn.model, dyn.data, q)) + np.asarray(tau0, float)
+                + self.brake_stiffness * (np.asarray(q0, float) - q) - self.hold_damping * np.asarray(dq, float))
 
     def terms(self, q: dict, dq: dict, gravity_comp: dict, forces: dict) -> tuple[np.ndarray, np.ndarray]:
         """(mobility, drift) of all arms stacked in scenario order, for EnergyTank.saturate."""

@@ -37,7 +37,7 @@ from coop_teleop_description.scenario import ScenarioError, section
 from .cooperative import CooperativeArmController, CooperativeGains, desired_contact_forces
 
 CONTROLLER_KEYS = {'mode', 'gains', 'nominal_error', 'command_timeout_s', 'max_velocity',
-                   'max_grasp_force_N', 'hold_damping', 'resume_ramp_s'}
+                   'max_grasp_force_N', 'hold_damping', 'resume_ramp_s', 'brake_stiffness'}
 OPERATOR_KEYS = {'velocity_scale', 'force_scale', 'grasp_scale'}
 
 
@@ -110,7 +110,8 @@ class TransportArmController:
             raise ScenarioError(f'controller for arm {arm!r}: {exc}') from exc
         normals = np.array([a.get('grasp_normal', (1.0, 0.0, 0.0)) for a in arms], dtype=float)
         obj = section(scenario, 'object')
-        for key in ('command_timeout_s', 'max_velocity', 'max_grasp_force_N', 'hold_damping', 'resume_ramp_s'):
+        for key in ('command_timeout_s', 'max_velocity', 'max_grasp_force_N', 'hold_damping', 'resume_ramp_s',
+                    'brake_stiffness'):
             if key in cfg and not (isinstance(cfg[key], (int, float)) and cfg[key] >= 0):
                 raise ScenarioError(f'controller.{key} must be a number >= 0, got {cfg[key]!r}')
         return cls(ctrl, index, normals, float(obj.get('mass', 1.0)), gravity,
