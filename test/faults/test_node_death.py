@@ -87,12 +87,19 @@ def run(tmp_path_factory):
                 _, victim, _, _ = pending.pop(0)
                 os.killpg(procs[victim][0].pid, signal.SIGKILL)
                 kills[victim] = time.time()
-                procs[victim][0].wait()
-                time.sleep(2.5)                     # dead for a while (the loop goes on, holding)
+                # dead for a while (the loop goes on, holding); the recorder keeps taking messages
+                # (the plant does not run more than runner.RECORDER_WINDOW_TICKS ahead of it)
+                dead_until = time.monotonic() + 2.5
+                while time.monotonic() < dead_until or procs[victim][0].poll() is None:
+                    ex.spin_once(timeout_sec=0.05)
                 restarted[victim] = _restart(victim, sc['_source'], out / 'logs', domain)
         assert procs['plant'][0].poll() is not None, 'the run did not finish: a dead node froze the world'
-        end = time.monotonic() + 1.0
-        while time.monotonic() < end:
+        n_ticks = int(round(3.2 / sc['dt_s']))
+        end = time.monotonic() + 10.0                # the last samples may come late on a loaded machine
+        while time.monotonic() < end and not all(
+                len(rec.data[topics.arm_topic(a, 'joint_states')]) >= n_ticks for a in arms):
+            ex.spin_once(timeout_sec=0.05)
+        for _ in range(20):                          # and the last tick's telemetry
             ex.spin_once(timeout_sec=0.05)
     finally:
         for p, log in restarted.values():
@@ -139,7 +146,8 @@ def test_the_world_went_on_and_nothing_bad_was_commanded(run):
         assert cmds.size and np.all(np.isfinite(cmds))
         assert np.abs(cmds).max() < 60.0                 # tank limit 50 N m plus gravity (0 here)
         joints = rec.messages(topics.arm_topic(arm, 'joint_states'))
-        assert len(joints) >= int(3.2 / 0.001) - 5       # every tick went out: the world was not frozen
+        stamps = {(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in joints}   # (a tick may be
+        assert len(stamps) == int(3.2 / 0.001)     # republished): every tick went out, the recorder lost none
     tm = analysis.array_series(rec.messages(topics.tank_topic('master')))
     ts = analysis.array_series(rec.messages(topics.tank_topic('slave')))
     # the ledgers restart with a restarted tank, so the balance is checked up to the first death; what

@@ -6,6 +6,11 @@ runs. At the end :meth:`Recorder.write_bag` writes ``metadata.yaml`` plus one
 and rosbags), and :meth:`Recorder.messages` deserializes a topic for analysis.
 The receive time stamped on each message is the simulated time of the last
 ``/clock`` tick (the ROS time of the recorder, which runs on sim time).
+
+Every ``topics.RECORDER_EVERY`` ticks it publishes the newest ``/clock`` it has taken on
+``lockstep/recorder_at``: a plant in another process with ``recorder_window_ticks`` waits
+for it, so a recorder that falls behind (a loaded machine) slows the run down instead of
+losing samples when the DDS histories (1000 samples per topic) overflow.
 """
 
 from __future__ import annotations
@@ -15,8 +20,10 @@ from pathlib import Path
 
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock
 
 from coop_teleop_msgs import topics
+from coop_teleop_msgs.convert import clock_msg
 
 
 def ros_type_name(msg_type: type) -> str:
@@ -35,6 +42,8 @@ class Recorder(Node):
         for topic, msg_type in self.topic_types.items():
             self.create_subscription(msg_type, topic, lambda raw, t=topic: self._on(t, raw), topics.RECORD_QOS,
                                      raw=True)
+        self._progress = self.create_publisher(Clock, topics.RECORDER_AT, topics.CONTROL_QOS)
+        self._clocks = 0
 
     def _on(self, topic: str, raw: bytes) -> None:
         if topic == topics.CLOCK:
@@ -46,6 +55,9 @@ class Recorder(Node):
             if self.clock_wall[0] is None:
                 self.clock_wall[0] = now
             self.clock_wall[1] = now
+            self._clocks += 1
+            if self._clocks % topics.RECORDER_EVERY == 0:
+                self._progress.publish(clock_msg(self._now))
         self.data[topic].append((self._now, raw))
 
     def messages(self, topic: str):

@@ -95,6 +95,9 @@ def create_graph(scenario_path: str, overrides: list[str], scenario: dict, conte
     return nodes
 
 
+# In processes mode the plant waits for the recorder (in the runner's process) when it is more
+# than this many ticks behind (topics.RECORDER_AT), well inside the 1000-sample DDS histories.
+RECORDER_WINDOW_TICKS = 200
 PROCESS_EXECUTABLES = [('plant', 'plant_node'), ('relay', 'relay_node'), ('master', 'master_node'),
                        ('slave_tank', 'slave_tank_node')]
 
@@ -139,8 +142,9 @@ def start_processes(scenario_path: str, overrides: list[str], scenario: dict, lo
         args = list(node_prefix.get(key, [])) + [_executable(exe)] + base + extra
         if key == 'plant':
             # and a moment more, for discovery of every other topic to settle
+            # and does not run further ahead of the recorder than RECORDER_WINDOW_TICKS
             args += ['-p', f'expected_clock_subscribers:={n_clock}', '-p', 'extra_sensor_subscribers:=1',
-                     '-p', 'start_delay_s:=1.5']
+                     '-p', 'start_delay_s:=1.5', '-p', f'recorder_window_ticks:={RECORDER_WINDOW_TICKS}']
             if snapshot_dir:
                 args += ['-p', f'snapshot_dir:={Path(snapshot_dir).resolve()}']
         if key != 'plant':

@@ -30,6 +30,7 @@ arms/<arm>/position_command        std_msgs/Float64MultiArray     n: approved jo
 object/pose, object/twist          PoseStamped / TwistStamped     object state (ground truth from the plant)
 tanks/<side>                       std_msgs/Float64MultiArray     tank telemetry, labels in TANK_FIELDS
 lockstep/relay_done                rosgraph_msgs/Clock            relay has delivered everything due at that time
+lockstep/recorder_at               rosgraph_msgs/Clock            newest /clock a recorder has taken (lockstep window)
 =================================  =============================  ==========================
 """
 
@@ -60,6 +61,12 @@ PAYLOAD_TYPES = {'pose': PoseStamped, 'twist': TwistStamped, 'grasp_force': Wren
                  'energy': UInt8MultiArray, 'reflected_force': WrenchStamped}
 
 RELAY_DONE = f'{PREFIX}/lockstep/relay_done'
+# A recorder in another process reports the newest /clock it has taken every RECORDER_EVERY
+# ticks; the plant (recorder_window_ticks) does not run further ahead of it than that window,
+# so a recorder starved of CPU slows the run instead of losing samples (the DDS histories
+# hold 1000 samples per topic).
+RECORDER_AT = f'{PREFIX}/lockstep/recorder_at'
+RECORDER_EVERY = 50
 MASTER_CLUTCH = f'{PREFIX}/master/clutch'    # std_srvs/SetBool service: false disengages the master
 MASTER_STATE = f'{PREFIX}/master/state'      # [t, p, v, f_cmd, f*, f_LC], each of the port size n
 OBJECT_POSE = f'{PREFIX}/object/pose'

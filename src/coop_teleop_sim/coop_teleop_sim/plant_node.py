@@ -27,6 +27,13 @@ with those arms braked (the world's ``hold_command``, the true model)
 until a publisher is back; ``stats()['liveliness']`` lists the events and
 ``held_ticks`` counts the ticks held this way.
 
+A recorder in another process (``recorder_window_ticks`` > 0, set by the runner in
+processes mode): the plant does not publish tick k while the newest ``/clock`` the
+recorder reports (``lockstep/recorder_at``) is more than that many ticks older, so a
+recorder that falls behind on a loaded machine slows the run instead of losing samples
+from the DDS histories; with no report for ``recorder_timeout_s`` (wall) it stops
+waiting (``recorder_lagging`` rejection). ``stats()['recorder_waits']`` counts the waits.
+
 Snapshots: with the parameter ``snapshot_dir`` (empty = off) a world that can
 render (the transport world) writes ``snapshot_start.png`` (t = 0, before the
 first step), ``snapshot_middle.png`` (tick n/2) and ``snapshot_end.png`` (after
@@ -69,6 +76,16 @@ class PlantNode(Node):
         # extra subscribers (e.g. a recorder in another process) every sensor topic must have matched
         # before the first tick, so that nobody misses the start of the run
         self.extra_sensor_subscribers = int(self.declare_parameter('extra_sensor_subscribers', 0).value)
+        # a recorder in another process: do not run more than this many ticks ahead of the newest
+        # /clock it reports (topics.RECORDER_AT), so that it loses nothing; 0 = do not wait.
+        # Without a report for recorder_timeout_s (wall) the plant stops waiting (counted, logged).
+        self.recorder_window_ticks = int(self.declare_parameter('recorder_window_ticks', 0).value)
+        self.recorder_timeout_s = float(self.declare_parameter('recorder_timeout_s', 10.0).value)
+        if self.recorder_window_ticks < 0 or not self.recorder_timeout_s > 0:
+            raise SystemExit('plant: recorder_window_ticks must be >= 0 and recorder_timeout_s > 0')
+        self._recorder_at_ns = -1
+        self._waiting_recorder_since = None
+        self.recorder_waits = 0
 
         self.snapshot_dir = str(self.declare_parameter('snapshot_dir', '').value)
         self.snapshots: list[str] = []
@@ -112,6 +129,8 @@ class PlantNode(Node):
             self.object_pubs = (self.create_publisher(PoseStamped, topics.OBJECT_POSE, topics.PUBLISH_QOS),
                                 self.create_publisher(TwistStamped, topics.OBJECT_TWIST, topics.PUBLISH_QOS))
         self.create_subscription(Clock, topics.RELAY_DONE, self._on_relay_done, topics.CONTROL_QOS)
+        if self.recorder_window_ticks:
+            self.create_subscription(Clock, topics.RECORDER_AT, self._on_recorder_at, topics.CONTROL_QOS)
         self._awaiting_relay = False
         self._tick_published_at = 0.0
         self._ready_since = None
@@ -156,6 +175,13 @@ class PlantNode(Node):
                 self.get_logger().info(f'starting lockstep run: {self.n_ticks} ticks of {self.dt_ns} ns')
                 self._publish_tick()
             return
+        if self._waiting_recorder_since is not None:
+            if now - self._waiting_recorder_since >= self.recorder_timeout_s:
+                self.rejections.reject('recorder_lagging', f'no progress from the recorder for '
+                                       f'{self.recorder_timeout_s:.1f} s: going on without waiting for it')
+                self.recorder_window_ticks = 0
+                self._resume_after_recorder()
+            return
         waited = now - self._tick_published_at
         if waited >= self.hold_timeout_s:
             missing = [a for a in self.world.arm_names if a not in self.commands]
@@ -176,6 +202,20 @@ class PlantNode(Node):
             self._awaiting_relay = True
         else:
             self._publish_sensors()
+
+    def _on_recorder_at(self, msg: Clock) -> None:
+        self._recorder_at_ns = max(self._recorder_at_ns, time_ns(msg.clock))
+        if self._waiting_recorder_since is not None and not self._behind_recorder():
+            self._resume_after_recorder()
+
+    def _behind_recorder(self) -> bool:
+        """True when the recorder is more than recorder_window_ticks behind the next tick."""
+        return bool(self.recorder_window_ticks) and \
+            self.t_ns - self._recorder_at_ns > self.recorder_window_ticks * self.dt_ns
+
+    def _resume_after_recorder(self) -> None:
+        self._waiting_recorder_since = None
+        self._publish_tick()
 
     def _on_relay_done(self, msg: Clock) -> None:
         if self._awaiting_relay and time_ns(msg.clock) == self.t_ns:
@@ -200,7 +240,8 @@ class PlantNode(Node):
     def _on_hold_check(self) -> None:
         """Arms whose command publisher is gone (liveliness) and whose command is not in after
         ``lost_grace_s``: hold them and step, instead of waiting for hold_timeout_s."""
-        if not self.started or self.done or self._awaiting_relay or self._sensors_at is None:
+        if not self.started or self.done or self._awaiting_relay or self._sensors_at is None \
+                or self._waiting_recorder_since is not None:
             return
         missing = [a for a in self.world.arm_names if a not in self.commands]
         if not missing or not all(self.peers.lost(f'effort_command/{a}') for a in missing):
@@ -240,6 +281,10 @@ class PlantNode(Node):
             self.done = True
             self.get_logger().info(f'run finished at t = {self.t_ns / 1e9:.3f} s')
             return
+        if self._behind_recorder():
+            self._waiting_recorder_since = time.monotonic()
+            self.recorder_waits += 1
+            return
         self._publish_tick()
 
     def _snapshot(self, label: str) -> None:
@@ -275,7 +320,7 @@ class PlantNode(Node):
         wall = (self.wall_end or time.monotonic()) - (self.wall_start or time.monotonic())
         t0 = self.wall_start or 0.0
         return {'ticks': self.k, 'missed_ticks': self.missed_ticks, 'republished_ticks': self.republished,
-                'held_ticks': self.held_ticks,
+                'held_ticks': self.held_ticks, 'recorder_waits': self.recorder_waits,
                 'liveliness': [(round(t - t0, 4), label, n) for t, label, n in self.peers.events],
                 'rejected': self.rejections.as_dict(), 'wall_time_s': wall, 'snapshots': list(self.snapshots)}
 
