@@ -40,6 +40,9 @@ def hmac_key(scenario: dict) -> bytes | None:
 
     ``security: {hmac_key_env: NAME}`` reads the key from that environment
     variable, ``security: {hmac_key_file: PATH}`` from a file. No key: CRC only.
+    The section's third key, ``allowed_publishers``, is validated by
+    :func:`coop_teleop_msgs.security.allowed_publishers` and enforced by the nodes'
+    :class:`~coop_teleop_msgs.node_support.PublisherGuard`.
     """
     sec = scenario.get('security') or {}
     unknown = sorted(set(sec) - {'hmac_key_env', 'hmac_key_file', 'allowed_publishers'})

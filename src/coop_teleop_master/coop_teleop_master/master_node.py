@@ -35,7 +35,7 @@ from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, bytes_msg, force_from_msg,
                                       pose_msg, time_ns, twist_msg, wrench_msg)
 from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_runtime_parameters,
-                                           declare_scenario_parameters, run_node)
+                                           declare_scenario_parameters, guarded_subscription, run_node)
 
 from .master_side import MasterSide
 
@@ -59,10 +59,11 @@ class MasterNode(Node):
         self.pub_energy = self.create_publisher(UInt8MultiArray, topics.channel_topic(topics.MASTER_TX, 'energy'), pq)
         self.pub_tank = self.create_publisher(Float64MultiArray, topics.tank_topic('master'), pq)
         self.pub_state = self.create_publisher(Float64MultiArray, topics.MASTER_STATE, pq)
-        self.create_subscription(WrenchStamped, topics.channel_topic(topics.MASTER_RX, 'reflected_force'),
-                                 self._on_reflected, q)
-        self.create_subscription(UInt8MultiArray, topics.channel_topic(topics.MASTER_RX, 'energy'),
-                                 self._on_energy, q)
+        # guarded when security.allowed_publishers names their topic (issue 5)
+        guarded_subscription(self, self.scenario, WrenchStamped,
+                             topics.channel_topic(topics.MASTER_RX, 'reflected_force'), self._on_reflected, q)
+        guarded_subscription(self, self.scenario, UInt8MultiArray, topics.channel_topic(topics.MASTER_RX, 'energy'),
+                             self._on_energy, q)
         # the slave tank's own energy stream (not the relay's copy): only to notice that the slave side
         # is gone; the operator then feels no stale reflected force (SETP pauses by its peer timeout)
         self.peers = PeerWatch(self, on_change=self._on_peer)

@@ -181,3 +181,158 @@ class PeerWatch:
     def lost(self, label: str) -> bool:
         """True once the label's publishers had been alive and are gone (not before they first appear)."""
         return label in self._seen and not self.alive(label)
+
+
+class PublisherGuard:
+    """Whether the publishers of one guarded subscription are the allowed ones.
+
+    Issue 5: "commands from an unexpected publisher are ignored when the scenario names the
+    allowed ones" (``security.allowed_publishers``, validated by
+    :func:`coop_teleop_msgs.security.allowed_publishers`). rclpy Jazzy gives no publisher id
+    with a sample (its MessageInfo has only timestamps and sequence numbers), so a sample
+    cannot be attributed to the writer that sent it; the guard judges the topic instead
+    (fail-safe). The topic is *trusted* when
+
+    * every publisher the ROS graph lists on it (``get_publishers_info_by_topic``) belongs to
+      an allowed node,
+    * the subscription's matched-writer count (``get_publisher_count()``, DDS) is not larger
+      than the number of allowed publishers the graph knows (a writer matched before the graph
+      knows its node is not trusted yet), and
+    * the guard has handled the matched event of the latest change of that count (a writer's
+      samples are queued before the event of its leaving, so those taken after it left, while
+      that event is still pending, find the count changed and are not let through).
+
+    While the topic is not trusted every message on it is ignored, the allowed publisher's too,
+    and counted in the node's :class:`RejectionCounter` as ``unexpected_publisher`` (logged once
+    per burst, naming the foreign node(s)): the consumer behaves as if the command were absent
+    and its own timeouts and safe state take over. The trust is evaluated on every matched event
+    and, cheaply, on each message: the graph is only queried when the matched count changed since
+    the last evaluation or, while untrusted, at most every ``recheck_s`` (wall). ``events`` keeps
+    (monotonic wall time, trusted, foreign nodes) for each change of trust.
+
+    A node name is no authentication: an intruder that takes an allowed name is trusted. The
+    HMAC of the energy packets and SROS2 are the authentication.
+    """
+
+    REASON = 'unexpected_publisher'
+
+    def __init__(self, node: Node, topic: str, allowed, recheck_s: float = 0.2) -> None:
+        self._node = node
+        self._rejections = node.rejections
+        self.topic = topic
+        self.allowed = tuple(allowed)
+        self.recheck_s = float(recheck_s)
+        self.subscription = None            # set once the subscription exists (guarded_subscription)
+        self.trusted = False
+        self.foreign: tuple[str, ...] = ()  # not-allowed publishers the graph listed at the last evaluation
+        self.events: list[tuple[float, bool, tuple[str, ...]]] = []
+        self._count = 0                     # matched writers at the last evaluation
+        self._event_count = 0               # matched writers as of the last matched event handled
+        self._checked_at = float('-inf')
+        self._detail = f'{topic}: no publisher known yet'
+
+    # ------------------------------------------------------------------ set-up
+    def event_callbacks(self, others=None):
+        """SubscriptionEventCallbacks with this guard's ``matched`` handler, plus those of ``others``
+        (e.g. :meth:`PeerWatch.callbacks`: a subscription takes one such object)."""
+        from rclpy.event_handler import SubscriptionEventCallbacks
+        kwargs, theirs = {}, None
+        if others is not None:
+            kwargs = {k: getattr(others, k) for k in ('deadline', 'incompatible_qos', 'liveliness',
+                                                      'message_lost', 'incompatible_type')}
+            kwargs['use_default_callbacks'] = others.use_default_callbacks
+            theirs = others.matched
+
+        def matched(info) -> None:
+            self.on_matched(info)
+            if theirs is not None:
+                theirs(info)
+        return SubscriptionEventCallbacks(matched=matched, **kwargs)
+
+    def wrap(self, callback):
+        """The message callback, called only while the topic is trusted."""
+        accept = self.accept
+
+        def guarded(msg) -> None:
+            if accept():
+                callback(msg)
+        return guarded
+
+    # ------------------------------------------------------------------ checks
+    def on_matched(self, info) -> None:
+        self._event_count = int(info.current_count)
+        self.evaluate()
+
+    def accept(self) -> bool:
+        """True if a message that arrives now may be used; else it is counted as rejected."""
+        count = self.subscription.get_publisher_count()
+        if count == self._count:
+            if self.trusted:
+                return True
+            if time.monotonic() - self._checked_at >= self.recheck_s:
+                self.evaluate(count)
+        else:
+            self.evaluate(count)
+        if self.trusted:
+            return True
+        self._rejections.reject(self.REASON, self._detail)
+        return False
+
+    def evaluate(self, count: int | None = None) -> bool:
+        """Query the ROS graph and decide whether the topic is trusted now."""
+        from .security import UNKNOWN_NODE, name_allowed
+        if count is None:
+            count = self.subscription.get_publisher_count() if self.subscription is not None else self._event_count
+        allowed_known, foreign = 0, []
+        for info in self._node.get_publishers_info_by_topic(self.topic):
+            if name_allowed(self.allowed, info.node_name, info.node_namespace):
+                allowed_known += 1
+            elif info.node_name == UNKNOWN_NODE:
+                foreign.append('a node not yet known to the graph')
+            else:
+                foreign.append(info.node_namespace.rstrip('/') + '/' + info.node_name)
+        trusted = not foreign and count <= allowed_known and count == self._event_count
+        self._count, self._checked_at = count, time.monotonic()
+        self.foreign = tuple(sorted(set(foreign)))
+        if foreign:
+            self._detail = (f'{self.topic}: publisher(s) not allowed: {", ".join(self.foreign)} '
+                            f'(allowed: {", ".join(self.allowed)}); every sample on it is ignored '
+                            'while they publish')
+        else:
+            self._detail = (f'{self.topic}: {count} matched writer(s), {allowed_known} known to be allowed '
+                            f'({", ".join(self.allowed)}): waiting for the graph')
+        if trusted != self.trusted:
+            self.trusted = trusted
+            self.events.append((self._checked_at, trusted, self.foreign))
+            log = self._node.get_logger()
+            if trusted:
+                log.info(f'{self.topic}: only allowed publishers ({allowed_known}): accepting its messages')
+            else:
+                log.warning(f'ignoring {self._detail}')
+        return trusted
+
+
+def guard_untrusted(node: Node, topic: str) -> bool:
+    """True while ``topic`` is guarded on ``node`` and not trusted (a foreign publisher is on it):
+    its commands are ignored, so a node treats it like a publisher that is gone."""
+    guard = getattr(node, 'publisher_guards', {}).get(topic)
+    return guard is not None and not guard.trusted
+
+
+def guarded_subscription(node: Node, scenario: dict, msg_type, topic: str, callback, qos,
+                         event_callbacks=None, **kwargs):
+    """``node.create_subscription``, guarded by a :class:`PublisherGuard` when the scenario's
+    ``security.allowed_publishers`` names ``topic``; otherwise exactly create_subscription
+    (no guard object, no cost per message). Guards are kept in ``node.publisher_guards``."""
+    from .security import allowed_publishers
+    allowed = allowed_publishers(scenario).get(topic)
+    if allowed is None:
+        return node.create_subscription(msg_type, topic, callback, qos, event_callbacks=event_callbacks, **kwargs)
+    guard = PublisherGuard(node, topic, allowed)
+    sub = node.create_subscription(msg_type, topic, guard.wrap(callback), qos,
+                                   event_callbacks=guard.event_callbacks(event_callbacks), **kwargs)
+    guard.subscription = sub
+    if not hasattr(node, 'publisher_guards'):
+        node.publisher_guards = {}
+    node.publisher_guards[topic] = guard
+    return sub

@@ -58,7 +58,8 @@ from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_from_msg, clock_msg, joint_state_msg,
                                       point_msg, pose_msg, time_ns, twist_msg, wrench_msg)
-from coop_teleop_msgs.node_support import PeerWatch, RejectionCounter, declare_scenario_parameters, run_node
+from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_scenario_parameters,
+                                           guard_untrusted, guarded_subscription, run_node)
 
 from .world import build_world
 
@@ -121,9 +122,9 @@ class PlantNode(Node):
                 self.create_publisher(WrenchStamped, topics.arm_topic(arm, 'wrench'), topics.PUBLISH_QOS),
                 self.create_publisher(PointStamped, topics.arm_topic(arm, 'ee_position'), topics.PUBLISH_QOS),
             )
-            self.create_subscription(Float64MultiArray, topics.arm_topic(arm, 'effort_command'),
-                                     lambda m, a=arm: self._on_command(a, m), topics.CONTROL_QOS,
-                                     event_callbacks=self.peers.callbacks(f'effort_command/{arm}'))
+            guarded_subscription(self, self.scenario, Float64MultiArray, topics.arm_topic(arm, 'effort_command'),
+                                 lambda m, a=arm: self._on_command(a, m), topics.CONTROL_QOS,
+                                 event_callbacks=self.peers.callbacks(f'effort_command/{arm}'))
         self.object_pubs = None
         if hasattr(self.world, 'object_state'):
             self.object_pubs = (self.create_publisher(PoseStamped, topics.OBJECT_POSE, topics.PUBLISH_QOS),
@@ -238,13 +239,15 @@ class PlantNode(Node):
         self._sensors_at = time.monotonic()
 
     def _on_hold_check(self) -> None:
-        """Arms whose command publisher is gone (liveliness) and whose command is not in after
-        ``lost_grace_s``: hold them and step, instead of waiting for hold_timeout_s."""
+        """Arms whose command publisher is gone (liveliness), or whose guarded command topic has a
+        foreign publisher (its commands are ignored, PublisherGuard), and whose command is not in
+        after ``lost_grace_s``: hold them and step, instead of waiting for hold_timeout_s."""
         if not self.started or self.done or self._awaiting_relay or self._sensors_at is None \
                 or self._waiting_recorder_since is not None:
             return
         missing = [a for a in self.world.arm_names if a not in self.commands]
-        if not missing or not all(self.peers.lost(f'effort_command/{a}') for a in missing):
+        if not missing or not all(self.peers.lost(f'effort_command/{a}')
+                                  or guard_untrusted(self, topics.arm_topic(a, 'effort_command')) for a in missing):
             return
         if time.monotonic() - self._sensors_at < self.lost_grace_s:
             return

@@ -42,7 +42,8 @@ from coop_teleop_description import load_arm
 from coop_teleop_description.scenario import ScenarioError, load_scenario, section
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import BadMessage, array_from_msg, joint_state_msg, point_msg, wrench_msg
-from coop_teleop_msgs.node_support import RejectionCounter, declare_scenario_parameters, run_node
+from coop_teleop_msgs.node_support import (RejectionCounter, declare_scenario_parameters, guarded_subscription,
+                                           run_node)
 
 from .rr_bridge_core import BridgeConfig, RRBridge, deformation_forces, object_length_from_poses
 
@@ -114,8 +115,8 @@ class RRBridgeNode(Node):
                                                  pq),
                            self.create_publisher(topics.ARM_TOPICS['joint_states'],
                                                  topics.arm_topic(a, 'joint_states'), pq))
-            self.create_subscription(Float64MultiArray, topics.arm_topic(a, 'position_command'),
-                                     lambda m, a=a, n=arm.n: self._on_command(a, n, m), q)
+            guarded_subscription(self, self.scenario, Float64MultiArray, topics.arm_topic(a, 'position_command'),
+                                 lambda m, a=a, n=arm.n: self._on_command(a, n, m), q)
         self.bridge.start()
         self.create_timer(self.dt, self._on_timer)
         if self.stats_period_s > 0:

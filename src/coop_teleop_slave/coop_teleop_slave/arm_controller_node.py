@@ -33,7 +33,7 @@ from coop_teleop_msgs.convert import (BadMessage, array_msg, effort_request_msg,
                                       linear_from_twist, position_from_point, position_from_pose,
                                       position_request_msg, time_ns)
 from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_runtime_parameters,
-                                           declare_scenario_parameters, run_node)
+                                           declare_scenario_parameters, guarded_subscription, run_node)
 
 from .arm_control import MasterCommand, build_arm_controller
 
@@ -67,14 +67,17 @@ class ArmControllerNode(Node):
                                               topics.PUBLISH_QOS)
         self.create_subscription(WrenchStamped, topics.arm_topic(a, 'wrench'), self._on_wrench, q)
         self.create_subscription(PointStamped, topics.arm_topic(a, 'ee_position'), self._on_ee, q)
-        self.create_subscription(PoseStamped, topics.channel_topic(topics.SLAVE_RX, 'pose'), self._on_pose, q)
-        self.create_subscription(TwistStamped, topics.channel_topic(topics.SLAVE_RX, 'twist'), self._on_twist, q)
+        # master commands: guarded when security.allowed_publishers names their topic (issue 5)
+        guarded_subscription(self, self.scenario, PoseStamped, topics.channel_topic(topics.SLAVE_RX, 'pose'),
+                             self._on_pose, q)
+        guarded_subscription(self, self.scenario, TwistStamped, topics.channel_topic(topics.SLAVE_RX, 'twist'),
+                             self._on_twist, q)
         # the master's own energy stream (not the relay's copy, and only ~100 Hz): only to notice
         # that the master is gone
         self.peers = PeerWatch(self, on_change=self._on_peer)
         self.peers.probe('master', topics.channel_topic(topics.MASTER_TX, 'energy'), UInt8MultiArray)
-        self.create_subscription(WrenchStamped, topics.channel_topic(topics.SLAVE_RX, 'grasp_force'),
-                                 self._on_grasp, q)
+        guarded_subscription(self, self.scenario, WrenchStamped, topics.channel_topic(topics.SLAVE_RX, 'grasp_force'),
+                             self._on_grasp, q)
         self.create_subscription(JointState, topics.arm_topic(a, 'joint_states'), self._on_joints, q)
 
     def _on_peer(self, label: str, alive: bool) -> None:

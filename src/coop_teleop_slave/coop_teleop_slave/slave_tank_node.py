@@ -51,7 +51,8 @@ from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, byt
                                       force_from_msg, joints_from_msg, position_request_from_msg, time_ns,
                                       wrench_msg)
 from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_runtime_parameters,
-                                           declare_scenario_parameters, run_node)
+                                           declare_scenario_parameters, guard_untrusted, guarded_subscription,
+                                           run_node)
 
 from .slave_side import SlaveTankSide
 
@@ -82,21 +83,22 @@ class SlaveTankNode(Node):
                                         else ('effort_request', 'effort_command'))
         self._serve = self.side.serve_position if self.position_mode else self.side.serve
         self.pub_cmd = {}
+        self._request_topics = {a: topics.arm_topic(a, request_topic) for a, _ in self.arms}
         for a, n in self.arms:
             self.pub_cmd[a] = self.create_publisher(Float64MultiArray, topics.arm_topic(a, command_topic), pq)
             self.create_subscription(JointState, topics.arm_topic(a, 'joint_states'),
                                      lambda m, a=a, n=n: self._on_joints(a, n, m), q)
             self.create_subscription(WrenchStamped, topics.arm_topic(a, 'wrench'),
                                      lambda m, a=a: self._on_wrench(a, m), q)
-            self.create_subscription(Float64MultiArray, topics.arm_topic(a, request_topic),
-                                     lambda m, a=a, n=n: self._on_request(a, n, m), q,
-                                     event_callbacks=self.peers.callbacks(f'request/{a}'))
+            guarded_subscription(self, self.scenario, Float64MultiArray, topics.arm_topic(a, request_topic),
+                                 lambda m, a=a, n=n: self._on_request(a, n, m), q,
+                                 event_callbacks=self.peers.callbacks(f'request/{a}'))
         self.pub_energy = self.create_publisher(UInt8MultiArray, topics.channel_topic(topics.SLAVE_TX, 'energy'), pq)
         self.pub_reflected = self.create_publisher(
             WrenchStamped, topics.channel_topic(topics.SLAVE_TX, 'reflected_force'), topics.PUBLISH_QOS)
         self.pub_tank = self.create_publisher(Float64MultiArray, topics.tank_topic('slave'), topics.PUBLISH_QOS)
-        self.create_subscription(UInt8MultiArray, topics.channel_topic(topics.SLAVE_RX, 'energy'),
-                                 self._on_energy, q)
+        guarded_subscription(self, self.scenario, UInt8MultiArray, topics.channel_topic(topics.SLAVE_RX, 'energy'),
+                             self._on_energy, q)
         # the master's own energy stream (not the relay's copy): only to notice that the master is gone
         self.peers.probe('master', topics.channel_topic(topics.MASTER_TX, 'energy'), UInt8MultiArray)
         self.create_timer(0.005, self._on_hold_check)
@@ -144,13 +146,15 @@ class SlaveTankNode(Node):
             self._maybe_serve(t)
 
     def _on_hold_check(self) -> None:
-        """Serve the newest complete tick with hold requests for the arms whose controller is gone."""
+        """Serve the newest complete tick with hold requests for the arms whose controller is gone
+        (or whose guarded request topic has a foreign publisher: its requests are ignored)."""
         for t in sorted(self._complete_at, reverse=True)[:1]:
             if t <= self._last_t:
                 continue
             requests = self._requests.setdefault(t, {})
             missing = [a for a, _ in self.arms if a not in requests]
-            if not missing or not all(self.peers.lost(f'request/{a}') for a in missing):
+            if not missing or not all(self.peers.lost(f'request/{a}') or guard_untrusted(self, self._request_topics[a])
+                                      for a in missing):
                 continue
             if time.monotonic() - self._complete_at[t] < self.lost_grace_s:
                 continue

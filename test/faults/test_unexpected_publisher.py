@@ -1,0 +1,288 @@
+"""Issue 5: "commands from an unexpected publisher are ignored when the scenario names the allowed ones".
+
+Real rclpy nodes over Fast DDS, each in its own context (its own DDS participant, as in
+separate processes). rclpy Jazzy gives no publisher id per sample, so the guard is
+fail-safe: while a foreign node publishes on a guarded topic, every sample on it is
+ignored, the allowed publisher's too; when the foreign node is gone the allowed
+publisher's samples pass again. Then the same through the transport graph: an intruder
+on ``slave_rx/twist`` does not reach the arm controllers when the relay is named.
+"""
+
+import itertools
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.experimental.events_executor import EventsExecutor
+from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray
+
+from coop_teleop_bringup import runner
+from coop_teleop_msgs import topics
+from coop_teleop_msgs.node_support import PublisherGuard, RejectionCounter, guarded_subscription
+
+TOPIC = topics.arm_topic('left', 'effort_command')
+SCENARIO = {'kind': 'transport', 'arms': [{'name': 'left'}],
+            'security': {'allowed_publishers': {TOPIC: ['relay']}}}
+_DOMAINS = itertools.count()
+
+
+def fresh_domain():
+    """A DDS domain of its own for each graph of this file: the participants of an earlier graph in
+    this process linger in discovery for a while, first under no node name, and such a writer makes a
+    guarded topic untrusted (fail-safe), which would disturb the next graph."""
+    return 1 + (runner.private_domain_id() - 1 + 17 * next(_DOMAINS)) % 101
+
+
+class Consumer(Node):
+    """Records, in arrival order, every sample and whether the guard let it through."""
+
+    def __init__(self, context):
+        super().__init__('consumer', context=context)
+        self.rejections = RejectionCounter(self)
+        self.guard = PublisherGuard(self, TOPIC, ['relay'])
+        self.arrivals = []                      # (value, accepted)
+        sub = self.create_subscription(Float64MultiArray, TOPIC, self.on_msg, topics.CONTROL_QOS,
+                                       event_callbacks=self.guard.event_callbacks())
+        self.guard.subscription = sub
+        # the same through the helper the nodes use: only what the guard lets through
+        self.helped = []
+        guarded_subscription(self, SCENARIO, Float64MultiArray, TOPIC, lambda m: self.helped.append(m.data[0]),
+                             topics.CONTROL_QOS)
+
+    def on_msg(self, msg):
+        self.arrivals.append((msg.data[0], self.guard.accept()))
+
+
+class Graph:
+    """A consumer spun on an EventsExecutor, and publishers in contexts of their own."""
+
+    def __init__(self):
+        self.domain = fresh_domain()
+        self.contexts = []
+        ctx = self.context()
+        self.consumer = Consumer(ctx)
+        self.executor = EventsExecutor(context=ctx)
+        self.executor.add_node(self.consumer)
+        self.publishers = {}
+
+    def context(self):
+        ctx = Context()
+        rclpy.init(context=ctx, domain_id=self.domain)
+        self.contexts.append(ctx)
+        return ctx
+
+    def add_publisher(self, key, node_name):
+        node = rclpy.create_node(node_name, context=self.context())
+        self.publishers[key] = (node, node.create_publisher(Float64MultiArray, TOPIC, topics.PUBLISH_QOS))
+
+    def remove_publisher(self, key):
+        node, _ = self.publishers.pop(key)
+        ctx = node.context
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+    def pump(self, values, seconds=None, until=None, timeout=10.0):
+        """Publish one sample per publisher (values[key](i)) every ~2 ms and spin."""
+        t_end = time.monotonic() + (seconds if seconds is not None else timeout)
+        i = 0
+        while time.monotonic() < t_end:
+            for key, (_, pub) in self.publishers.items():
+                pub.publish(Float64MultiArray(data=[float(values[key](i))]))
+            i += 1
+            t_next = time.monotonic() + 0.002
+            while (left := t_next - time.monotonic()) > 0:
+                self.executor.spin_once(timeout_sec=left)
+            if until is not None and until():
+                return True
+        return until is None
+
+    def close(self):
+        for key in list(self.publishers):
+            self.remove_publisher(key)
+        self.executor.shutdown()
+        self.consumer.destroy_node()
+        for ctx in self.contexts:
+            rclpy.try_shutdown(context=ctx)
+
+
+@pytest.fixture
+def graph():
+    g = Graph()
+    yield g
+    g.close()
+
+
+RELAY = {'relay': lambda i: 1.0 + i}                        # positive
+WITH_INTRUDER = dict(RELAY, intruder=lambda i: -1.0 - i)    # negative: told apart sample by sample
+
+
+def accepted(c, start=0):
+    return [v for v, ok in c.arrivals[start:] if ok]
+
+
+def test_an_intruder_silences_the_topic_until_it_is_gone(graph):
+    c = graph.consumer
+    graph.add_publisher('relay', 'relay')
+    assert graph.pump(RELAY, until=lambda: len(accepted(c)) >= 50), 'the allowed publisher never got through'
+    assert all(v > 0 for v in accepted(c)) and c.guard.trusted
+    # (until the graph knows the relay's node its samples are ignored too: counted already)
+    rejected_before = c.rejections.counts[PublisherGuard.REASON]
+
+    start = len(c.arrivals)
+    graph.add_publisher('intruder', 'intruder')                  # publishes from its first pump on
+    graph.pump(WITH_INTRUDER, until=lambda: sum(v < 0 for v, _ in c.arrivals[start:]) >= 200)
+    phase = c.arrivals[start:]
+    first = next(k for k, (v, _) in enumerate(phase) if v < 0)
+    assert not any(ok for v, ok in phase if v < 0), 'an intruder sample was accepted'
+    assert not any(ok for _, ok in phase[first:]), 'a sample was accepted after the intruder\'s first'
+    assert sum(v > 0 for v, _ in phase[first:]) > 50             # the relay's samples were there, and ignored
+    assert c.rejections.counts[PublisherGuard.REASON] - rejected_before >= len(phase) - first
+    assert c.guard.foreign == ('/intruder',) and not c.guard.trusted
+
+    graph.remove_publisher('intruder')
+    start = len(c.arrivals)
+    assert graph.pump(RELAY, until=lambda: len(accepted(c, start)) >= 50), 'the relay never got through again'
+    assert all(v > 0 for v in accepted(c, start)) and c.guard.trusted
+    assert [trusted for _, trusted, _ in c.guard.events] == [True, False, True]
+    # the helper's subscription: exactly the same decisions, nothing of the intruder
+    assert c.helped and all(v > 0 for v in c.helped)
+
+
+def test_a_node_name_is_no_authentication(graph):
+    """The documented limit: a node that takes the allowed name is trusted (HMAC and SROS2 authenticate)."""
+    c = graph.consumer
+    graph.add_publisher('relay', 'relay')
+    graph.add_publisher('impostor', 'relay')
+    values = dict(RELAY, impostor=lambda i: -1.0 - i)
+    assert graph.pump(values, until=lambda: sum(ok for v, ok in c.arrivals if v < 0) >= 10)
+    assert c.guard.trusted and c.guard.foreign == ()
+
+
+# ---------------------------------------------------------------- the transport graph
+
+TWIST = topics.channel_topic(topics.SLAVE_RX, 'twist')
+ALLOW_RELAY = f'security.allowed_publishers.{TWIST}=[relay]'
+DESIRED_SPEED = 0.1 * np.pi / 16            # |pdot_o^d| of transport_base
+INTRUDER_TWIST = [0.5, 0.0, 0.0]            # m/s: 25 x the desired speed (the controllers clip it to 0.2)
+
+
+def intruder(store):
+    """A node that, every tick, publishes a large twist on slave_rx/twist, stamped ahead of the relay's."""
+    from geometry_msgs.msg import TwistStamped
+    from rosgraph_msgs.msg import Clock
+
+    from coop_teleop_msgs.convert import time_ns, twist_msg
+
+    class Intruder(Node):
+        def __init__(self, context):
+            super().__init__('intruder', context=context)
+            self.pub = self.create_publisher(TwistStamped, TWIST, topics.PUBLISH_QOS)
+            self.sent = 0
+            self.create_subscription(Clock, topics.CLOCK, self.on_clock, topics.CONTROL_QOS)
+
+        def on_clock(self, msg):
+            self.pub.publish(twist_msg(INTRUDER_TWIST, time_ns(msg.clock) + 10**9))
+            self.sent += 1
+
+    def extra(context):
+        store.append(Intruder(context))
+        return store
+    return extra
+
+
+def csv(path):
+    return np.loadtxt(path, delimiter=',', skiprows=1, ndmin=2)
+
+
+@pytest.fixture(scope='module')
+def transport_runs(tmp_path_factory):
+    """1 s of transport_base: as it is; named relay and no intruder; named relay and intruder; intruder only."""
+    out = {}
+    for key, settings, attack in (('baseline', [], False), ('clean', [ALLOW_RELAY], False),
+                                  ('guarded', [ALLOW_RELAY], True), ('open', [], True)):
+        folder = tmp_path_factory.mktemp(key)
+        store = []
+        summary = runner.run('transport_base', folder, ['duration_s=1.0'] + settings, progress=False, plots=False,
+                             bag=False, snapshots=False, extra_nodes=intruder(store) if attack else None,
+                             domain_id=fresh_domain())
+        obj = csv(folder / 'timeseries/object.csv')
+        desired = {arm: csv(folder / f'timeseries/arm_{arm}_diagnostics.csv')[:, 10:12] for arm in ('right', 'left')}
+        out[key] = dict(summary=summary, folder=folder, speed=np.linalg.norm(obj[:, 4:6], axis=1), vx=obj[:, 4],
+                        desired=desired, sent=store[0].sent if store else 0)
+    return out
+
+
+def unexpected(summary):
+    return {node: c.get(PublisherGuard.REASON, 0) for node, c in summary['rejections'].items()}
+
+
+def test_with_the_relay_named_and_no_intruder_the_run_is_unchanged(transport_runs):
+    run, base = transport_runs['clean'], transport_runs['baseline']
+    assert not any(unexpected(run['summary']).values())
+    for arm, d in run['desired'].items():           # the master's command reached the controllers (ramping in)
+        assert np.linalg.norm(d[-1]) > 0.2 * DESIRED_SPEED, arm
+    for name in ('tank_master', 'tank_slave', 'arm_right_joints', 'arm_left_joints', 'object'):
+        a, b = (csv(r['folder'] / f'timeseries/{name}.csv') for r in (run, base))
+        assert a.shape == b.shape and a.shape[0] >= 1000, name
+        np.testing.assert_array_equal(a, b, err_msg=name)
+
+
+def test_the_intruder_reaches_the_controllers_without_the_allow_list(transport_runs):
+    run = transport_runs['open']
+    assert run['sent'] >= 900
+    assert not any(unexpected(run['summary']).values())
+    for arm, d in run['desired'].items():
+        assert d[-1, 0] > 2 * DESIRED_SPEED, arm                         # the controllers took its twist
+    assert run['vx'][-1] > 2 * DESIRED_SPEED                             # and the object followed it
+
+
+def test_the_intruder_is_ignored_with_the_allow_list(transport_runs):
+    run = transport_runs['guarded']
+    counts = unexpected(run['summary'])
+    assert run['sent'] >= 900
+    for arm in ('right', 'left'):
+        assert counts[f'arm_{arm}'] >= run['sent'], counts             # every intruder sample, and the relay's
+        assert np.abs(run['desired'][arm]).max() < 1e-12, arm            # no command: the arms hold
+    assert {node for node, n in counts.items() if n} == {'arm_right', 'arm_left'}
+    assert run['speed'].max() < DESIRED_SPEED                           # bounded: nothing of the intruder
+    assert run['summary']['plant']['missed_ticks'] == 0
+
+
+def test_a_foreign_effort_command_publisher_gets_the_arm_braked_not_the_world_stalled(tmp_path):
+    """Intruder on the plant's guarded effort_command topic of one arm: the plant ignores every
+    command on it and brakes that arm after lost_grace_s, as for a dead tank (not hold_timeout_s
+    per tick), and the run goes on."""
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64MultiArray
+
+    command = topics.arm_topic('right', 'effort_command')
+    store = []
+
+    class Intruder(Node):
+        def __init__(self, context):
+            super().__init__('intruder', context=context)
+            self.pub = self.create_publisher(Float64MultiArray, command, topics.PUBLISH_QOS)
+            self.sent = 0
+            self.create_subscription(Clock, topics.CLOCK, self.on_clock, topics.CONTROL_QOS)
+
+        def on_clock(self, msg):
+            self.pub.publish(Float64MultiArray(data=[40.0, -40.0, 40.0]))   # would throw the arm about
+            self.sent += 1
+
+    def extra(context):
+        store.append(Intruder(context))
+        return store
+
+    summary = runner.run('transport_base', tmp_path, ['duration_s=0.3', f'security.allowed_publishers.{command}=[slave_tank]'],
+                         progress=False, plots=False, bag=False, snapshots=False, extra_nodes=extra,
+                         domain_id=fresh_domain())
+    plant = summary['plant']
+    assert plant['ticks'] == 300 and plant['missed_ticks'] == 0
+    assert plant['held_ticks'] >= 250                     # braked from the intruder's first samples on
+    assert summary['rejections']['plant'].get(PublisherGuard.REASON, 0) >= store[0].sent
+    effort = csv(tmp_path / 'timeseries/arm_right_joints.csv')[:, 7:10]   # [t, q, qdot, applied effort]
+    assert np.abs(effort).max() < 10.0                    # the brake's torques; none of the intruder's 40 N m
+    assert summary['metrics']['contact_released'] is False
