@@ -171,6 +171,29 @@ def stop_processes(procs: dict) -> dict:
     return codes
 
 
+def check_scenario(scenario: dict) -> None:
+    """Build the ROS-free part of every node once, so that a bad scenario stops the run before
+    any node starts, with the reason (ScenarioError), instead of a node failing at start-up
+    (with processes: in its own log). The plant's world is checked when the plant is built."""
+    from coop_teleop_channel.relay_node import links_from_scenario
+    from coop_teleop_master.master_side import MasterSide
+    from coop_teleop_msgs.security import allowed_publishers
+    from coop_teleop_slave.arm_control import build_arm_controller
+    from coop_teleop_slave.slave_side import SlaveTankSide
+    from coop_teleop_description.scenario import ScenarioError
+    try:
+        MasterSide(scenario)
+        SlaveTankSide(scenario)
+        links_from_scenario(scenario)
+        for arm, _ in slave_arms(scenario):
+            build_arm_controller(scenario, arm)
+        allowed_publishers(scenario)
+    except ScenarioError:
+        raise
+    except (ValueError, TypeError, KeyError) as exc:
+        raise ScenarioError(f'{scenario.get("scenario", "scenario")}: {exc}') from exc
+
+
 def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[str] | tuple = (),
         processes: bool = False, progress: bool = True, plots: bool = True, bag: bool = True,
         extra_nodes=None, domain_id: int | None = None, snapshots: bool = True,
@@ -197,6 +220,7 @@ def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[s
         else:
             print(f'coop-teleop: --gui: the {scenario["kind"]} world has no PyBullet window; ignored',
                   file=sys.stderr)
+    check_scenario(scenario)
     scenario_path = scenario['_source']
     out = Path(out_dir) if out_dir else default_out_dir(scenario)
     out.mkdir(parents=True, exist_ok=True)
