@@ -1,66 +1,58 @@
-"""A slave tank that dies and is restarted, without ROS (floor.run_floor(tank_death=...)).
+"""A slave tank that dies and is restarted, without ROS (faults.tank_restart_case, the
+'tank_restart' rows of ``coop-teleop faults``; floor.run_floor(tank_death=...)).
 
 While the tank is gone the plant brakes every arm (TransportWorld.hold_command); the new
 tank starts empty (a restart brings no energy in), brakes the arms where they are with the
 torque they had until SETP has filled it to its desired level, and then blends the approved
-commands in (SlaveTankSide.rejoin). Measured here (seed 7, transport_base): with the
-scenario's energy the two tanks settle at ~1.44 J each, below E_d = 2 J, so the arms stay
-braked (still, grasp kept); with 10 J in the master tank the new tank reaches E_d ~1.3 s
-after the restart and the transport resumes, its largest velocity step per tick 1.6 times
-the largest of the same run without the death.
+commands in (SlaveTankSide.rejoin). Measured (seed 7, transport_base): with the scenario's
+energy the tanks stay below E_d = 2 J after the restart, so the arms stay braked (still,
+grasp kept); with 10 J in the master tank the new tank fills ~1.3 s after the restart and
+the transport resumes, its largest velocity step per tick 1.6 times that of the same run's
+start from rest.
 """
 
-import numpy as np
 import pytest
 
-from coop_teleop_bringup.analysis import F
-from coop_teleop_bringup.floor import run_floor
-from coop_teleop_description.scenario import load_scenario
-
-DIES, RESTARTS = 0.6, 0.9
-
-
-def _object(out):
-    o = out['object']                  # [t, p_o, pdot_o, normal deformation per arm]
-    return o[:, 0], o[:, 4:7], o[:, 7:]
+from coop_teleop_bringup import faults
 
 
 @pytest.fixture(scope='module')
-def starved():
-    return run_floor(load_scenario('transport_base', ['duration_s=3.0']), tank_death=(DIES, RESTARTS),
-                     record_object=True)
+def case():
+    rows, details = faults.tank_restart_case(quick=True)
+    print(faults.format_table(rows))
+    return rows, details
 
 
-def test_the_restarted_tank_brings_no_energy_in(starved):
-    ts = starved['tank_slave']
-    late = ts[ts[:, 0] >= RESTARTS]
-    assert late.size and np.all(late[:, F['initial_J']] == 0.0)
-    assert np.all(late[:, F['level_J']] >= 0.0)
-    # nothing is metered while braking: the brake is passive on its own and needs no tank
-    assert np.all(late[:, F['metered_J']] == 0.0)
+def test_every_check_of_the_tank_restart_passes(case):
+    rows, _ = case
+    assert len(rows) == 6
+    assert all(r['passed'] for r in rows), [r for r in rows if not r['passed']]
 
 
-def test_without_energy_to_work_with_the_arms_stay_braked_and_keep_the_grasp(starved):
-    t, v, d = _object(starved)
-    d0 = d[t <= DIES][-1]
-    after = t > RESTARTS
-    assert np.linalg.norm(v[after], axis=1).max() < 0.01          # still; desired 0.02 m/s
-    assert d[t > DIES].min() >= 0.9 * d0.min()                    # the squeeze is kept (~17 mm)
+def test_the_starved_tanks_stay_below_the_desired_level(case):
+    """The premise of the first half: without new energy the new tank never reaches E_d, so
+    what keeps the object still is the brake, not the commands."""
+    _, details = case
+    assert max(details['starved']['final_levels_J']) < 2.0
 
 
-def test_with_energy_the_transport_resumes_without_a_jump():
-    settings = ['duration_s=6.0', 'tanks.master.initial_J=10']
-    clean = run_floor(load_scenario('transport_base', settings), record_object=True)
-    dead = run_floor(load_scenario('transport_base', settings), tank_death=(DIES, RESTARTS), record_object=True)
-    _, vc, _ = _object(clean)
-    t, v, d = _object(dead)
-    step_clean = np.linalg.norm(np.diff(vc, axis=0), axis=1).max()
-    step = np.linalg.norm(np.diff(v, axis=0), axis=1)[t[1:] > RESTARTS].max()
-    print(f'largest velocity step per tick after the restart {step:.3g} m/s, clean run {step_clean:.3g} m/s')
-    assert step <= 2.0 * step_clean
-    assert np.linalg.norm(v[-500:], axis=1).mean() > 0.015       # moving again (desired 0.02 m/s)
-    assert np.linalg.norm(v, axis=1).max() < 0.05
-    assert d.min() >= 0.9 * d[0].min()                            # never loosened below the start
-    ts = dead['tank_slave']
-    k = ts[ts[:, 0] > RESTARTS]
-    assert k[-1, F['level_J']] >= 2.0
+def test_the_resumed_transport_really_moved_and_restarted_from_a_standstill(case):
+    _, details = case
+    r = details['resumed']
+    assert r['start_step'] > 0 and r['step'] > 0.5 * r['start_step']    # there was a restart to measure
+    assert r['end_speed'] < 2.0 * r['speed_without_death']               # catching up, not running away
+
+
+def test_without_the_rejoin_brake_the_object_sloshes(monkeypatch):
+    """The check can fail: a new tank that only starts empty (k_s = 0: gravity torque only,
+    Remark 4) lets the squeezed contacts' energy slosh undamped."""
+    import numpy as np
+
+    from coop_teleop_bringup.floor import run_floor
+    from coop_teleop_description.scenario import load_scenario
+    from coop_teleop_slave.slave_side import SlaveTankSide
+    monkeypatch.setattr(SlaveTankSide, 'rejoin', lambda self: self.port.start_empty())
+    fl = run_floor(load_scenario('transport_base', ['duration_s=2.0']), tank_death=faults.TANK_DEATH_S,
+                   record_object=True)
+    t, v, _ = faults._object_series(fl)
+    assert np.linalg.norm(v[t > faults.TANK_DEATH_S[1]], axis=1).max() > 0.05   # measured 0.20 m/s

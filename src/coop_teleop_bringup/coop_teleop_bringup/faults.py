@@ -1,6 +1,6 @@
 """Fault cases of the transport: what the stack guarantees when things go wrong.
 
-``run_faults(out_dir, quick)`` runs three cases and returns one row per check,
+``run_faults(out_dir, quick)`` runs four cases and returns one row per check,
 ``{fault, measured, bound, passed}`` (``coop-teleop faults`` prints them as a
 table and writes ``faults.json``):
 
@@ -29,6 +29,10 @@ c. **Numerical faults through ROS** (the node graph, a few seconds): an
    are finite, the velocity and grasp force the slaves apply stay within
    ``controller.max_velocity`` / ``max_grasp_force_N``, and the rejections
    are counted in ``summary['rejections']``.
+d. **A slave tank restart** (:func:`tank_restart_case`), on the ROS-free loop: the tank
+   dies, the plant brakes the arms, a new tank joins empty and brakes them until it is
+   filled, then blends its commands in. (Killing real node processes, with the detection
+   times, is ``test/faults/test_node_death.py``.)
 """
 
 from __future__ import annotations
@@ -64,6 +68,7 @@ CASES = {
                                         'channel.slave_to_master.outages=[[3.0, 5.0]]']),
     'bad_network': ('transport_bad_network', [], ['duration_s=6.0']),
     'numerical': ('transport_base', ['duration_s=4.0'], ['duration_s=2.0']),
+    'tank_restart': ('transport_base', [], []),       # durations in tank_restart_case
 }
 
 
@@ -268,6 +273,71 @@ def bad_network_case(quick: bool = False) -> tuple[list[dict], dict]:
                   'min_tank_level_J': p['min_tank_level_J']}
 
 
+# ---------------------------------------------------------------------- case d
+TANK_DEATH_S = (0.6, 0.9)    # the slave tank dies, a new one joins the running loop [s]
+
+
+def _object_series(fl: dict):
+    o = fl['object']                         # run_floor(record_object=True): [t, p_o, pdot_o, deformations]
+    return o[:, 0], o[:, 4:7], o[:, 7:]
+
+
+def tank_restart_case(quick: bool = False) -> tuple[list[dict], dict]:
+    """d. The slave tank dies and a new one joins (``floor.run_floor(tank_death=...)``).
+
+    Twice: with transport_base as it is (the dead tank's energy is gone with it, the tanks
+    settle below E_d, so the new tank keeps the arms braked) and with 10 J in the master tank
+    (the new tank fills to E_d and blends its commands in). Checks: the new tank brings no
+    energy in, the braked arms keep the object still and the grasp, no contact is released,
+    the transport resumes and its restart is no sharper than the same run's start from rest.
+    """
+    dies, restarts = TANK_DEATH_S
+    rows, details = [], {}
+    settings = ['duration_s=5.0' if quick else 'duration_s=6.0', 'tanks.master.initial_J=10']
+    clean = floor_module.run_floor(load_scenario('transport_base', settings), record_object=True)
+    _, vc, _ = _object_series(clean)
+    cruise = float(np.linalg.norm(vc[-500:], axis=1).mean())     # the transport's speed, without the death
+    starved = floor_module.run_floor(load_scenario('transport_base', ['duration_s=2.0' if quick else 'duration_s=3.0']),
+                                     tank_death=TANK_DEATH_S, record_object=True)
+    t, v, d = _object_series(starved)
+    ts = starved['tank_slave']
+    late = ts[ts[:, 0] >= restarts]
+    F = analysis.F
+    fault = f'slave tank dies ({dies:g} s) and restarts ({restarts:g} s), tanks below E_d, floor'
+    init, low = float(np.abs(late[:, F['initial_J']]).max()), float(late[:, F['level_J']].min())
+    metered = float(np.abs(late[:, F['metered_J']]).max())     # braking all along: the brake is outside the tank
+    rows.append(_row(fault, f'restarted tank: initial_J {init:g} J, lowest level {low:.3f} J, '
+                     f'metered while braking {metered:g} J', '0 J; >= 0; 0 J',
+                     init == 0.0 and low >= 0.0 and metered == 0.0, [init, low, metered]))
+    speed = float(np.linalg.norm(v[t > restarts], axis=1).max())
+    rows.append(_row(fault, f'max object speed after the restart (arms braked) {speed * 1e3:.2f} mm/s',
+                     f'< 0.5 x the transport\'s ({0.5 * cruise * 1e3:.1f} mm/s)', speed < 0.5 * cruise, speed))
+    kept = float(d[t > dies].min() / d[t <= dies][-1].min())
+    rows.append(_row(fault, f'grasp kept: min normal deformation after the death {kept:.3f} x the one before',
+                     '>= 0.9 x', kept >= 0.9, kept))
+    details['starved'] = {'final_levels_J': [float(starved['tank_master'][-1, F['level_J']]),
+                                             float(ts[-1, F['level_J']])]}
+
+    dead = floor_module.run_floor(load_scenario('transport_base', settings), tank_death=TANK_DEATH_S,
+                                  record_object=True)
+    t, v, d = _object_series(dead)
+    fault = f'slave tank dies ({dies:g} s) and restarts ({restarts:g} s), 10 J in the master tank, floor'
+    start = _max_step(vc, np.ones(len(vc), bool))
+    step = _max_step(v, t > restarts)
+    rows.append(_row(fault, f'max tick step of object velocity after the restart {step:.3g} m/s '
+                     f'(the same run\'s start from rest, without the death: {start:.3g})', '<= 2 x the start',
+                     step <= 2.0 * start, [step, start]))
+    end = float(np.linalg.norm(v[t > t[-1] - 0.5], axis=1).mean())
+    # (above the speed without the death: the slaves follow the master's position too, and catch up)
+    rows.append(_row(fault, f'object speed over the last 0.5 s {end * 1e3:.2f} mm/s (transport resumed)',
+                     f'> 0.75 x without the death ({0.75 * cruise * 1e3:.1f} mm/s)', end > 0.75 * cruise, end))
+    min_dn = float(d.min())
+    rows.append(_row(fault, f'min normal deformation {min_dn * 1e3:.2f} mm', 'never released (> 0)', min_dn > 0.0,
+                     min_dn))
+    details['resumed'] = {'step': step, 'start_step': start, 'end_speed': end, 'speed_without_death': cruise}
+    return rows, details
+
+
 # ---------------------------------------------------------------------- case c
 def _injector_factory(arm: str, arms: list[str], store: list, absurd: bool = True):
     """An extra node for runner.run: bad input on one arm's sensors and the slaves' command topics."""
@@ -430,7 +500,7 @@ def numerical_case(out_dir: Path, quick: bool = False, progress: bool = False, a
 
 
 # ---------------------------------------------------------------------- all
-def run_faults(out_dir, quick: bool = False, cases=('outage', 'bad_network', 'numerical'),
+def run_faults(out_dir, quick: bool = False, cases=('outage', 'bad_network', 'numerical', 'tank_restart'),
                progress: bool = False) -> list[dict]:
     """Run the fault cases; returns the table rows and writes ``out_dir/faults.json``."""
     out = Path(out_dir)
@@ -443,6 +513,8 @@ def run_faults(out_dir, quick: bool = False, cases=('outage', 'bad_network', 'nu
             r, det = bad_network_case(quick)
         elif case == 'numerical':
             r, det = numerical_case(out, quick, progress=progress)
+        elif case == 'tank_restart':
+            r, det = tank_restart_case(quick)
         else:
             raise ValueError(f'unknown fault case {case!r}; cases: {list(CASES)}')
         for row in r:
