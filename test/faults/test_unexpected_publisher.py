@@ -286,3 +286,46 @@ def test_a_foreign_effort_command_publisher_gets_the_arm_braked_not_the_world_st
     effort = csv(tmp_path / 'timeseries/arm_right_joints.csv')[:, 7:10]   # [t, q, qdot, applied effort]
     assert np.abs(effort).max() < 10.0                    # the brake's torques; none of the intruder's 40 N m
     assert summary['metrics']['contact_released'] is False
+
+
+def test_a_foreign_reflected_force_never_reaches_the_operator(tmp_path):
+    """An intruder appears (t = 0.15 s) on the master's guarded reflected-force topic (50 N): the
+    master ignores every sample on it and displays no force at all while it is there, not even
+    the relay's last one (which would stay on the operator's hand, stale)."""
+    from geometry_msgs.msg import WrenchStamped
+    from rosgraph_msgs.msg import Clock
+
+    from coop_teleop_msgs.convert import time_ns, wrench_msg
+
+    reflected = topics.channel_topic(topics.MASTER_RX, 'reflected_force')
+    store = []
+
+    class Intruder(Node):
+        def __init__(self, context):
+            super().__init__('intruder', context=context)
+            self.pub, self.first, self.sent = None, None, 0
+            self.create_subscription(Clock, topics.CLOCK, self.on_clock, topics.CONTROL_QOS)
+
+        def on_clock(self, msg):
+            t = time_ns(msg.clock)
+            if t < 150_000_000:
+                return
+            if self.pub is None:
+                self.pub, self.first = self.create_publisher(WrenchStamped, reflected, topics.PUBLISH_QOS), t
+            self.pub.publish(wrench_msg([50.0, 50.0, 50.0], t))
+            self.sent += 1
+
+    def extra(context):
+        store.append(Intruder(context))
+        return store
+
+    summary = runner.run('transport_base', tmp_path, ['duration_s=0.4', f'security.allowed_publishers.{reflected}=[relay]'],
+                         progress=False, plots=False, bag=False, snapshots=False, extra_nodes=extra,
+                         domain_id=fresh_domain())
+    assert summary['rejections']['master'].get(PublisherGuard.REASON, 0) >= store[0].sent > 200
+    ms = csv(tmp_path / 'timeseries/master_state.csv')
+    n = (ms.shape[1] - 1) // 5
+    f_cmd = np.abs(ms[:, 1 + 2 * n:1 + 3 * n]).max(axis=1)     # what the master displays, before its tank
+    t, t_in = ms[:, 0], store[0].first * 1e-9
+    assert f_cmd[t < t_in].max() > 0.5                      # the relay's reflected force was felt before
+    assert f_cmd[t > t_in + 0.01].max() == 0.0              # and nothing once the intruder is there

@@ -35,7 +35,8 @@ from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, bytes_msg, force_from_msg,
                                       pose_msg, time_ns, twist_msg, wrench_msg)
 from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_runtime_parameters,
-                                           declare_scenario_parameters, guarded_subscription, run_node)
+                                           declare_scenario_parameters, guard_untrusted, guarded_subscription,
+                                           run_node)
 
 from .master_side import MasterSide
 
@@ -60,8 +61,8 @@ class MasterNode(Node):
         self.pub_tank = self.create_publisher(Float64MultiArray, topics.tank_topic('master'), pq)
         self.pub_state = self.create_publisher(Float64MultiArray, topics.MASTER_STATE, pq)
         # guarded when security.allowed_publishers names their topic (issue 5)
-        guarded_subscription(self, self.scenario, WrenchStamped,
-                             topics.channel_topic(topics.MASTER_RX, 'reflected_force'), self._on_reflected, q)
+        self._reflected_topic = topics.channel_topic(topics.MASTER_RX, 'reflected_force')
+        guarded_subscription(self, self.scenario, WrenchStamped, self._reflected_topic, self._on_reflected, q)
         guarded_subscription(self, self.scenario, UInt8MultiArray, topics.channel_topic(topics.MASTER_RX, 'energy'),
                              self._on_energy, q)
         # the slave tank's own energy stream (not the relay's copy): only to notice that the slave side
@@ -111,6 +112,10 @@ class MasterNode(Node):
             self.side.port.start_empty()
             self.get_logger().warning(f'joined a running loop at t = {t * 1e-9:.3f} s: the master tank starts empty')
         self._last_t = t
+        if guard_untrusted(self, self._reflected_topic):
+            # a foreign publisher on the guarded reflected force: its samples are ignored, and the
+            # operator feels no stale force either (as when the slave tank is gone)
+            self.side.f_env = np.zeros_like(np.asarray(self.side.f_env, dtype=float))
         out = self.side.tick(t)
         if out.packet is not None:
             self.pub_energy.publish(bytes_msg(out.packet))
