@@ -156,9 +156,16 @@ def test_the_world_went_on_and_nothing_bad_was_commanded(run):
     first_kill = KILLS[0][0]
     before = analysis.passivity(tm[tm[:, 0] < first_kill], ts[ts[:, 0] < first_kill])
     assert before['max_created_J'] <= 1e-9
-    for tank, restarted_at in ((ts, KILLS[0][0]), (tm, KILLS[2][0])):
-        late = tank[tank[:, 0] > restarted_at + 0.05]
+    for tank, killed_at in ((ts, KILLS[0][0]), (tm, KILLS[2][0])):
+        # the kill comes when the test's recorder has heard that time; the graph may be up to
+        # runner.RECORDER_WINDOW_TICKS ahead, so the restart is found in the data: the first
+        # sample after the kill with initial_J = 0 (the old tank's all have the scenario's)
+        tank = tank[np.argsort(tank[:, 0], kind='stable')]
+        new = np.flatnonzero((tank[:, 0] >= killed_at) & (tank[:, F['initial_J']] == 0.0))
+        assert new.size, 'no sample of a restarted tank'
+        late = tank[new[0]:]
         assert np.all(late[:, F['initial_J']] == 0.0) and np.all(late[:, F['level_J']] >= 0.0)
+        assert np.all(tank[:new[0], F['initial_J']] > 0.0)     # ... and the old tank's samples before it
 
 
 def test_restarted_nodes_start_empty_and_blend_in(run):
