@@ -83,7 +83,16 @@ def test_bridge_node_publishes_the_plant_contract_and_rejects_bad_commands(test_
         spin(0.5)
         last = [p for k, a, _, p in seen if k == 'js' and a == 'right'][-1]
         np.testing.assert_allclose(last, target, atol=2e-3)
+        # the commanding node dies: the bridge notices (liveliness at once for a node destroyed in
+        # this process; the command timeout per sample) and the robot holds the last reference
+        assert node.rejections.counts['missed_command'] >= 1      # (the right arm's commands stopped 0.5 s ago)
+        before = node.rejections.counts['missed_command']
         probe.destroy_node()
+        spin(1.0)
+        assert any(label == 'position_command/right' and n == 0 for _, label, n in node.peers.events)
+        assert node.rejections.counts['missed_command'] > before and node.held_samples > 50
+        q_now = node.bridge.snapshot()['right'].q
+        np.testing.assert_allclose(q_now, target, atol=2e-3)
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)

@@ -40,8 +40,8 @@ def test_grasp_force_error_settles_within_5_s_to_about_1_N(rr_run):
         d = r['diag'][arm]
         assert np.linalg.norm(d[:, 6:8], axis=1)[:5].max() > 5.0           # it started 8 N off (2 N of 10 N)
     assert fig['tank_min_J']['slave'] >= 0.0 and fig['tank_min_J']['master'] >= 0.0
-    for name, counts in r['rejections'].items():                            # nothing malformed on the wire
-        assert not {k: v for k, v in counts.items() if k != 'arm_disconnected'}, (name, counts)
+    for name, counts in r['rejections'].items():     # nothing malformed on the wire (late commands are counted apart)
+        assert not {k: v for k, v in counts.items() if k not in ('arm_disconnected', 'missed_command')}, (name, counts)
 
 
 def test_bridge_keeps_its_rate_and_reports_its_timing(rr_run):

@@ -22,17 +22,26 @@ slave tank pause, the robots hold their last reference in their own loop), the
 outage is logged once and counted (``rejections['arm_disconnected']``); when the
 service is back the bridge resumes from the measured joint angles.
 
+Missing commands (a dead slave tank): the robots hold the last approved reference (their
+own position loop keeps them there, with their own gravity compensation; the bridge keeps
+writing it). The bridge notices within a bounded time: the ``position_command``
+publisher's QoS liveliness (one lease, :class:`~coop_teleop_msgs.node_support.PeerWatch`)
+and, per sample, no command for ``command_timeout_s`` (wall) after the first one, logged
+once per burst and counted (``rejections['missed_command']``, ``stats()['held_samples']``).
+
 Parameters: ``scenario_file``, ``scenario_overrides`` (e.g.
 ``hardware.arms.right.url=rr+tcp://192.168.1.10:52511?service=robot``),
 ``stats_period_s`` (log the loop statistics this often; 0 = only at exit),
 ``gil_switch_interval_s`` (0.5 ms: Python's thread switch interval for this process, so the
-500 Hz loop thread does not wait up to the default 5 ms behind executor callbacks; 0 keeps it).
+500 Hz loop thread does not wait up to the default 5 ms behind executor callbacks; 0 keeps it),
+``command_timeout_s`` (0.1: a sample without a command for this long counts as held).
 """
 
 from __future__ import annotations
 
 import json
 import sys
+import time
 
 import numpy as np
 from rclpy.node import Node
@@ -42,8 +51,8 @@ from coop_teleop_description import load_arm
 from coop_teleop_description.scenario import ScenarioError, load_scenario, section
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import BadMessage, array_from_msg, joint_state_msg, point_msg, wrench_msg
-from coop_teleop_msgs.node_support import (RejectionCounter, declare_scenario_parameters, guarded_subscription,
-                                           run_node)
+from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_scenario_parameters,
+                                           guarded_subscription, run_node)
 
 from .rr_bridge_core import BridgeConfig, RRBridge, deformation_forces, object_length_from_poses
 
@@ -107,6 +116,12 @@ class RRBridgeNode(Node):
         self.samples = 0
         self.skipped = 0
         self.bridge = RRBridge(self.cfg, [(a, arm.n) for a, arm in self.model.arms.items()], log=self._log)
+        self.command_timeout_s = float(self.declare_parameter('command_timeout_s', 0.1).value)
+        if not self.command_timeout_s > 0:
+            raise SystemExit(f'rr_bridge: command_timeout_s must be > 0, got {self.command_timeout_s}')
+        self.peers = PeerWatch(self)
+        self._commanded_at: dict[str, float] = {}     # arm -> wall time of its last good command
+        self.held_samples = 0
         pq, q = topics.PUBLISH_QOS, topics.CONTROL_QOS
         self.pub = {}
         for a, arm in self.model.arms.items():
@@ -116,7 +131,8 @@ class RRBridgeNode(Node):
                            self.create_publisher(topics.ARM_TOPICS['joint_states'],
                                                  topics.arm_topic(a, 'joint_states'), pq))
             guarded_subscription(self, self.scenario, Float64MultiArray, topics.arm_topic(a, 'position_command'),
-                                 lambda m, a=a, n=arm.n: self._on_command(a, n, m), q)
+                                 lambda m, a=a, n=arm.n: self._on_command(a, n, m), q,
+                                 event_callbacks=self.peers.callbacks(f'position_command/{a}'))
         self.bridge.start()
         self.create_timer(self.dt, self._on_timer)
         if self.stats_period_s > 0:
@@ -138,6 +154,7 @@ class RRBridgeNode(Node):
         try:
             q_ref = array_from_msg(msg, (n,))
             self.bridge.command(arm, q_ref)
+            self._commanded_at[arm] = time.monotonic()
         except (BadMessage, ValueError) as exc:
             self.rejections.reject('bad_position_command', f'{arm}: {exc}')
 
@@ -149,9 +166,16 @@ class RRBridgeNode(Node):
                 if not r.connected or (self.cfg.force_source == 'service' and r.force is None)]
         if lost:
             self.skipped += 1
+            self._commanded_at.clear()      # no sensors out, no commands due: re-armed by the next command
             if self.samples > 0:            # not yet connected at start-up is not an outage
                 self.rejections.reject('arm_disconnected', f'no sensor data: {lost} not connected; robots hold')
             return
+        now = time.monotonic()
+        stale = [a for a, at in self._commanded_at.items() if now - at > self.command_timeout_s]
+        if stale:                         # the robots hold the last reference (module doc)
+            self.held_samples += 1
+            self.rejections.reject('missed_command', f'no position command from {stale} for '
+                                   f'{self.command_timeout_s:g} s: holding the last reference')
         t = self.get_clock().now().nanoseconds
         q = {a: r.q for a, r in snap.items()}
         positions = self.model.ee_positions(q)
@@ -166,7 +190,8 @@ class RRBridgeNode(Node):
 
     def stats(self) -> dict:
         out = self.bridge.stats()
-        out.update(samples_published=self.samples, samples_skipped=self.skipped,
+        out.update(samples_published=self.samples, samples_skipped=self.skipped, held_samples=self.held_samples,
+                   liveliness=[(round(t, 4), label, n) for t, label, n in self.peers.events],
                    rejections=self.rejections.as_dict())
         return out
 
