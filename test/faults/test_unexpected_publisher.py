@@ -169,28 +169,46 @@ DESIRED_SPEED = 0.1 * np.pi / 16            # |pdot_o^d| of transport_base
 INTRUDER_TWIST = [0.5, 0.0, 0.0]            # m/s: 25 x the desired speed (the controllers clip it to 0.2)
 
 
-def intruder(store):
-    """A node that, every tick, publishes a large twist on slave_rx/twist, stamped ahead of the relay's."""
-    from geometry_msgs.msg import TwistStamped
+def clock_intruder(msg_type, topic, make, from_ns=0):
+    """(extra_nodes factory, store): a node 'intruder' that publishes ``make(t_ns)`` on ``topic``
+    every tick from sim time ``from_ns`` on (its publisher appears then; at once for 0)."""
     from rosgraph_msgs.msg import Clock
 
-    from coop_teleop_msgs.convert import time_ns, twist_msg
+    from coop_teleop_msgs.convert import time_ns
 
     class Intruder(Node):
         def __init__(self, context):
             super().__init__('intruder', context=context)
-            self.pub = self.create_publisher(TwistStamped, TWIST, topics.PUBLISH_QOS)
-            self.sent = 0
+            self.pub, self.first, self.sent = None, None, 0
+            if from_ns <= 0:
+                self.pub = self.create_publisher(msg_type, topic, topics.PUBLISH_QOS)
             self.create_subscription(Clock, topics.CLOCK, self.on_clock, topics.CONTROL_QOS)
 
         def on_clock(self, msg):
-            self.pub.publish(twist_msg(INTRUDER_TWIST, time_ns(msg.clock) + 10**9))
+            t = time_ns(msg.clock)
+            if t < from_ns:
+                return
+            if self.pub is None:
+                self.pub = self.create_publisher(msg_type, topic, topics.PUBLISH_QOS)
+            if self.first is None:
+                self.first = t
+            self.pub.publish(make(t))
             self.sent += 1
+
+    store = []
 
     def extra(context):
         store.append(Intruder(context))
         return store
-    return extra
+    return extra, store
+
+
+def twist_intruder():
+    """Every tick a large twist on slave_rx/twist, stamped ahead of the relay's."""
+    from geometry_msgs.msg import TwistStamped
+
+    from coop_teleop_msgs.convert import twist_msg
+    return clock_intruder(TwistStamped, TWIST, lambda t: twist_msg(INTRUDER_TWIST, t + 10**9))
 
 
 def csv(path):
@@ -204,9 +222,9 @@ def transport_runs(tmp_path_factory):
     for key, settings, attack in (('baseline', [], False), ('clean', [ALLOW_RELAY], False),
                                   ('guarded', [ALLOW_RELAY], True), ('open', [], True)):
         folder = tmp_path_factory.mktemp(key)
-        store = []
+        extra, store = twist_intruder() if attack else (None, [])
         summary = runner.run('transport_base', folder, ['duration_s=1.0'] + settings, progress=False, plots=False,
-                             bag=False, snapshots=False, extra_nodes=intruder(store) if attack else None,
+                             bag=False, snapshots=False, extra_nodes=extra,
                              domain_id=fresh_domain())
         obj = csv(folder / 'timeseries/object.csv')
         desired = {arm: csv(folder / f'timeseries/arm_{arm}_diagnostics.csv')[:, 10:12] for arm in ('right', 'left')}
@@ -255,26 +273,11 @@ def test_a_foreign_effort_command_publisher_gets_the_arm_braked_not_the_world_st
     """Intruder on the plant's guarded effort_command topic of one arm: the plant ignores every
     command on it and brakes that arm after lost_grace_s, as for a dead tank (not hold_timeout_s
     per tick), and the run goes on."""
-    from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64MultiArray
 
     command = topics.arm_topic('right', 'effort_command')
-    store = []
-
-    class Intruder(Node):
-        def __init__(self, context):
-            super().__init__('intruder', context=context)
-            self.pub = self.create_publisher(Float64MultiArray, command, topics.PUBLISH_QOS)
-            self.sent = 0
-            self.create_subscription(Clock, topics.CLOCK, self.on_clock, topics.CONTROL_QOS)
-
-        def on_clock(self, msg):
-            self.pub.publish(Float64MultiArray(data=[40.0, -40.0, 40.0]))   # would throw the arm about
-            self.sent += 1
-
-    def extra(context):
-        store.append(Intruder(context))
-        return store
+    extra, store = clock_intruder(Float64MultiArray, command,           # 40 N m would throw the arm about
+                                  lambda t: Float64MultiArray(data=[40.0, -40.0, 40.0]))
 
     summary = runner.run('transport_base', tmp_path, ['duration_s=0.3', f'security.allowed_publishers.{command}=[slave_tank]'],
                          progress=False, plots=False, bag=False, snapshots=False, extra_nodes=extra,
@@ -293,31 +296,12 @@ def test_a_foreign_reflected_force_never_reaches_the_operator(tmp_path):
     master ignores every sample on it and displays no force at all while it is there, not even
     the relay's last one (which would stay on the operator's hand, stale)."""
     from geometry_msgs.msg import WrenchStamped
-    from rosgraph_msgs.msg import Clock
 
-    from coop_teleop_msgs.convert import time_ns, wrench_msg
+    from coop_teleop_msgs.convert import wrench_msg
 
     reflected = topics.channel_topic(topics.MASTER_RX, 'reflected_force')
-    store = []
-
-    class Intruder(Node):
-        def __init__(self, context):
-            super().__init__('intruder', context=context)
-            self.pub, self.first, self.sent = None, None, 0
-            self.create_subscription(Clock, topics.CLOCK, self.on_clock, topics.CONTROL_QOS)
-
-        def on_clock(self, msg):
-            t = time_ns(msg.clock)
-            if t < 150_000_000:
-                return
-            if self.pub is None:
-                self.pub, self.first = self.create_publisher(WrenchStamped, reflected, topics.PUBLISH_QOS), t
-            self.pub.publish(wrench_msg([50.0, 50.0, 50.0], t))
-            self.sent += 1
-
-    def extra(context):
-        store.append(Intruder(context))
-        return store
+    extra, store = clock_intruder(WrenchStamped, reflected, lambda t: wrench_msg([50.0, 50.0, 50.0], t),
+                                  from_ns=150_000_000)
 
     summary = runner.run('transport_base', tmp_path, ['duration_s=0.4', f'security.allowed_publishers.{reflected}=[relay]'],
                          progress=False, plots=False, bag=False, snapshots=False, extra_nodes=extra,
