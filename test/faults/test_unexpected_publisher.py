@@ -19,7 +19,8 @@ from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
-from coop_teleop_bringup import runner
+from coop_teleop_bringup import faults, runner
+from coop_teleop_bringup.faults import clock_intruder
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.node_support import PublisherGuard, RejectionCounter, guarded_subscription
 
@@ -169,40 +170,6 @@ DESIRED_SPEED = 0.1 * np.pi / 16            # |pdot_o^d| of transport_base
 INTRUDER_TWIST = [0.5, 0.0, 0.0]            # m/s: 25 x the desired speed (the controllers clip it to 0.2)
 
 
-def clock_intruder(msg_type, topic, make, from_ns=0):
-    """(extra_nodes factory, store): a node 'intruder' that publishes ``make(t_ns)`` on ``topic``
-    every tick from sim time ``from_ns`` on (its publisher appears then; at once for 0)."""
-    from rosgraph_msgs.msg import Clock
-
-    from coop_teleop_msgs.convert import time_ns
-
-    class Intruder(Node):
-        def __init__(self, context):
-            super().__init__('intruder', context=context)
-            self.pub, self.first, self.sent = None, None, 0
-            if from_ns <= 0:
-                self.pub = self.create_publisher(msg_type, topic, topics.PUBLISH_QOS)
-            self.create_subscription(Clock, topics.CLOCK, self.on_clock, topics.CONTROL_QOS)
-
-        def on_clock(self, msg):
-            t = time_ns(msg.clock)
-            if t < from_ns:
-                return
-            if self.pub is None:
-                self.pub = self.create_publisher(msg_type, topic, topics.PUBLISH_QOS)
-            if self.first is None:
-                self.first = t
-            self.pub.publish(make(t))
-            self.sent += 1
-
-    store = []
-
-    def extra(context):
-        store.append(Intruder(context))
-        return store
-    return extra, store
-
-
 def twist_intruder():
     """Every tick a large twist on slave_rx/twist, stamped ahead of the relay's."""
     from geometry_msgs.msg import TwistStamped
@@ -269,26 +236,14 @@ def test_the_intruder_is_ignored_with_the_allow_list(transport_runs):
     assert run['summary']['plant']['missed_ticks'] == 0
 
 
-def test_a_foreign_effort_command_publisher_gets_the_arm_braked_not_the_world_stalled(tmp_path):
-    """Intruder on the plant's guarded effort_command topic of one arm: the plant ignores every
-    command on it and brakes that arm after lost_grace_s, as for a dead tank (not hold_timeout_s
-    per tick), and the run goes on."""
-    from std_msgs.msg import Float64MultiArray
-
-    command = topics.arm_topic('right', 'effort_command')
-    extra, store = clock_intruder(Float64MultiArray, command,           # 40 N m would throw the arm about
-                                  lambda t: Float64MultiArray(data=[40.0, -40.0, 40.0]))
-
-    summary = runner.run('transport_base', tmp_path, ['duration_s=0.3', f'security.allowed_publishers.{command}=[slave_tank]'],
-                         progress=False, plots=False, bag=False, snapshots=False, extra_nodes=extra,
-                         domain_id=fresh_domain())
-    plant = summary['plant']
-    assert plant['ticks'] == 300 and plant['missed_ticks'] == 0
-    assert plant['held_ticks'] >= 250                     # braked from the intruder's first samples on
-    assert summary['rejections']['plant'].get(PublisherGuard.REASON, 0) >= store[0].sent
-    effort = csv(tmp_path / 'timeseries/arm_right_joints.csv')[:, 7:10]   # [t, q, qdot, applied effort]
-    assert np.abs(effort).max() < 10.0                    # the brake's torques; none of the intruder's 40 N m
-    assert summary['metrics']['contact_released'] is False
+def test_the_intruder_fault_case_passes(tmp_path):
+    """coop-teleop faults' intruder case (quick): foreign publishers on the slaves' twist, an
+    arm's effort_command and the master's reflected force at once; nothing of them is applied
+    (the arm is braked after lost_grace_s, not waited on hold_timeout_s per tick)."""
+    rows, details = faults.intruder_case(tmp_path, quick=True)
+    print(faults.format_table(rows))
+    assert len(rows) == 4 and all(r['passed'] for r in rows), [r for r in rows if not r['passed']]
+    assert min(details['sent']) >= 900
 
 
 def test_a_foreign_reflected_force_never_reaches_the_operator(tmp_path):

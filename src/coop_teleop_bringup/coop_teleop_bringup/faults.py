@@ -1,6 +1,6 @@
 """Fault cases of the transport: what the stack guarantees when things go wrong.
 
-``run_faults(out_dir, quick)`` runs four cases and returns one row per check,
+``run_faults(out_dir, quick)`` runs five cases and returns one row per check,
 ``{fault, measured, bound, passed}`` (``coop-teleop faults`` prints them as a
 table and writes ``faults.json``):
 
@@ -33,6 +33,8 @@ d. **A slave tank restart** (:func:`tank_restart_case`), on the ROS-free loop: t
    dies, the plant brakes the arms, a new tank joins empty and brakes them until it is
    filled, then blends its commands in. (Killing real node processes, with the detection
    times, is ``test/faults/test_node_death.py``.)
+e. **Intruders** (:func:`intruder_case`), through the node graph: foreign publishers on three
+   command topics that ``security.allowed_publishers`` guards; nothing of them is applied.
 """
 
 from __future__ import annotations
@@ -69,6 +71,7 @@ CASES = {
     'bad_network': ('transport_bad_network', [], ['duration_s=6.0']),
     'numerical': ('transport_base', ['duration_s=4.0'], ['duration_s=2.0']),
     'tank_restart': ('transport_base', [], []),       # durations in tank_restart_case
+    'intruder': ('transport_base', [], []),           # durations in intruder_case
 }
 
 
@@ -499,8 +502,122 @@ def numerical_case(out_dir: Path, quick: bool = False, progress: bool = False, a
     return rows, {'rejections': rej, 'injected': inj.sent, 'passivity': p, 'out_dir': str(out)}
 
 
+# ---------------------------------------------------------------------- case e
+def clock_intruder(msg_type, topic: str, make, from_ns: int = 0, name: str = 'intruder'):
+    """(extra_nodes factory, store) for runner.run: a node that publishes ``make(t_ns)`` on
+    ``topic`` every tick from sim time ``from_ns`` on (its publisher appears then; at once for
+    0); ``store[0]`` is the node (``sent``, ``first``: the sim time of its first sample)."""
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
+
+    from coop_teleop_msgs import topics
+    from coop_teleop_msgs.convert import time_ns
+
+    class Intruder(Node):
+        def __init__(self, context):
+            super().__init__(name, context=context)
+            self.pub, self.first, self.sent = None, None, 0
+            if from_ns <= 0:
+                self.pub = self.create_publisher(msg_type, topic, topics.PUBLISH_QOS)
+            self.create_subscription(Clock, topics.CLOCK, self.on_clock, topics.CONTROL_QOS)
+
+        def on_clock(self, msg):
+            t = time_ns(msg.clock)
+            if t < from_ns:
+                return
+            if self.pub is None:
+                self.pub = self.create_publisher(msg_type, topic, topics.PUBLISH_QOS)
+            if self.first is None:
+                self.first = t
+            self.pub.publish(make(t))
+            self.sent += 1
+
+    store = []
+
+    def extra(context):
+        store.append(Intruder(context))
+        return store
+    return extra, store
+
+
+def intruder_case(out_dir: Path, quick: bool = False, progress: bool = False) -> tuple[list[dict], dict]:
+    """e. Publishers that are not the graph's, with ``security.allowed_publishers`` naming the
+    graph's own (node_support.PublisherGuard): a 0.5 m/s twist on ``slave_rx/twist``, 40 N m
+    on the first arm's ``effort_command``, 50 N on ``master_rx/reflected_force``, every tick
+    from t = 0, through the node graph. Checks: nothing of them is applied (the slaves' desired
+    velocity stays 0, the arm is braked instead of taking the torques, the operator feels no
+    force), every sample on those topics is counted, the run goes on, no energy is created."""
+    from geometry_msgs.msg import TwistStamped, WrenchStamped
+    from std_msgs.msg import Float64MultiArray
+
+    from coop_teleop_msgs import topics
+    from coop_teleop_msgs.convert import twist_msg, wrench_msg
+    from coop_teleop_msgs.node_support import PublisherGuard
+    from coop_teleop_slave.reflection import slave_arms
+    from coop_teleop_slave.transport_control import TransportArmController
+
+    from .runner import run
+
+    sc = load_scenario('transport_base')
+    arms = [a for a, _ in slave_arms(sc)]
+    n = len(sc['arms'][0]['q0'])
+    twist = topics.channel_topic(topics.SLAVE_RX, 'twist')
+    effort = topics.arm_topic(arms[0], 'effort_command')
+    reflected = topics.channel_topic(topics.MASTER_RX, 'reflected_force')
+    attacks = [clock_intruder(TwistStamped, twist, lambda t: twist_msg([0.5, 0.0, 0.0], t + 10**9), name='intruder_twist'),
+               clock_intruder(Float64MultiArray, effort, lambda t: Float64MultiArray(data=[40.0] * n),
+                              name='intruder_effort'),
+               clock_intruder(WrenchStamped, reflected, lambda t: wrench_msg([50.0, 50.0, 50.0], t),
+                              name='intruder_force')]
+
+    def extra(context):
+        return [node for factory, _ in attacks for node in factory(context)]
+
+    duration = 1.0 if quick else 3.0
+    overrides = [f'duration_s={duration:g}', f'security.allowed_publishers.{twist}=[relay]',
+                 f'security.allowed_publishers.{effort}=[slave_tank]',
+                 f'security.allowed_publishers.{reflected}=[relay]']
+    out = Path(out_dir) / 'intruder'
+    summary = run('transport_base', out, overrides, progress=progress, plots=False, bag=False, snapshots=False,
+                  extra_nodes=extra)
+    sent = [store[0].sent for _, store in attacks]
+    rej = {node: c.get(PublisherGuard.REASON, 0) for node, c in summary['rejections'].items()}
+    fault = f'intruders on slave_rx/twist, {arms[0]} effort_command, master_rx/reflected_force, {duration:g} s, graph'
+    rows = []
+
+    def csv(name):
+        return np.loadtxt(out / 'timeseries' / f'{name}.csv', delimiter=',', skiprows=1, ndmin=2)
+    v_peak = 0.0
+    for a in arms:
+        blocks = analysis.diagnostics_blocks(csv(f'arm_{a}_diagnostics'), TransportArmController.from_scenario(sc, a).layout)
+        v_peak = max(v_peak, float(np.linalg.norm(blocks['pdot_o_d'], axis=1).max()))
+    counted = min(rej.get(f'arm_{a}', 0) for a in arms)
+    rows.append(_row(fault, f'desired velocity the slaves apply: max {v_peak:g} m/s (0.5 m/s sent {sent[0]} times); '
+                     f'counted by each controller >= {counted}', '0; every intruder sample counted',
+                     v_peak == 0.0 and counted >= sent[0], [v_peak, counted, sent[0]]))
+    j = csv(f'arm_{arms[0]}_joints')
+    tau = float(np.abs(j[:, 1 + 2 * n:1 + 3 * n]).max())
+    plant = summary['plant']
+    rows.append(_row(fault, f'{arms[0]}: max applied torque {tau:.2f} N m (40 N m sent {sent[1]} times), braked '
+                     f'{plant["held_ticks"]} of {plant["ticks"]} ticks, plant counted {rej.get("plant", 0)}, '
+                     f'missed ticks {plant["missed_ticks"]}', '< 10 N m; braked, counted; no missed tick',
+                     tau < 10.0 and plant['held_ticks'] > 0 and rej.get('plant', 0) >= sent[1]
+                     and plant['missed_ticks'] == 0, [tau, plant['held_ticks'], rej.get('plant', 0)]))
+    ms = csv('master_state')
+    k = (ms.shape[1] - 1) // 5
+    f_peak = float(np.abs(ms[:, 1 + 2 * k:1 + 3 * k]).max())
+    rows.append(_row(fault, f'reflected force the master displays: max {f_peak:g} N (50 N sent {sent[2]} times), '
+                     f'master counted {rej.get("master", 0)}', '0; every intruder sample counted',
+                     f_peak == 0.0 and rej.get('master', 0) >= sent[2], [f_peak, rej.get('master', 0)]))
+    p = summary['passivity']
+    rows.append(_row(fault, f'max_created_J {p["max_created_J"]:.3g}; contact released: '
+                     f'{summary["metrics"]["contact_released"]}', '<= 1e-9, never released',
+                     p['max_created_J'] <= 1e-9 and not summary['metrics']['contact_released'], p['max_created_J']))
+    return rows, {'sent': sent, 'rejections': summary['rejections'], 'plant': plant, 'out_dir': str(out)}
+
+
 # ---------------------------------------------------------------------- all
-def run_faults(out_dir, quick: bool = False, cases=('outage', 'bad_network', 'numerical', 'tank_restart'),
+def run_faults(out_dir, quick: bool = False, cases=('outage', 'bad_network', 'numerical', 'tank_restart', 'intruder'),
                progress: bool = False) -> list[dict]:
     """Run the fault cases; returns the table rows and writes ``out_dir/faults.json``."""
     out = Path(out_dir)
@@ -515,6 +632,8 @@ def run_faults(out_dir, quick: bool = False, cases=('outage', 'bad_network', 'nu
             r, det = numerical_case(out, quick, progress=progress)
         elif case == 'tank_restart':
             r, det = tank_restart_case(quick)
+        elif case == 'intruder':
+            r, det = intruder_case(out, quick, progress=progress)
         else:
             raise ValueError(f'unknown fault case {case!r}; cases: {list(CASES)}')
         for row in r:
