@@ -2,7 +2,9 @@
 
 Each test asserts one row of the table (the very check the table prints).
 Outage and bad network run on the ROS-free loop (equal to the graph bit for
-bit), the numerical faults through the node graph with an injector node.
+bit), the numerical faults through the node graph with an injector node. The
+tank-restart case is run by test_tank_rejoin.py, the intruder case by
+test_unexpected_publisher.py.
 """
 
 import json
