@@ -34,17 +34,31 @@ def array_series(rows) -> np.ndarray:
     return np.array([list(m.data) for _, m in rows], dtype=float)
 
 
+def _first_per_stamp(rows):
+    """The rows with a header stamp not seen before: a repeat of a sample (the plant republishes
+    a tick whose commands are late, a link model duplicates a packet) is not a new sample. The
+    recording keeps them all."""
+    seen, out = set(), []
+    for r in rows:
+        stamp = (r[1].header.stamp.sec, r[1].header.stamp.nanosec)
+        if stamp not in seen:
+            seen.add(stamp)
+            out.append(r)
+    return out
+
+
 def joint_series(rows):
-    """(t [s], q, dq, effort) arrays from JointState messages.
+    """(t [s], q, dq, effort) arrays from JointState messages, one row per stamp.
 
     A recording keeps every message on a topic, bad ones too (the nodes reject
     them); messages whose sizes differ from the usual one are left out here so
-    one malformed message cannot break the analysis of a run.
+    one malformed message cannot break the analysis of a run, and repeats of a
+    stamp are dropped (:func:`_first_per_stamp`).
     """
     if rows:
         sizes = [(len(m.position), len(m.velocity), len(m.effort)) for _, m in rows]
         usual = max(set(sizes), key=sizes.count)
-        rows = [r for r, size in zip(rows, sizes) if size == usual]
+        rows = _first_per_stamp([r for r, size in zip(rows, sizes) if size == usual])
     t = np.array([time_ns(m.header.stamp) * 1e-9 for _, m in rows])
     q = np.array([list(m.position) for _, m in rows])
     dq = np.array([list(m.velocity) for _, m in rows])
@@ -53,7 +67,9 @@ def joint_series(rows):
 
 
 def vector_series(rows, attr: str):
-    """(t [s], (N,3)) from WrenchStamped (attr 'force'), PointStamped ('point') and the like."""
+    """(t [s], (N,3)) from WrenchStamped (attr 'force'), PointStamped ('point') and the like,
+    one row per stamp (repeats dropped, :func:`_first_per_stamp`)."""
+    rows = _first_per_stamp(rows)
     t = np.array([time_ns(m.header.stamp) * 1e-9 for _, m in rows])
 
     def vec(m):
