@@ -202,9 +202,10 @@ def test_a_malformed_joint_state_on_a_recorded_topic_does_not_break_the_run(tmp_
 
 @pytest.mark.parametrize('with_recorder', [True, False])
 def test_the_plant_waits_for_a_recorder_and_goes_on_without_one(with_recorder):
-    """recorder_window_ticks: with a recorder reporting lockstep/recorder_at the plant never waits
-    long and counts no lag; with none it waits recorder_timeout_s once, counts recorder_lagging,
-    stops waiting and finishes the run (a dead recorder must not freeze the world)."""
+    """recorder_window_ticks: with a recorder (ready report, then progress on lockstep/recorder_at)
+    the plant starts and runs without counting a lag; with none it waits recorder_timeout_s for
+    the ready report, counts recorder_lagging, stops waiting and finishes the run (a dead
+    recorder must not freeze the world)."""
     import time
 
     import rclpy
@@ -240,7 +241,7 @@ def test_the_plant_waits_for_a_recorder_and_goes_on_without_one(with_recorder):
         if with_recorder:
             assert lagging == 0
         else:
-            assert lagging == 1 and plant.recorder_waits == 1 and plant.recorder_window_ticks == 0
+            assert lagging == 1 and plant.recorder_window_ticks == 0 and plant.recorder_waits == 0
         for node in nodes.values():
             node.destroy_node()
     finally:

@@ -10,7 +10,10 @@ The receive time stamped on each message is the simulated time of the last
 Every ``topics.RECORDER_EVERY`` ticks it publishes the newest ``/clock`` it has taken on
 ``lockstep/recorder_at``: a plant in another process with ``recorder_window_ticks`` waits
 for it, so a recorder that falls behind (a loaded machine) slows the run down instead of
-losing samples when the DDS histories (1000 samples per topic) overflow.
+losing samples when the DDS histories (1000 samples per topic) overflow. Before the run it
+reports t = 0 once its readers have matched every publisher in the graph (:meth:`matched`),
+and such a plant starts only then: the writer side seeing the reader is not enough, a
+volatile reader that matches the writer later misses what was published before.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
@@ -39,11 +43,29 @@ class Recorder(Node):
         self.data: dict[str, list[tuple[int, bytes]]] = {t: [] for t in self.topic_types}
         self._now = 0
         self.clock_wall = [None, None]       # wall time of the first and the last /clock received
-        for topic, msg_type in self.topic_types.items():
-            self.create_subscription(msg_type, topic, lambda raw, t=topic: self._on(t, raw), topics.RECORD_QOS,
-                                     raw=True)
+        self._subs = {topic: self.create_subscription(msg_type, topic, lambda raw, t=topic: self._on(t, raw),
+                                                      topics.RECORD_QOS, raw=True)
+                      for topic, msg_type in self.topic_types.items()}
         self._progress = self.create_publisher(Clock, topics.RECORDER_AT, topics.CONTROL_QOS)
         self._clocks = 0
+        # before the run: say "ready" (a report of t = 0) every 0.1 s (wall) once every reader has
+        # matched the publishers the graph lists, so a waiting plant starts no earlier
+        self._ready_timer = self.create_timer(0.1, self._announce_ready,
+                                              clock=RosClock(clock_type=ClockType.STEADY_TIME))
+
+    def matched(self) -> bool:
+        """Every recorded topic with publishers in the ROS graph has them all matched by this
+        recorder's reader, and /clock has one: nothing published from now on is missed (the
+        readers are volatile, and a reader that matches late misses what came before)."""
+        if self._subs[topics.CLOCK].get_publisher_count() < 1:
+            return False
+        return all(sub.get_publisher_count() >= self.count_publishers(topic) for topic, sub in self._subs.items())
+
+    def _announce_ready(self) -> None:
+        if self._clocks:                 # the run has started: the progress reports take over
+            self._ready_timer.cancel()
+        elif self.matched():
+            self._progress.publish(clock_msg(0))
 
     def _on(self, topic: str, raw: bytes) -> None:
         if topic == topics.CLOCK:

@@ -28,7 +28,8 @@ until a publisher is back; ``stats()['liveliness']`` lists the events and
 ``held_ticks`` counts the ticks held this way.
 
 A recorder in another process (``recorder_window_ticks`` > 0, set by the runner in
-processes mode): the plant does not publish tick k while the newest ``/clock`` the
+processes mode): the plant starts only once the recorder reports that its readers have
+matched every publisher (a report of t = 0), and does not publish tick k while the newest ``/clock`` the
 recorder reports (``lockstep/recorder_at``) is more than that many ticks older, so a
 recorder that falls behind on a loaded machine slows the run instead of losing samples
 from the DDS histories; with no report for ``recorder_timeout_s`` (wall) it stops
@@ -84,7 +85,8 @@ class PlantNode(Node):
         self.recorder_timeout_s = float(self.declare_parameter('recorder_timeout_s', 10.0).value)
         if self.recorder_window_ticks < 0 or not self.recorder_timeout_s > 0:
             raise SystemExit('plant: recorder_window_ticks must be >= 0 and recorder_timeout_s > 0')
-        self._recorder_at_ns = -1
+        self._recorder_at_ns = -1             # newest report; 0 = ready, nothing taken yet
+        self._recorder_gate_since = None      # wall time the start began to wait for the recorder
         self._waiting_recorder_since = None
         self.recorder_waits = 0
 
@@ -157,6 +159,17 @@ class PlantNode(Node):
                 for pub, own in ((js, 2), (wr, 2), (ee, 1)):
                     if pub.get_subscription_count() < own + self.extra_sensor_subscribers:
                         return False
+        if self.recorder_window_ticks and self._recorder_at_ns < 0:
+            # the recorder has not reported that its readers matched ours (a volatile reader that
+            # matches after tick 0 would miss the start: seen in CI, the first 200 ticks)
+            now = time.monotonic()
+            if self._recorder_gate_since is None:
+                self._recorder_gate_since = now
+            if now - self._recorder_gate_since < self.recorder_timeout_s:
+                return False
+            self.rejections.reject('recorder_lagging', f'no ready report from the recorder in '
+                                   f'{self.recorder_timeout_s:.1f} s: starting without waiting for it')
+            self.recorder_window_ticks = 0
         return True
 
     def _on_watchdog(self) -> None:
