@@ -19,3 +19,17 @@ def arm_names(text: str) -> list[str]:
     if bad:
         raise ValueError(f'arm names must be valid ROS name parts (letters, digits, _): {bad}')
     return arms
+
+
+def declare_arguments(default_scenario: str, what: str, default_arms: str | None = None) -> list:
+    """The launch arguments every launch file declares: ``scenario`` (``what``: which kind of
+    scenario YAML), ``arms`` (only with ``default_arms``) and ``overrides``."""
+    from launch.actions import DeclareLaunchArgument
+    out = [DeclareLaunchArgument('scenario', default_value=default_scenario,
+                                 description=f'{what}: a name under config/scenarios or a path')]
+    if default_arms is not None:
+        out.append(DeclareLaunchArgument('arms', default_value=default_arms,
+                                         description="comma-separated slave arm names, as in the scenario's arms[].name"))
+    out.append(DeclareLaunchArgument('overrides', default_value='',
+                                     description="';'-separated key.sub=value scenario overrides (optional)"))
+    return out

@@ -15,11 +15,11 @@ down when the plant ends the run.
 """
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction, Shutdown
+from launch.actions import OpaqueFunction, Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from coop_teleop_bringup.launch_args import split_list
+from coop_teleop_bringup.launch_args import declare_arguments, split_list
 
 DEFAULT_SCENARIO = 'onedof_case4'
 ARM = 'slave'   # the only arm of a 1-DOF scenario
@@ -49,10 +49,5 @@ def _graph(context, *args, **kwargs):
 
 
 def generate_launch_description():
-    return LaunchDescription([
-        DeclareLaunchArgument('scenario', default_value=DEFAULT_SCENARIO,
-                              description='1-DOF scenario YAML: a name under config/scenarios or a path'),
-        DeclareLaunchArgument('overrides', default_value='',
-                              description="';'-separated key.sub=value scenario overrides (optional)"),
-        OpaqueFunction(function=_graph),
-    ])
+    return LaunchDescription(declare_arguments(DEFAULT_SCENARIO, '1-DOF scenario YAML')
+                             + [OpaqueFunction(function=_graph)])

@@ -16,11 +16,11 @@ does not begin before every node listens. The launch shuts down when the plant e
 """
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction, Shutdown
+from launch.actions import OpaqueFunction, Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from coop_teleop_bringup.launch_args import arm_names, split_list
+from coop_teleop_bringup.launch_args import arm_names, declare_arguments, split_list
 
 DEFAULT_SCENARIO = 'transport_base'
 DEFAULT_ARMS = 'right,left'
@@ -54,12 +54,5 @@ def _graph(context, *args, **kwargs):
 
 
 def generate_launch_description():
-    return LaunchDescription([
-        DeclareLaunchArgument('scenario', default_value=DEFAULT_SCENARIO,
-                              description='scenario YAML: a name under config/scenarios or a path'),
-        DeclareLaunchArgument('arms', default_value=DEFAULT_ARMS,
-                              description="comma-separated slave arm names, as in the scenario's arms[].name"),
-        DeclareLaunchArgument('overrides', default_value='',
-                              description="';'-separated key.sub=value scenario overrides (optional)"),
-        OpaqueFunction(function=_graph),
-    ])
+    return LaunchDescription(declare_arguments(DEFAULT_SCENARIO, 'scenario YAML', DEFAULT_ARMS)
+                             + [OpaqueFunction(function=_graph)])
