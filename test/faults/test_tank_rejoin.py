@@ -6,7 +6,7 @@ tank starts empty (a restart brings no energy in), brakes the arms where they ar
 torque they had until SETP has filled it to its desired level, and then blends the approved
 commands in (SlaveTankSide.rejoin). Measured (seed 7, transport_base): with the scenario's
 energy the tanks stay below E_d = 2 J after the restart, so the arms stay braked (still,
-grasp kept); with 10 J in the master tank the new tank fills ~1.3 s after the restart and
+grasp kept); with 10 J in the master tank the new tank reaches E_d 0.76 s after the restart and
 the transport resumes, its largest velocity step per tick 1.6 times that of the same run's
 start from rest.
 """
