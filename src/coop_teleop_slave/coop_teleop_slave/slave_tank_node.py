@@ -81,7 +81,6 @@ class SlaveTankNode(Node):
         self.position_mode = self.side.position_mode
         request_topic, command_topic = (('position_request', 'position_command') if self.position_mode
                                         else ('effort_request', 'effort_command'))
-        self._serve = self.side.serve_position if self.position_mode else self.side.serve
         self.pub_cmd = {}
         self._request_topics = {a: topics.arm_topic(a, request_topic) for a, _ in self.arms}
         for a, n in self.arms:
@@ -181,9 +180,9 @@ class SlaveTankNode(Node):
         dq = {a: states[a][1] for a, _ in self.arms}
         was = (self.side.rejoining, self.side.braking)
         if self.position_mode:
-            out = self._serve(t, q, dq, requests, self._force)
+            out = self.side.serve_position(t, q, dq, requests, self._force)
         else:
-            out = self._serve(t, q, dq, requests, self._force, {a: states[a][2] for a, _ in self.arms})
+            out = self.side.serve(t, q, dq, requests, self._force, {a: states[a][2] for a, _ in self.arms})
         if was[1] and not self.side.braking:
             self.get_logger().info(f'the slave tank holds {self.side.port.tank.level:.2f} J at t = {t * 1e-9:.3f} s: '
                                    'blending the approved commands in')
