@@ -167,9 +167,7 @@ class PlantNode(Node):
                 self._recorder_gate_since = now
             if now - self._recorder_gate_since < self.recorder_timeout_s:
                 return False
-            self.rejections.reject('recorder_lagging', f'no ready report from the recorder in '
-                                   f'{self.recorder_timeout_s:.1f} s: starting without waiting for it')
-            self.recorder_window_ticks = 0
+            self._stop_waiting_for_recorder('no ready report', 'starting')
         return True
 
     def _on_watchdog(self) -> None:
@@ -191,9 +189,7 @@ class PlantNode(Node):
             return
         if self._waiting_recorder_since is not None:
             if now - self._waiting_recorder_since >= self.recorder_timeout_s:
-                self.rejections.reject('recorder_lagging', f'no progress from the recorder for '
-                                       f'{self.recorder_timeout_s:.1f} s: going on without waiting for it')
-                self.recorder_window_ticks = 0
+                self._stop_waiting_for_recorder('no progress', 'going on')
                 self._resume_after_recorder()
             return
         waited = now - self._tick_published_at
@@ -226,6 +222,12 @@ class PlantNode(Node):
         """True when the recorder is more than recorder_window_ticks behind the next tick."""
         return bool(self.recorder_window_ticks) and \
             self.t_ns - self._recorder_at_ns > self.recorder_window_ticks * self.dt_ns
+
+    def _stop_waiting_for_recorder(self, what: str, doing: str) -> None:
+        """A recorder silent for recorder_timeout_s must not freeze the world: count it, wait no more."""
+        self.rejections.reject('recorder_lagging', f'{what} from the recorder for {self.recorder_timeout_s:.1f} s: '
+                               f'{doing} without waiting for it')
+        self.recorder_window_ticks = 0
 
     def _resume_after_recorder(self) -> None:
         self._waiting_recorder_since = None
