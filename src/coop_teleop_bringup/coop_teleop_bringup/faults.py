@@ -182,6 +182,23 @@ def _row(fault: str, measured: str, bound: str, passed: bool, value=None) -> dic
     return {'fault': fault, 'measured': measured, 'bound': bound, 'passed': bool(passed), 'value': value}
 
 
+def _timeseries(run_dir: Path, name: str) -> np.ndarray:
+    """A run's ``timeseries/<name>.csv`` (header skipped)."""
+    return np.loadtxt(Path(run_dir) / 'timeseries' / f'{name}.csv', delimiter=',', skiprows=1, ndmin=2)
+
+
+def _desired_peaks(run_dir: Path, sc: dict, arms: list[str]) -> tuple[float, float]:
+    """(largest |pdot_o^d|, largest |f^d|) the arm controllers applied, from their diagnostics."""
+    from coop_teleop_slave.transport_control import TransportArmController
+    v_peak = f_peak = 0.0
+    for a in arms:
+        blocks = analysis.diagnostics_blocks(_timeseries(run_dir, f'arm_{a}_diagnostics'),
+                                             TransportArmController.from_scenario(sc, a).layout)
+        v_peak = max(v_peak, float(np.linalg.norm(blocks['pdot_o_d'], axis=1).max()))
+        f_peak = max(f_peak, float(np.linalg.norm(blocks['f_d'], axis=1).max()))
+    return v_peak, f_peak
+
+
 def _max_step(x: np.ndarray, sel: np.ndarray) -> float:
     """Largest tick-to-tick step (norm) of x over the steps ending at the selected ticks."""
     steps = np.linalg.norm(np.diff(x, axis=0), axis=1)
@@ -455,20 +472,14 @@ def numerical_case(out_dir: Path, quick: bool = False, progress: bool = False, a
                      finite and len(recorded) == len(arms) * n_ticks, [len(recorded), len(heard)]))
     tau_ok = True
     for a in arms:
-        j = np.loadtxt(out / 'timeseries' / f'arm_{a}_joints.csv', delimiter=',', skiprows=1, ndmin=2)
+        j = _timeseries(out, f'arm_{a}_joints')
         n = (j.shape[1] - 1) // 3
         tau_ok = tau_ok and bool(np.all(np.isfinite(j[:, 1 + 2 * n:])))
     rows.append(_row(fault, f'applied torque (arm_<arm>_joints.csv tau) all finite: {tau_ok}', 'all finite',
                      tau_ok, tau_ok))
     vmax = float(sc['controller']['max_velocity'])
     gmax = float(sc['controller']['max_grasp_force_N'])
-    v_peak = g_peak = 0.0
-    for a in arms:
-        d = np.loadtxt(out / 'timeseries' / f'arm_{a}_diagnostics.csv', delimiter=',', skiprows=1, ndmin=2)
-        from coop_teleop_slave.transport_control import TransportArmController
-        blocks = analysis.diagnostics_blocks(d, TransportArmController.from_scenario(sc, a).layout)
-        v_peak = max(v_peak, float(np.linalg.norm(blocks['pdot_o_d'], axis=1).max()))
-        g_peak = max(g_peak, float(np.linalg.norm(blocks['f_d'], axis=1).max()))
+    v_peak, g_peak = _desired_peaks(out, sc, arms)
     rows.append(_row(fault, f'max desired velocity applied {v_peak:.4g} m/s (100 m/s injected)',
                      f'<= max_velocity {vmax:g} m/s', v_peak <= vmax * (1 + 1e-12), v_peak))
     rows.append(_row(fault, f'max desired contact force applied {g_peak:.4g} N (1e6 N injected)',
@@ -554,7 +565,6 @@ def intruder_case(out_dir: Path, quick: bool = False, progress: bool = False) ->
     from coop_teleop_msgs.convert import twist_msg, wrench_msg
     from coop_teleop_msgs.node_support import PublisherGuard
     from coop_teleop_slave.reflection import slave_arms
-    from coop_teleop_slave.transport_control import TransportArmController
 
     from .runner import run
 
@@ -584,18 +594,12 @@ def intruder_case(out_dir: Path, quick: bool = False, progress: bool = False) ->
     rej = {node: c.get(PublisherGuard.REASON, 0) for node, c in summary['rejections'].items()}
     fault = f'intruders on slave_rx/twist, {arms[0]} effort_command, master_rx/reflected_force, {duration:g} s, graph'
     rows = []
-
-    def csv(name):
-        return np.loadtxt(out / 'timeseries' / f'{name}.csv', delimiter=',', skiprows=1, ndmin=2)
-    v_peak = 0.0
-    for a in arms:
-        blocks = analysis.diagnostics_blocks(csv(f'arm_{a}_diagnostics'), TransportArmController.from_scenario(sc, a).layout)
-        v_peak = max(v_peak, float(np.linalg.norm(blocks['pdot_o_d'], axis=1).max()))
+    v_peak, _ = _desired_peaks(out, sc, arms)
     counted = min(rej.get(f'arm_{a}', 0) for a in arms)
     rows.append(_row(fault, f'desired velocity the slaves apply: max {v_peak:g} m/s (0.5 m/s sent {sent[0]} times); '
                      f'counted by each controller >= {counted}', '0; every intruder sample counted',
                      v_peak == 0.0 and counted >= sent[0], [v_peak, counted, sent[0]]))
-    j = csv(f'arm_{arms[0]}_joints')
+    j = _timeseries(out, f'arm_{arms[0]}_joints')
     tau = float(np.abs(j[:, 1 + 2 * n:1 + 3 * n]).max())
     plant = summary['plant']
     rows.append(_row(fault, f'{arms[0]}: max applied torque {tau:.2f} N m (40 N m sent {sent[1]} times), braked '
@@ -603,7 +607,7 @@ def intruder_case(out_dir: Path, quick: bool = False, progress: bool = False) ->
                      f'missed ticks {plant["missed_ticks"]}', '< 10 N m; braked, counted; no missed tick',
                      tau < 10.0 and plant['held_ticks'] > 0 and rej.get('plant', 0) >= sent[1]
                      and plant['missed_ticks'] == 0, [tau, plant['held_ticks'], rej.get('plant', 0)]))
-    ms = csv('master_state')
+    ms = _timeseries(out, 'master_state')
     k = (ms.shape[1] - 1) // 5
     f_peak = float(np.abs(ms[:, 1 + 2 * k:1 + 3 * k]).max())
     rows.append(_row(fault, f'reflected force the master displays: max {f_peak:g} N (50 N sent {sent[2]} times), '
