@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Per-message cost of ``security.allowed_publishers`` (PublisherGuard) in the trusted state.
 
-Issue 5: "commands from an unexpected publisher are ignored when the scenario names the
-allowed ones". Measured in one run, on real rclpy nodes over Fast DDS (one context, a private
+Commands from an unexpected publisher are ignored when the scenario names the
+allowed ones. Measured in one run, on real rclpy nodes over Fast DDS (one context, a private
 domain), for the same message type and QoS as the command path:
 
   * the callback alone: a guarded callback (``PublisherGuard.wrap``: get_publisher_count()

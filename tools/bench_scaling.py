@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""How the cost of the node graph grows with the number of slave arms (issue 7).
+"""How the cost of the node graph grows with the number of slave arms.
 
 A benchmark, not a test.  For N = 2, 4, 8 planar 3R arms evenly around the object
 (``transport_4arms`` with ``--set arm_ring.n=N``, coop_teleop_description/formations.py;

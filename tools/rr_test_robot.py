@@ -2,7 +2,7 @@
 """A Robot Raconteur test robot: position-controlled arms with a first-order servo at 500 Hz.
 
 Stands in for the real robot behind the hardware bridge (coop_teleop_sim.rr_bridge_node)
-in tests and in the README example. It listens on the loopback interface only
+in tests and in the example of docs/hardware.md. It listens on the loopback interface only
 (127.0.0.1, TCP; no discovery announcements, no local transport) and emulates, per arm:
 
 * the robot's own position loop, a first-order servo q' = (q_ref - q) / T run at

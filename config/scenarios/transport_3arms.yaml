@@ -1,4 +1,4 @@
-# Three planar 3R arms carry one object (thesis 4.1.4 generalised to N = 3, issue 7).
+# Three planar 3R arms carry one object (thesis 4.1.4 generalised to N = 3).
 #
 # Everything as in transport_base (horizontal plane, 500 N/m contacts, 1 kg object,
 # the 4.1.4 circle, 50 ms delay each way, tanks on, ONE slave tank for all arms),

@@ -1,4 +1,4 @@
-# Four planar 3R arms carry one object (thesis 4.1.4 generalised to N = 4, issue 7).
+# Four planar 3R arms carry one object (thesis 4.1.4 generalised to N = 4).
 #
 # As transport_3arms, with four arms 90 deg apart (arm_ring n = 4): two opposed pairs,
 # the squeeze of (3.21) internal, one slave tank for all four arms.

@@ -1,4 +1,4 @@
-# 3-D transport with the Motoman DIA10 (thesis Appendix D; issue 7, part E): both 7-joint arms
+# 3-D transport with the Motoman DIA10 (thesis Appendix D): both 7-joint arms
 # of the DIA10 hold a 10 kg box and carry it under gravity along a 3-D path.
 #
 # Robot: config/robots/motoman_dia10.yaml (15 joints, Table D.1).  Each arm is its own chain
@@ -28,7 +28,7 @@ object:
   stiffness: 5000.0
   tangential_stiffness: 5000.0
   position: [0.55, 0.0, 1.1]
-  initial_squeeze_N: 10.0   # (20 N, = the operator's grasp, diverges in the start transient: see README)
+  initial_squeeze_N: 10.0   # (20 N, = the operator's grasp, diverges in the start transient: docs/more_arms.md)
   half_extents: [0.08, 0.12, 0.08]
 arms:
   - name: right

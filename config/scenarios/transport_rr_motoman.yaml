@@ -9,7 +9,7 @@
 # controlled (task axes x, y, z; 5 redundant joints, Ĵ† damped); the orientation
 # is left to drift. Deviation: each arm is its own 8-joint robot here, so the
 # torso joint q_1 the two real arms share is not coupled (the real DIA10 needs one
-# 15-joint robot; see the README section "Hardware").
+# 15-joint robot; see docs/hardware.md).
 extends: transport_rr_planar.yaml
 scenario: transport_rr_motoman
 description: transport on the two Motoman DIA10 arms (Table D.1) over Robot Raconteur, standard robot type

@@ -2,7 +2,7 @@
 # (K_d = 20, lambda_k = 1). With the planar3 inertias of config/robots and a
 # 1 kHz sample, K_d = 20 is at the stability limit of the sampled damper
 # (dt K_d / min eig(M) ~ 2) and the run diverges within seconds; see the
-# README ("Gains"). transport_base.yaml holds the tuned values.
+# docs/deviations.md ("Gains"). transport_base.yaml holds the tuned values.
 extends: transport_base.yaml
 scenario: transport_thesis_gains
 description: 4.1.4 with Table 4.2 gains as printed (diverges at 1 kHz with planar3)

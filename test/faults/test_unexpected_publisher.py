@@ -1,4 +1,4 @@
-"""Issue 5: "commands from an unexpected publisher are ignored when the scenario names the allowed ones".
+"""Commands from an unexpected publisher are ignored when the scenario names the allowed ones.
 
 Real rclpy nodes over Fast DDS, each in its own context (its own DDS participant, as in
 separate processes). rclpy Jazzy gives no publisher id per sample, so the guard is

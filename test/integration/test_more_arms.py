@@ -1,4 +1,4 @@
-"""Three and four planar arms around one object through the node graph (issue 7, part A).
+"""Three and four planar arms around one object through the node graph.
 
 The scenarios transport_3arms / transport_4arms put N copies of transport_base's
 arm evenly around the object (``arm_ring``, coop_teleop_description/formations.py),

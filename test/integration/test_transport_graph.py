@@ -3,7 +3,7 @@
 Shortened runs in one process on sim time: the graph equals the ROS-free loop,
 the grasp holds and settles, the energy balance holds, the clutch and the
 run-time parameters work through ROS (a service and the parameter services).
-The full 80 s figures are in the README and the issue notes.
+The full 80 s figures are in docs/results.md.
 """
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""``security.allowed_publishers`` is validated before any node uses it (issue 5).
+"""``security.allowed_publishers`` is validated before any node uses it.
 
 ROS-free: only the scenario mapping is checked (coop_teleop_msgs.security).
 """

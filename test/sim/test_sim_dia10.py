@@ -1,7 +1,7 @@
-"""The DIA10 3-D transport's pieces (issue 7, part E): arms, grasp, manipulability, 3R master.
+"""The DIA10 3-D transport's pieces: arms, grasp, manipulability, 3R master.
 
-The full graph run of transport_dia10 is not part of the test suite (see the README:
-"More arms and the DIA10" for its status).
+The full graph run of transport_dia10 is not part of the test suite (docs/more_arms.md
+has its figures and status).
 """
 
 import math

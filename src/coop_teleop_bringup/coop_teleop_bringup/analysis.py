@@ -2,7 +2,7 @@
 
 Input: ``{topic: [(t_ns, message), ...]}`` as :meth:`Recorder.messages` gives
 (or as read back from a bag). Output: numpy series and the ``summary.json``
-fields. The passivity figures follow the definitions of the README:
+fields. The passivity figures (docs/results.md):
 
 * ``energy_in_J``: initial tank energy + energy harvested by the level controller;
 * ``energy_out_J``: work done on the world by the tank-metered commands (2.10)/(2.11);
@@ -245,7 +245,7 @@ def normal_deformation(series: dict, scenario: dict, arm: str) -> tuple[np.ndarr
 
 
 def transport_metrics(series: dict, scenario: dict) -> dict:
-    """The headline metrics of the transport scenario (README, "Reading the results")."""
+    """The headline metrics of the transport scenario (docs/results.md)."""
     arms = list(series['arms'])
     f_err, eps_max, min_def, released = [], [], [], False
     t0 = series['arms'][arms[0]]['diag']['t'] if series['arms'][arms[0]]['diag'] is not None else None

@@ -405,7 +405,7 @@ def _injector_factory(arm: str, arms: list[str], store: list, absurd: bool = Tru
                 self.count('joint_states non-finite')
                 # (no mis-sized joint states: the nodes reject them, but the recorder keeps
                 # every message of the topic and analysis.joint_series cannot stack a
-                # ragged series, so the run's summary would fail; see the report)
+                # ragged series, so the run's summary would fail)
                 w = WrenchStamped()
                 w.header.stamp = msg.clock
                 w.wrench.force.x, w.wrench.force.y = bad, 1.0

@@ -2,7 +2,7 @@
 
 In one process (default) every node is created in one rclpy context and spun
 by rclpy's EventsExecutor (measured several times faster than the
-SingleThreadedExecutor for this graph; see DESIGN.md). With ``processes=True``
+SingleThreadedExecutor for this graph). With ``processes=True``
 every node runs as its own process, started through its console script, and
 this process only records.
 

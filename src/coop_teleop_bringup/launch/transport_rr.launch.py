@@ -3,7 +3,7 @@
     ros2 launch coop_teleop_bringup transport_rr.launch.py
     ros2 launch coop_teleop_bringup transport_rr.launch.py scenario:=my_cell.yaml arms:=right,left
 
-Real-time graph (README, "Hardware: the Robot Raconteur bridge"): rr_bridge_node talks to the
+Real-time graph (docs/hardware.md): rr_bridge_node talks to the
 robots' Robot Raconteur services named in the scenario's ``hardware.arms`` and publishes the
 arms' sensors on wall time; relay_node polls its links every ``poll_period_s``, master_node
 samples on a wall timer of the scenario's ``dt_s`` (``real_time``), slave_tank_node and one

@@ -70,9 +70,10 @@ class TankPort:
 
     Every packet sent acknowledges what was accepted from the peer, and the
     acknowledgements coming back book the energy lost in the channel back into
-    this tank (see :mod:`coop_teleop_msgs.energy_codec`): with loss the SETP
-    no longer drains both tanks. On exchange samples a 0 J packet carries the
-    acknowledgement when there is news to acknowledge and no energy to send.
+    this tank (see :mod:`coop_teleop_msgs.energy_codec`), so that loss in the
+    channel does not drain both tanks through the SETP. On exchange samples a
+    0 J packet carries the acknowledgement when there is news to acknowledge and
+    no energy to send.
     """
 
     def __init__(self, config: TankConfig, sender_id: int, peer_id: int, key: bytes | None = None,

@@ -60,7 +60,7 @@ class MasterNode(Node):
         self.pub_energy = self.create_publisher(UInt8MultiArray, topics.channel_topic(topics.MASTER_TX, 'energy'), pq)
         self.pub_tank = self.create_publisher(Float64MultiArray, topics.tank_topic('master'), pq)
         self.pub_state = self.create_publisher(Float64MultiArray, topics.MASTER_STATE, pq)
-        # guarded when security.allowed_publishers names their topic (issue 5)
+        # guarded when security.allowed_publishers names their topic
         self._reflected_topic = topics.channel_topic(topics.MASTER_RX, 'reflected_force')
         guarded_subscription(self, self.scenario, WrenchStamped, self._reflected_topic, self._on_reflected, q)
         guarded_subscription(self, self.scenario, UInt8MultiArray, topics.channel_topic(topics.MASTER_RX, 'energy'),

@@ -186,8 +186,8 @@ class PeerWatch:
 class PublisherGuard:
     """Whether the publishers of one guarded subscription are the allowed ones.
 
-    Issue 5: "commands from an unexpected publisher are ignored when the scenario names the
-    allowed ones" (``security.allowed_publishers``, validated by
+    Commands from an unexpected publisher are ignored when the scenario names the
+    allowed ones (``security.allowed_publishers``, validated by
     :func:`coop_teleop_msgs.security.allowed_publishers`). rclpy Jazzy gives no publisher id
     with a sample (its MessageInfo has only timestamps and sequence numbers), so a sample
     cannot be attributed to the writer that sent it; the guard judges the topic instead

@@ -1,7 +1,7 @@
 """``security.allowed_publishers``: which nodes may publish on a command topic (validation).
 
-Issue 5: "commands from an unexpected publisher are ignored when the scenario names the
-allowed ones". The scenario names, per topic, the nodes allowed to publish on it::
+Commands from an unexpected publisher are ignored when the scenario names the
+allowed ones. The scenario names, per topic, the nodes allowed to publish on it::
 
     security:
       allowed_publishers:

@@ -71,7 +71,7 @@ class ArmLinkConfig:
 
 @dataclass
 class BridgeConfig:
-    """The scenario's ``hardware`` section (see the README section "Hardware")."""
+    """The scenario's ``hardware`` section (docs/hardware.md)."""
 
     arms: dict                                   # arm name -> ArmLinkConfig
     rate_hz: float = 500.0

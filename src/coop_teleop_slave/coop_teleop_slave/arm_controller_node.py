@@ -67,7 +67,7 @@ class ArmControllerNode(Node):
                                               topics.PUBLISH_QOS)
         self.create_subscription(WrenchStamped, topics.arm_topic(a, 'wrench'), self._on_wrench, q)
         self.create_subscription(PointStamped, topics.arm_topic(a, 'ee_position'), self._on_ee, q)
-        # master commands: guarded when security.allowed_publishers names their topic (issue 5)
+        # master commands: guarded when security.allowed_publishers names their topic
         guarded_subscription(self, self.scenario, PoseStamped, topics.channel_topic(topics.SLAVE_RX, 'pose'),
                              self._on_pose, q)
         guarded_subscription(self, self.scenario, TwistStamped, topics.channel_topic(topics.SLAVE_RX, 'twist'),

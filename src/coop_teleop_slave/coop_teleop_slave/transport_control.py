@@ -235,7 +235,7 @@ class TransportArmController:
         when the inputs are fine but there is nothing to do yet) the hold also carries the
         estimated contact torque F(q, f) b^ = J^(q)ᵀ f of (3.40), so the arm keeps the grasp it
         has instead of relaxing onto the object's spring (with 200 ms of delay that relaxation
-        used to open a contact before the first command arrived)."""
+        would open a contact before the first command arrives)."""
         if self.position_mode:
             q = np.asarray(q, dtype=float)
             return q.copy(), np.zeros(self.n), None
