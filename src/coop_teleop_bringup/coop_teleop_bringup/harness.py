@@ -110,8 +110,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from coop_teleop_description import config_dir, load_arm
-from coop_teleop_slave.transport_control import CONTROLLER_KEYS, OPERATOR_KEYS
+from coop_teleop_description import load_arm
+from coop_teleop_description.scenario import ScenarioError, load_scenario
+from coop_teleop_description.scenario_model import HarnessScenario, TransportScenario, typed_scenario
+from pydantic import BaseModel
 
 __all__ = ['run_harness', 'load_harness_scenario', 'transport_to_harness', 'desired_velocity', 'HarnessError']
 
@@ -120,231 +122,91 @@ class HarnessError(ValueError):
     """A harness scenario that cannot be used; the message says where and why."""
 
 
-_TOP = {'scenario', 'kind', 'description', 'duration_s', 'dt_s', 'seed', 'log_every', 'plant', 'object',
-        'arms', 'controller', 'desired', 'checks'}
-_PLANT = {'gravity', 'force_noise_std'}
-_OBJECT = {'mass', 'stiffness', 'tangential_stiffness', 'position', 'initial_squeeze_N'}
-_ARM = {'name', 'robot', 'base_xyz', 'base_rpy', 'q0', 'p0', 'q_guess', 'grasp_normal', 'contact_offset', 'task_axes'}
-_CONTROLLER = {'mode', 'nominal_error', 'regressor_geometry', 'gains'}
-_DESIRED = {'velocity', 'grasp_force_N'}
-_VELOCITY = {'type', 'value', 'radius', 'period', 'axes'}
-_CHECKS = {'storage', 'storage_rel_tol', 'final_window_s', 'f_tilde_max', 'delta_tilde_max', 'eps_max',
-           'velocity_error_max', 'sigma_max'}
-
-
-# ---------------------------------------------------------------------------- scenario
-def _keys(where, d, allowed, required=()):
-    if not isinstance(d, dict):
-        raise HarnessError(f'{where}: expected a mapping, got {type(d).__name__}')
-    unknown = set(d) - set(allowed)
-    if unknown:
-        raise HarnessError(f'{where}: unknown key(s) {sorted(unknown)}; allowed: {sorted(allowed)}')
-    missing = [k for k in required if k not in d]
-    if missing:
-        raise HarnessError(f'{where}: missing key(s) {missing}')
-
-
-def _num(where, v, lo=None, strict=False):
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise HarnessError(f'{where}: expected a finite number, got {v!r}')
-    if lo is not None and (v < lo or (strict and v == lo)):
-        raise HarnessError(f'{where}: must be {">" if strict else ">="} {lo}, got {v!r}')
-    return float(v)
-
-
-def _vec(where, v, size=3):
-    try:
-        a = np.asarray(v, dtype=float)
-    except (TypeError, ValueError):
-        raise HarnessError(f'{where}: expected {size} numbers, got {v!r}') from None
-    if a.shape != (size,) or not np.all(np.isfinite(a)):
-        raise HarnessError(f'{where}: expected {size} finite numbers, got {v!r}')
-    return a
-
-
-# the node graph's transport files: sections the harness does not model, and graph-only keys
+# the sections of the node graph's transport files that the harness does not model
 _TRANSPORT_IGNORED = ('channel', 'tanks', 'security', 'faults', 'hardware', 'recording', 'metrics')
-_TRANSPORT_TOP = {'scenario', 'kind', 'description', 'duration_s', 'dt_s', 'seed', 'extends', '_source', 'log_every',
-                  'plant', 'object', 'arms', 'controller', 'operator', 'master', *_TRANSPORT_IGNORED}
-_TRANSPORT_PLANT = {'engine', 'gravity', 'force_noise_std', 'hold_damping'}
-_TRANSPORT_OBJECT = {'mass', 'stiffness', 'position', 'initial_squeeze_N', 'tangential_stiffness', 'half_extents'}
-_TRANSPORT_CONTROLLER = CONTROLLER_KEYS        # the keys the graph's arm controller reads
-_TRANSPORT_OPERATOR = OPERATOR_KEYS
 
 
-def transport_to_harness(data: dict) -> dict:
-    """A ``kind: transport`` scenario (already merged, e.g. by ``load_scenario``) as a harness scenario."""
-    data = copy.deepcopy(data)
-    src = data.get('_source', data.get('scenario', '<dict>'))
-    _keys(src, data, _TRANSPORT_TOP, ('duration_s', 'dt_s', 'object', 'arms'))
-    plant = data.get('plant') or {}
-    _keys('plant', plant, _TRANSPORT_PLANT)
-    engine = plant.get('engine', 'pybullet')
-    if engine not in ('pybullet', 'rigid'):
-        raise HarnessError(f'plant.engine must be pybullet or rigid, got {engine!r}')
-    obj = dict(data['object'] or {})
-    _keys('object', obj, _TRANSPORT_OBJECT)
-    obj.pop('half_extents', None)                       # collision geometry of the graph's plant
-    sq = obj.get('initial_squeeze_N', 0.0)
-    if isinstance(sq, list):
-        if not sq or any(v != sq[0] for v in sq):
-            raise HarnessError(f'object.initial_squeeze_N: the harness needs one squeeze for all arms, got {sq!r}')
-        obj['initial_squeeze_N'] = sq[0]
-    ctl = data.get('controller') or {}
-    _keys('controller', ctl, _TRANSPORT_CONTROLLER)
-    op = data.get('operator') or {}
-    _keys('operator', op, _TRANSPORT_OPERATOR)
-    master = data.get('master') or {}
-    if not isinstance(master, dict):
-        raise HarnessError('master: expected a mapping')
-    hand = master.get('operator') or {}
-    if not isinstance(hand, dict):
-        raise HarnessError('master.operator: expected a mapping')
-    speed = _num('master.operator.speed', hand.get('speed', 0.1 * math.pi / 16), 0)
-    omega = _num('master.operator.omega', hand.get('omega', math.pi / 16), 0, strict=True)
-    v_scale = _num('operator.velocity_scale', op.get('velocity_scale', 1.0), 0, strict=True)
-    g_scale = _num('operator.grasp_scale', op.get('grasp_scale', 1.0), 0)
-    grasp = g_scale * _num('master.operator.grasp_force_N', hand.get('grasp_force_N', 10.0), 0)
-    grasp = min(grasp, _num('controller.max_grasp_force_N', ctl.get('max_grasp_force_N', 50.0), 0))
-    if speed * v_scale > 0:
-        velocity = {'type': 'circle', 'radius': v_scale * speed / omega, 'period': 2 * math.pi / omega, 'axes': [0, 1]}
+def transport_to_harness(sc: TransportScenario) -> tuple[HarnessScenario, dict]:
+    """A typed ``kind: transport`` scenario as a harness scenario, and what was left out of it."""
+    hand, op, ctl = sc.master.operator, sc.operator, sc.controller
+    grasp = min(op.grasp_scale * hand.grasp_force_N, ctl.max_grasp_force_N)
+    if hand.speed * op.velocity_scale > 0:
+        velocity = {'type': 'circle', 'radius': op.velocity_scale * hand.speed / hand.omega,
+                    'period': 2 * math.pi / hand.omega, 'axes': [0, 1]}
     else:
         velocity = {'type': 'zero'}
-    out = {
-        'scenario': data.get('scenario', 'transport'), 'kind': 'harness',
-        'description': data.get('description', ''),
-        'duration_s': data['duration_s'], 'dt_s': data['dt_s'], 'seed': data.get('seed', 0),
-        'plant': {'gravity': plant.get('gravity', [0.0, 0.0, -9.81]),       # the graph's default
-                  'force_noise_std': plant.get('force_noise_std', 0.0)},
-        'object': obj,
-        'arms': data['arms'],
-        'controller': {'mode': ctl.get('mode', 'torque'), 'gains': ctl.get('gains') or {},
-                       'nominal_error': ctl.get('nominal_error') or {},
+    sq = sc.object.initial_squeeze_N
+    if isinstance(sq, tuple):
+        if any(v != sq[0] for v in sq):
+            raise HarnessError(f'object.initial_squeeze_N: the harness needs one squeeze for all arms, got {list(sq)}')
+        sq = sq[0]
+    obj = sc.object.model_dump(exclude={'half_extents'})     # collision geometry of the graph's plant
+    harness = {
+        'scenario': sc.scenario, 'kind': 'harness', 'description': sc.description,
+        'duration_s': sc.duration_s, 'dt_s': sc.dt_s, 'seed': sc.seed, 'log_every': sc.log_every,
+        'plant': {'gravity': sc.plant.gravity, 'force_noise_std': sc.plant.force_noise_std},
+        'object': obj | {'initial_squeeze_N': sq},
+        'arms': [a.model_dump() for a in sc.arms],
+        'controller': {'mode': ctl.mode, 'gains': ctl.gains, 'nominal_error': ctl.nominal_error,
                        'regressor_geometry': 'nominal'},          # the graph never reads true parameters
         'desired': {'velocity': velocity, 'grasp_force_N': grasp},
     }
-    if 'log_every' in data:
-        out['log_every'] = data['log_every']
-    out['_transport'] = {'source': str(src), 'plant_engine_requested': engine,
-                         'ignored_sections': sorted(k for k in _TRANSPORT_IGNORED if k in data)}
-    return out
+    given = sc.model_fields_set
+    transport = {'plant_engine_requested': sc.plant.engine,
+                 'ignored_sections': sorted(k for k in _TRANSPORT_IGNORED if k in given)}
+    return HarnessScenario.model_validate(harness), transport
+
+
+def _typed(scenario) -> tuple[HarnessScenario, dict | None, str]:
+    """The typed harness scenario of a path, a name, a mapping or a typed scenario."""
+    try:
+        if isinstance(scenario, (dict, BaseModel)):
+            sc, source = typed_scenario(scenario), str(scenario.get('_source', scenario.get('scenario', '<dict>'))
+                                                       if isinstance(scenario, dict) else '<scenario>')
+        else:
+            data = load_scenario(scenario)          # merges ``extends`` parents, validates every key
+            sc, source = typed_scenario(data), data['_source']
+        if sc.kind == 'transport':
+            h, transport = transport_to_harness(sc)
+            return h, transport | {'source': source}, source
+    except ScenarioError as e:
+        raise HarnessError(str(e)) from None
+    if sc.kind != 'harness':
+        raise HarnessError(f'kind: expected harness or transport, got {sc.kind!r}')
+    transport = scenario.get('_transport') if isinstance(scenario, dict) else None    # already converted
+    return sc, transport, source
 
 
 def load_harness_scenario(scenario) -> dict:
-    """Read (path / name under config/scenarios / dict), check every key, fill defaults."""
-    if isinstance(scenario, dict):
-        data = copy.deepcopy(scenario)
-        source = data.get('scenario', '<dict>')
-    else:
-        p = Path(str(scenario))
-        cands = [p, config_dir() / 'scenarios' / p]
-        cands += [c.with_suffix('.yaml') for c in cands if c.suffix == '']
-        path = next((c for c in cands if c.is_file()), None)
-        if path is None:
-            raise HarnessError(f'harness scenario {str(scenario)!r} not found (tried {[str(c) for c in cands]})')
-        try:
-            data = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as e:
-            raise HarnessError(f'{path}: not valid YAML: {e}') from None
-        source = str(path)
-        if isinstance(data, dict) and (data.get('kind') == 'transport' or 'extends' in data):
-            from coop_teleop_description.scenario import ScenarioError, load_scenario
-            try:
-                data = load_scenario(path)                  # merges ``extends`` parents
-            except ScenarioError as e:
-                raise HarnessError(str(e)) from None
-    if isinstance(data, dict) and data.get('kind') == 'transport':
-        data = transport_to_harness(data)
-    transport = data.pop('_transport', None) if isinstance(data, dict) else None
-    if isinstance(data, dict):
-        data.pop('_source', None)
-    _keys(source, data, _TOP, ('duration_s', 'dt_s', 'object', 'arms', 'controller', 'desired'))
-    if data.get('kind', 'harness') != 'harness':
-        raise HarnessError(f'{source}: kind must be harness, got {data.get("kind")!r}')
-    data['duration_s'] = _num('duration_s', data['duration_s'], 0, strict=True)
-    data['dt_s'] = _num('dt_s', data['dt_s'], 0, strict=True)
-    if data['dt_s'] > data['duration_s']:
-        raise HarnessError('dt_s is longer than duration_s')
-    seed = data.setdefault('seed', 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise HarnessError(f'seed must be a non-negative integer, got {seed!r}')
-    le = data.setdefault('log_every', 10)
-    if isinstance(le, bool) or not isinstance(le, int) or le < 1:
-        raise HarnessError(f'log_every must be a positive integer, got {le!r}')
-    plant = data.setdefault('plant', {}) or {}
-    _keys('plant', plant, _PLANT)
-    plant['gravity'] = _vec('plant.gravity', plant.get('gravity', [0.0, 0.0, 0.0]))
-    plant['force_noise_std'] = _num('plant.force_noise_std', plant.get('force_noise_std', 0.0), 0)
-    data['plant'] = plant
-    obj = data['object']
-    _keys('object', obj, _OBJECT, ('mass', 'stiffness', 'position'))
-    obj['mass'] = _num('object.mass', obj['mass'], 0, strict=True)
-    obj['stiffness'] = _num('object.stiffness', obj['stiffness'], 0, strict=True)
-    if 'tangential_stiffness' in obj:
-        obj['tangential_stiffness'] = _num('object.tangential_stiffness', obj['tangential_stiffness'], 0)
-    obj['position'] = _vec('object.position', obj['position'])
-    obj['initial_squeeze_N'] = _num('object.initial_squeeze_N', obj.get('initial_squeeze_N', 0.0), 0)
-    arms = data['arms']
-    if not isinstance(arms, list) or not arms:
-        raise HarnessError('arms: expected a non-empty list')
-    names = []
-    for i, a in enumerate(arms):
-        w = f'arms[{i}]'
-        _keys(w, a, _ARM, ('robot', 'grasp_normal'))
-        a.setdefault('name', f'arm{i}')
-        names.append(a['name'])
-        a['base_xyz'] = _vec(f'{w}.base_xyz', a.get('base_xyz', [0, 0, 0]))
-        a['base_rpy'] = _vec(f'{w}.base_rpy', a.get('base_rpy', [0, 0, 0]))
-        d = _vec(f'{w}.grasp_normal', a['grasp_normal'])
-        if np.linalg.norm(d) < 1e-9:
-            raise HarnessError(f'{w}.grasp_normal must be non-zero')
-        a['grasp_normal'] = d / np.linalg.norm(d)
-        if ('q0' in a) == ('p0' in a):
-            raise HarnessError(f'{w}: give exactly one of q0 or p0 (+ q_guess)')
-        if 'contact_offset' in a:
-            a['contact_offset'] = _vec(f'{w}.contact_offset', a['contact_offset'])
+    """Read (path / name under config/scenarios / mapping / typed scenario), check every key
+    (``scenario_model.HarnessScenario``), and return the mapping the harness runs, defaults filled."""
+    sc, transport, _ = _typed(scenario)
+    data = sc.model_dump(exclude={'arms', 'desired', 'checks', 'plant', 'object'})
+    data['plant'] = {'gravity': np.array(sc.plant.gravity), 'force_noise_std': sc.plant.force_noise_std}
+    data['object'] = sc.object.model_dump(exclude_none=True) | {'position': np.array(sc.object.position)}
+    arms = []
+    for i, a in enumerate(sc.arms):
+        spec = a.model_dump(exclude_none=True)
+        spec.setdefault('name', f'arm{i}')
+        d = np.array(a.grasp_normal)
+        spec.update(base_xyz=np.array(a.base_xyz), base_rpy=np.array(a.base_rpy), grasp_normal=d / np.linalg.norm(d))
+        if a.contact_offset is not None:
+            spec['contact_offset'] = np.array(a.contact_offset)
+        arms.append(spec)
+    names = [a['name'] for a in arms]
     if len(set(names)) != len(names):
         raise HarnessError(f'arm names must be distinct, got {names}')
+    data['arms'] = arms
     ctl = data['controller']
-    _keys('controller', ctl, _CONTROLLER, ('mode',))
-    if ctl['mode'] not in ('velocity', 'torque'):
-        raise HarnessError(f"controller.mode must be velocity or torque, got {ctl['mode']!r}")
-    ne = ctl.setdefault('nominal_error', {}) or {}
-    _keys('controller.nominal_error', ne, {'kinematic', 'dynamic'})
-    ctl['nominal_error'] = {k: _num(f'controller.nominal_error.{k}', ne.get(k, 0.0), -0.9) for k in ('kinematic', 'dynamic')}
-    rg = ctl.setdefault('regressor_geometry', True)
-    if rg not in (True, False, 'true', 'nominal'):
-        raise HarnessError(f"controller.regressor_geometry must be true or nominal (false), got {rg!r}")
-    ctl['regressor_geometry'] = 'true' if rg in (True, 'true') else 'nominal'
-    ctl.setdefault('gains', {})
-    des = data['desired']
-    _keys('desired', des, _DESIRED, ('velocity',))
-    vel = des['velocity']
-    _keys('desired.velocity', vel, _VELOCITY, ('type',))
-    if vel['type'] not in ('zero', 'constant', 'circle'):
-        raise HarnessError(f"desired.velocity.type must be zero, constant or circle, got {vel['type']!r}")
-    if vel['type'] == 'constant':
-        vel['value'] = _vec('desired.velocity.value', vel.get('value'))
-    if vel['type'] == 'circle':
-        vel['radius'] = _num('desired.velocity.radius', vel.get('radius', 0.1), 0, strict=True)
-        vel['period'] = _num('desired.velocity.period', vel.get('period', 32.0), 0, strict=True)
-        ax = vel.setdefault('axes', [0, 1])
-        if not (isinstance(ax, list) and len(ax) == 2 and all(x in (0, 1, 2) for x in ax) and ax[0] != ax[1]):
-            raise HarnessError(f'desired.velocity.axes must be two distinct axis indices, got {ax!r}')
-    des['grasp_force_N'] = _num('desired.grasp_force_N', des.get('grasp_force_N', 0.0), 0)
-    checks = data.setdefault('checks', {}) or {}
-    _keys('checks', checks, _CHECKS)
-    checks.setdefault('storage', 'none')
-    if checks['storage'] not in ('V_k', 'V_d', 'none'):
-        raise HarnessError(f"checks.storage must be V_k, V_d or none, got {checks['storage']!r}")
-    checks['storage_rel_tol'] = _num('checks.storage_rel_tol', checks.get('storage_rel_tol', 1e-3), 0)
-    checks['final_window_s'] = _num('checks.final_window_s', checks.get('final_window_s', 1.0), 0, strict=True)
-    for k in _CHECKS - {'storage', 'storage_rel_tol', 'final_window_s'}:
-        if k in checks:
-            checks[k] = _num(f'checks.{k}', checks[k], 0)
-    data['checks'] = checks
-    data.setdefault('scenario', 'harness')
-    data['kind'] = 'harness'
+    ctl['regressor_geometry'] = 'true' if ctl['regressor_geometry'] in (True, 'true') else 'nominal'
+    vel = sc.desired.velocity
+    velocity = {'type': vel.type}
+    if vel.type == 'constant':
+        velocity['value'] = np.array(vel.value)
+    if vel.type == 'circle':
+        velocity.update(radius=vel.radius, period=vel.period, axes=list(vel.axes))
+    data['desired'] = {'velocity': velocity, 'grasp_force_N': sc.desired.grasp_force_N}
+    data['checks'] = sc.checks.model_dump(exclude_none=True)
     if transport is not None:
         data['_transport'] = transport
     return data
@@ -399,10 +261,12 @@ def _build(scn):
             raise HarnessError(f'{w}.robot: {e}') from None
         axes = spec.get('task_axes')
         kin = ArmKinematics(arm, axes)
-        if 'q0' in spec:
-            q0 = _vec(f'{w}.q0', spec['q0'], arm.n)
-        else:
-            q0 = _ik(kin, _vec(f'{w}.p0', spec['p0']), _vec(f'{w}.q_guess', spec.get('q_guess', np.zeros(arm.n)), arm.n))
+        guess = spec.get('q0', spec.get('q_guess', np.zeros(arm.n)))
+        if len(guess) != arm.n:
+            raise HarnessError(f'{w}.{"q0" if "q0" in spec else "q_guess"}: expected {arm.n} numbers '
+                               f'(the joints of {spec["robot"]}), got {len(guess)}')
+        q0 = np.asarray(guess, dtype=float) if 'q0' in spec else _ik(kin, np.asarray(spec['p0'], float),
+                                                                     np.asarray(guess, dtype=float))
         b = arm.kinematic_parameters()
         nominal = arm.scaled(ek, 1.0)
         kw = dict(b_hat0=ek * b)

@@ -27,6 +27,7 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from coop_teleop_description.scenario_model import typed_scenario  # noqa: E402
 from coop_teleop_msgs import topics  # noqa: E402
 
 from . import analysis  # noqa: E402
@@ -247,8 +248,7 @@ def plot_adaptation(path: Path, series: dict, scenario: dict) -> Path:
             rel = np.linalg.norm(a_hat - a_hat[0], axis=1) / (a0 if a0 > 0 else 1.0)
             a_a.plot(t, 100.0 * rel, _style(n), lw=1, label=fr'{arm} ($|\hat a(0)|$ = {a0:.3g})')
             have['a'] = True
-    err = (scenario.get('controller') or {}).get('nominal_error') or {}
-    k_err = float(err.get('kinematic', 0.0)) * 100
+    k_err = typed_scenario(scenario).controller.nominal_error.kinematic * 100
     a_s.set_title(r'tracking error $|\sigma| = |\dot q - \dot q_r|$ per arm')
     a_s.set_ylabel(r'$|\sigma|$ [rad/s]')
     a_e.set_title(r'prediction error $|\varepsilon| = |p - \hat Z \hat b|$ per arm (log scale)')
@@ -274,10 +274,10 @@ def _master_side(ms: np.ndarray, scenario: dict):
     """(t, penetration [m], f* along the plane normal [N]) from the master/state rows, or None."""
     if ms.size == 0 or (ms.shape[1] - 1) != 15:       # [t, p, v, f_cmd, f*, f_LC], 3 each
         return None
-    mcfg = scenario.get('master') or {}
-    normal = np.asarray(mcfg.get('plane_normal', (0.0, 0.0, 1.0)), dtype=float)
-    normal = normal / (np.linalg.norm(normal) or 1.0)
-    point = np.asarray(mcfg.get('plane_point', (0.0, 0.0, 0.0)), dtype=float)
+    master = typed_scenario(scenario).master
+    normal = np.asarray(master.plane_normal, dtype=float)
+    normal = normal / np.linalg.norm(normal)
+    point = np.asarray(master.plane_point, dtype=float)
     t, p, f_star = ms[:, 0], ms[:, 1:4], ms[:, 10:13]
     return t, np.maximum(0.0, (point - p) @ normal), f_star @ normal
 
@@ -289,7 +289,7 @@ def plot_energy(path: Path, series: dict, scenario: dict, messages) -> Path:
     a_work, a_sat = ax[1, 0], ax[1, 1]
     a_fh, a_f = ax[2, 0], ax[2, 1]
     colors = {'master': 'C0', 'slave': 'C1'}
-    tanks = scenario.get('tanks') or {}
+    tanks = typed_scenario(scenario).tanks
     for arr, side in ((tm, 'master'), (ts, 'slave')):
         if arr.size == 0:
             continue
@@ -306,13 +306,12 @@ def plot_energy(path: Path, series: dict, scenario: dict, messages) -> Path:
         if np.any(sat):
             a_sat.fill_between(t, 0, 1, where=sat, color=c, alpha=0.25, lw=0, step='mid',
                                transform=a_sat.get_xaxis_transform(), label=f'{side} saturated')
-    desired = {s: (tanks.get(s) or {}).get('desired_J') for s in ('master', 'slave')}
-    if desired['master'] is not None and desired['master'] == desired['slave']:
-        a_lvl.axhline(float(desired['master']), color='k', lw=0.8, ls=':', label='desired level $H_d$')
+    desired = {s: getattr(tanks, s).desired_J for s in ('master', 'slave')}
+    if desired['master'] == desired['slave']:
+        a_lvl.axhline(desired['master'], color='k', lw=0.8, ls=':', label='desired level $H_d$')
     else:
         for s, hd in desired.items():
-            if hd is not None:
-                a_lvl.axhline(float(hd), color=colors[s], lw=0.8, ls=':', label=f'$H_d$ ({s})')
+            a_lvl.axhline(hd, color=colors[s], lw=0.8, ls=':', label=f'$H_d$ ({s})')
     if tm.size and ts.size:
         # energy sent by one tank and not (yet) received by the other: in flight or lost
         im, i_s = _stamp_index(tm[:, 0], ts[:, 0])
@@ -341,7 +340,7 @@ def plot_energy(path: Path, series: dict, scenario: dict, messages) -> Path:
     side = _master_side(series['master_state'], scenario)
     gf = messages(topics.channel_topic(topics.MASTER_TX, 'grasp_force'))
     rf = messages(topics.channel_topic(topics.MASTER_RX, 'reflected_force'))
-    k_plane = float((scenario.get('master') or {}).get('plane_stiffness', 0.0))
+    k_plane = typed_scenario(scenario).master.plane_stiffness
     if gf:
         t_g, f_g = analysis.vector_series(gf, 'force')
         a_fh.plot(t_g, f_g[:, 0], color='C4', lw=1.5, label='$f_h$ sent to the slaves')

@@ -169,6 +169,14 @@ class LinkConfig:
             raise ValueError(f'unknown link configuration key(s) {unknown}; valid keys: {known}')
         return cls(**d)
 
+    @classmethod
+    def from_section(cls, link, seed: int) -> 'LinkConfig':
+        """From one direction of the scenario's typed ``channel`` (scenario_model.Link); ``seed`` is
+        used when the section gives none."""
+        values = {k: v for k, v in dict(link).items() if v is not None}
+        values.setdefault('seed', seed)
+        return cls(**values)
+
     def to_dict(self) -> dict:
         """The inverse of from_dict (outages as lists, ready for YAML)."""
         d = {f.name: getattr(self, f.name) for f in fields(self)}

@@ -19,7 +19,8 @@ from __future__ import annotations
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from coop_teleop_description.scenario import ScenarioError, load_scenario, section
+from coop_teleop_description.scenario import ScenarioError, load_scenario
+from coop_teleop_description.scenario_model import typed_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import clock_msg, time_ns
 from coop_teleop_msgs.node_support import declare_scenario_parameters, run_node
@@ -29,15 +30,13 @@ from .link import Link, LinkConfig
 DIRECTIONS = ('master_to_slave', 'slave_to_master')
 
 
-def links_from_scenario(scenario: dict) -> dict[str, Link]:
-    """One seeded link model per direction from the scenario's ``channel`` section."""
-    channel = section(scenario, 'channel', set(DIRECTIONS))
+def links_from_scenario(scenario) -> dict[str, Link]:
+    """One seeded link model per direction from the scenario's typed ``channel`` section."""
+    sc = typed_scenario(scenario)
     links = {}
     for i, direction in enumerate(DIRECTIONS):
-        cfg = dict(channel.get(direction) or {})
-        cfg.setdefault('seed', int(scenario.get('seed', 0)) * 1000 + i)
         try:
-            links[direction] = Link(LinkConfig.from_dict(cfg))
+            links[direction] = Link(LinkConfig.from_section(getattr(sc.channel, direction), sc.seed * 1000 + i))
         except (TypeError, ValueError) as exc:
             raise ScenarioError(f'channel.{direction}: {exc}') from exc
     return links

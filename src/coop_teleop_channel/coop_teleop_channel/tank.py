@@ -110,6 +110,15 @@ class TankConfig:
             raise ValueError(f'unknown tank parameter(s) {unknown}; known: {sorted(known)}')
         return cls(**values)
 
+    @classmethod
+    def from_section(cls, tanks, side: str) -> 'TankConfig':
+        """``side`` ('master' or 'slave') of the scenario's typed ``tanks`` section (scenario_model.Tanks);
+        a side without its own ``enabled`` follows ``tanks.enabled``."""
+        values = dict(getattr(tanks, side))
+        if values['enabled'] is None:
+            values['enabled'] = tanks.enabled
+        return cls(**values)
+
 
 @dataclass
 class TankLedger:

@@ -14,49 +14,38 @@ from pathlib import Path
 
 from coop_teleop_msgs.energy_codec import EnergyPacketError, EnergyReceiver, EnergySender
 
+from coop_teleop_description.scenario_model import typed_scenario
+
 from .tank import EnergyTank, TankConfig
 
 MASTER_SENDER_ID = 1
 SLAVE_SENDER_ID = 2
-TANK_SECTION_KEYS = {'enabled', 'master', 'slave', 'max_packet_J'}
 
 
-def tank_config(scenario: dict, side: str) -> TankConfig:
-    """The TankConfig of ``side`` ('master' or 'slave') from the scenario's ``tanks`` section."""
-    tanks = scenario.get('tanks') or {}
-    unknown = sorted(set(tanks) - TANK_SECTION_KEYS)
-    if unknown:
-        raise ValueError(f'tanks: unknown key(s) {unknown}; known: {sorted(TANK_SECTION_KEYS)}')
-    values = dict(tanks.get(side) or {})
-    values.setdefault('enabled', bool(tanks.get('enabled', True)))
-    try:
-        return TankConfig.from_dict(values)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f'tanks.{side}: {exc}') from exc
+def tank_config(scenario, side: str) -> TankConfig:
+    """The TankConfig of ``side`` ('master' or 'slave') from the scenario's typed ``tanks`` section."""
+    return TankConfig.from_section(typed_scenario(scenario).tanks, side)
 
 
-def hmac_key(scenario: dict) -> bytes | None:
+def hmac_key(scenario) -> bytes | None:
     """The shared energy-packet key named by the scenario (never stored in it).
 
     ``security: {hmac_key_env: NAME}`` reads the key from that environment
     variable, ``security: {hmac_key_file: PATH}`` from a file. No key: CRC only.
-    The section's third key, ``allowed_publishers``, is validated by
+    The section's third key, ``allowed_publishers``, is checked against the graph by
     :func:`coop_teleop_msgs.security.allowed_publishers` and enforced by the nodes'
     :class:`~coop_teleop_msgs.node_support.PublisherGuard`.
     """
-    sec = scenario.get('security') or {}
-    unknown = sorted(set(sec) - {'hmac_key_env', 'hmac_key_file', 'allowed_publishers'})
-    if unknown:
-        raise ValueError(f'security: unknown key(s) {unknown}')
-    if sec.get('hmac_key_env'):
-        value = os.environ.get(sec['hmac_key_env'])
+    sec = typed_scenario(scenario).security
+    if sec.hmac_key_env:
+        value = os.environ.get(sec.hmac_key_env)
         if not value:
-            raise ValueError(f'security.hmac_key_env: environment variable {sec["hmac_key_env"]} is not set')
+            raise ValueError(f'security.hmac_key_env: environment variable {sec.hmac_key_env} is not set')
         return value.encode()
-    if sec.get('hmac_key_file'):
-        data = Path(sec['hmac_key_file']).expanduser().read_bytes().strip()
+    if sec.hmac_key_file:
+        data = Path(sec.hmac_key_file).expanduser().read_bytes().strip()
         if not data:
-            raise ValueError(f'security.hmac_key_file: {sec["hmac_key_file"]} is empty')
+            raise ValueError(f'security.hmac_key_file: {sec.hmac_key_file} is empty')
         return data
     return None
 
@@ -91,11 +80,11 @@ class TankPort:
         self._last_heard_ns = None          # sim time of the tick that last had news from the peer
 
     @classmethod
-    def for_side(cls, scenario: dict, side: str) -> 'TankPort':
+    def for_side(cls, scenario, side: str) -> 'TankPort':
         me, peer = ((MASTER_SENDER_ID, SLAVE_SENDER_ID) if side == 'master'
                     else (SLAVE_SENDER_ID, MASTER_SENDER_ID))
-        max_packet = float((scenario.get('tanks') or {}).get('max_packet_J', 100.0))
-        return cls(tank_config(scenario, side), me, peer, hmac_key(scenario), max_packet)
+        sc = typed_scenario(scenario)
+        return cls(tank_config(sc, side), me, peer, hmac_key(sc), sc.tanks.max_packet_J)
 
     def start_empty(self) -> None:
         """Start with an empty tank: for a node that joins a loop already running (restarted).

@@ -25,41 +25,21 @@ With the normals evenly spread, Σ_i d_i = 0 (N ≥ 2), so the squeeze f_g d_i
 of (3.21) is self-equilibrated as it stands (desired_contact_forces then
 returns f_g d_i exactly).
 
-Keys (all optional except ``n``): ``n`` (integer ≥ 2), ``robot`` (planar3),
-``contact_radius_m`` r_c (0.1), ``first_angle_deg`` θ_0 (0), ``names``
-(default arm0 … arm{N-1}), ``base_distance_m`` ℓ, ``elbows``
-(alternate | same), ``task_axes`` ([0, 1]).  ``arm_ring`` and a non-empty
+The keys, their defaults and bounds are those of ``scenario_model.ArmRing``.  ``arm_ring`` and a non-empty
 ``arms`` are exclusive (a file extending transport_base writes ``arms: []``).
 """
 
 from __future__ import annotations
 
 import math
-import re
 
 import numpy as np
 
-from .arm import _finite_float
 from .scenario import ScenarioError
 
-__all__ = ['RING_KEYS', 'ring_arms', 'expand_arm_ring', 'planar_ring_q0']
+__all__ = ['ring_arms', 'expand_arm_ring', 'planar_ring_q0']
 
-RING_KEYS = {'n', 'robot', 'contact_radius_m', 'first_angle_deg', 'names', 'base_distance_m', 'elbows',
-             'task_axes'}
-ELBOWS = ('alternate', 'same')
 WRIST_TO_BASE_M = 0.45          # default |wrist - base| [m]
-_NAME_RE = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
-
-
-def _num(where, value, minimum=None, strict=False):
-    """A finite number (arm._finite_float), optionally > / >= ``minimum``; ScenarioError if not."""
-    try:
-        x = _finite_float(where, value)
-    except ValueError as exc:
-        raise ScenarioError(str(exc)) from None
-    if minimum is not None and not (x > minimum if strict else x >= minimum):
-        raise ScenarioError(f'{where} must be {">" if strict else ">="} {minimum}, got {value!r}')
-    return x
 
 
 def _planar_links(robot: str) -> list[float]:
@@ -90,25 +70,20 @@ def planar_ring_q0(links, base_distance: float, elbow: float = 1.0) -> list[floa
     return [q1, q2, q3]
 
 
-def ring_arms(n: int, object_position, robot: str = 'planar3', contact_radius_m: float = 0.1,
-              first_angle_deg: float = 0.0, names=None, base_distance_m: float | None = None,
-              elbows: str = 'alternate', task_axes=(0, 1)) -> list[dict]:
-    """The ``arms`` list of N arms evenly around ``object_position`` (see the module doc)."""
-    if isinstance(n, bool) or not isinstance(n, int) or n < 2:
-        raise ScenarioError(f'arm_ring.n must be an integer >= 2, got {n!r}')
-    r_c = _num('arm_ring.contact_radius_m', contact_radius_m, 0.0, strict=True)
-    theta0 = math.radians(_num('arm_ring.first_angle_deg', first_angle_deg))
-    if elbows not in ELBOWS:
-        raise ScenarioError(f'arm_ring.elbows must be one of {ELBOWS}, got {elbows!r}')
+def ring_arms(n: int, object_position, **keys) -> list[dict]:
+    """The ``arms`` list of N arms evenly around ``object_position`` (see the module doc); ``keys``
+    are the other keys of ``arm_ring`` (scenario_model.ArmRing)."""
+    from .scenario_model import ArmRing, validate_section
+    ring = validate_section(ArmRing, {'n': n, **keys}, 'arm_ring')
+    n, robot, elbows, task_axes = ring.n, ring.robot, ring.elbows, ring.task_axes
+    r_c = ring.contact_radius_m
+    theta0 = math.radians(ring.first_angle_deg)
     p_o = np.asarray(object_position, dtype=float).reshape(3)
     links = _planar_links(robot)
-    ell = links[2] + WRIST_TO_BASE_M if base_distance_m is None else \
-        _num('arm_ring.base_distance_m', base_distance_m, 0.0, strict=True)
-    if names is None:
-        names = [f'arm{i}' for i in range(n)]
-    if (not isinstance(names, (list, tuple)) or len(names) != n
-            or not all(isinstance(s, str) and _NAME_RE.match(s) for s in names) or len(set(names)) != n):
-        raise ScenarioError(f'arm_ring.names must be {n} distinct ROS name tokens, got {names!r}')
+    ell = links[2] + WRIST_TO_BASE_M if ring.base_distance_m is None else ring.base_distance_m
+    names = list(ring.names) if ring.names is not None else [f'arm{i}' for i in range(n)]
+    if len(names) != n or len(set(names)) != n:
+        raise ScenarioError(f'arm_ring.names: expected {n} distinct names, got {names!r}')
     arms = []
     for i in range(n):
         th = theta0 + 2.0 * math.pi * i / n
@@ -131,12 +106,9 @@ def expand_arm_ring(data: dict) -> dict:
     if ring is None:
         return data
     if not isinstance(ring, dict):
-        raise ScenarioError(f'arm_ring must be a mapping, got {type(ring).__name__}')
-    unknown = sorted(set(ring) - RING_KEYS)
-    if unknown:
-        raise ScenarioError(f'arm_ring: unknown key(s) {unknown}; known: {sorted(RING_KEYS)}')
+        raise ScenarioError(f'arm_ring: expected a mapping, got {ring!r}')
     if 'n' not in ring:
-        raise ScenarioError('arm_ring.n (the number of arms) is missing')
+        raise ScenarioError('arm_ring.n: missing (required; the number of arms)')
     if data.get('arms'):
         raise ScenarioError('a scenario gives either "arms" or "arm_ring", not both '
                             '(write "arms: []" when extending a file that lists arms)')

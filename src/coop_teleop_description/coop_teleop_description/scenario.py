@@ -7,8 +7,9 @@ the form ``key.sub=value`` (values parsed as YAML) are applied last; then an
 ``arm_ring`` section (N arms evenly around the object, ``formations.py``) is
 replaced by the ``arms`` list it stands for.
 
-Each consumer validates its own section (unknown keys, signs, sizes) with a
-clear error; this module checks only the structure common to all scenarios.
+Every key is then validated once against the typed model of
+``scenario_model.py`` (types, sizes, bounds, unknown keys), so a bad value stops a
+run before any node starts, with one line naming the key.
 """
 
 from __future__ import annotations
@@ -17,13 +18,6 @@ import copy
 from pathlib import Path
 
 import yaml
-
-TOP_LEVEL_KEYS = {
-    'scenario', 'description', 'kind', 'duration_s', 'dt_s', 'seed', 'extends',
-    'plant', 'master', 'slave', 'channel', 'tanks', 'arms', 'object', 'controller',
-    'operator', 'metrics', 'recording', 'security', 'faults', 'hardware', 'arm_ring',
-}
-KINDS = ('onedof', 'transport')
 
 
 class ScenarioError(ValueError):
@@ -105,34 +99,22 @@ def apply_overrides(data: dict, overrides: list[str] | tuple[str, ...]) -> dict:
     return out
 
 
-def validate_common(data: dict, source: str = 'scenario') -> dict:
-    unknown = sorted(set(data) - TOP_LEVEL_KEYS)
-    if unknown:
-        raise ScenarioError(f'{source}: unknown top-level key(s) {unknown}; known: {sorted(TOP_LEVEL_KEYS)}')
-    for key in ('scenario', 'kind', 'duration_s', 'dt_s'):
-        if key not in data:
-            raise ScenarioError(f'{source}: missing required key {key!r}')
-    if data['kind'] not in KINDS:
-        raise ScenarioError(f'{source}: kind must be one of {KINDS}, got {data["kind"]!r}')
-    for key in ('duration_s', 'dt_s'):
-        v = data[key]
-        if not isinstance(v, (int, float)) or isinstance(v, bool) or not v > 0:
-            raise ScenarioError(f'{source}: {key} must be a positive number, got {v!r}')
-    if data['dt_s'] > data['duration_s']:
-        raise ScenarioError(f'{source}: dt_s ({data["dt_s"]}) is longer than duration_s ({data["duration_s"]})')
-    seed = data.setdefault('seed', 0)
-    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
-        raise ScenarioError(f'{source}: seed must be a non-negative integer, got {seed!r}')
-    return data
-
-
 def load_scenario(name_or_path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> dict:
-    """Load, merge parents, apply ``key=value`` overrides and check the common keys."""
+    """Load, merge parents, apply ``key=value`` overrides, expand ``arm_ring`` and validate every key
+    once against the typed model (``scenario_model``); ScenarioError (one line naming the key) if bad.
+
+    Returns the merged mapping as written (plus ``seed`` and ``_source``); ``typed_scenario`` of it
+    is the typed :class:`~coop_teleop_description.scenario_model.Scenario`."""
+    from .formations import expand_arm_ring      # arms evenly around the object (formations.py)
+    from .scenario_model import validate_scenario
     path = resolve_scenario_path(name_or_path)
     data = apply_overrides(_load_raw(path, ()), overrides)
-    data = validate_common(data, str(path))
-    from .formations import expand_arm_ring      # arms evenly around the object (formations.py)
-    expand_arm_ring(data)
+    try:
+        expand_arm_ring(data)
+    except ScenarioError as exc:
+        raise ScenarioError(f'{exc} [{path}]') from None
+    validate_scenario(data, str(path))
+    data.setdefault('seed', 0)
     data.setdefault('_source', str(path))
     return data
 

@@ -29,11 +29,9 @@ import math
 
 import numpy as np
 
-from coop_teleop_description.scenario import ScenarioError, section
+from coop_teleop_description.scenario import ScenarioError
+from coop_teleop_description.scenario_model import typed_scenario
 
-MASTER_KEYS = {'mass', 'damping', 'plane_point', 'plane_normal', 'plane_stiffness', 'operator', 'device'}
-DEVICES = ('cartesian', 'phantom3r')
-OPERATOR_MODEL_KEYS = {'kp', 'kd', 'ki', 'speed', 'omega', 'grasp_force_N', 'grasp_ramp_s', 'initial_grasp_N'}
 
 
 def plane_axes(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -91,20 +89,15 @@ class HapticMaster:
         self.last_operator_force = np.zeros(3)
 
     @classmethod
-    def from_scenario(cls, scenario: dict) -> 'HapticMaster':
-        cfg = dict(section(scenario, 'master', MASTER_KEYS))
-        op = dict(cfg.pop('operator', None) or {})
-        unknown = sorted(set(op) - OPERATOR_MODEL_KEYS)
-        if unknown:
-            raise ScenarioError(f'master.operator: unknown key(s) {unknown}; known: {sorted(OPERATOR_MODEL_KEYS)}')
-        scaling = section(scenario, 'operator')
-        op.setdefault('initial_grasp_N', float((scenario.get('object') or {}).get('initial_squeeze_N', 0.0)))
-        device = cfg.pop('device', 'cartesian')
-        if device not in DEVICES:
-            raise ScenarioError(f'master.device must be one of {DEVICES}, got {device!r}')
-        model = Phantom3RMaster if device == 'phantom3r' else cls
-        return model(**cfg, **op, velocity_scale=float(scaling.get('velocity_scale', 1.0)),
-                     force_scale=float(scaling.get('force_scale', 1.0)))
+    def from_scenario(cls, scenario) -> 'HapticMaster':
+        sc = typed_scenario(scenario)
+        cfg = dict(sc.master)
+        op = dict(cfg.pop('operator'))
+        if op['initial_grasp_N'] is None:
+            sq = sc.object.initial_squeeze_N
+            op['initial_grasp_N'] = float(sq[0] if isinstance(sq, tuple) else sq)
+        model = Phantom3RMaster if cfg.pop('device') == 'phantom3r' else cls
+        return model(**cfg, **op, velocity_scale=sc.operator.velocity_scale, force_scale=sc.operator.force_scale)
 
     # ------------------------------------------------------------------ operator
     def _target_grasp(self, t: float) -> float:

@@ -12,14 +12,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from coop_teleop_channel.tank_port import TankPort
-from coop_teleop_description.scenario import section
+from coop_teleop_description.scenario_model import typed_scenario
 
 
-def build_master_model(scenario: dict):
+def build_master_model(scenario):
     """The master model a scenario asks for (operator + device)."""
-    if scenario['kind'] == 'onedof':
+    sc = typed_scenario(scenario)
+    if sc.kind == 'onedof':
         from .onedof import OneDofMaster
-        return OneDofMaster.from_dict(section(scenario, 'master'))
+        return OneDofMaster(**dict(sc.master))
     from .haptic import HapticMaster
     return HapticMaster.from_scenario(scenario)
 

@@ -67,20 +67,11 @@ class OneDofMaster:
     ``step(actuator_force, dt)``.
     """
 
-    KEYS = {'mass', 'damping', 'p0', 'k_h', 'b_h', 'p_d'}
-
     def __init__(self, mass: float = 1.0, damping: float = 1.0, p0: float = 0.0,
                  k_h: float = 5.0, b_h: float = 1.0, p_d: float = 0.20) -> None:
         self.device = OneDofDevice(mass=mass, damping=damping, p=p0)
         self.operator = OperatorModel(k_h=k_h, b_h=b_h, p_d=p_d)
         self.last_operator_force = 0.0
-
-    @classmethod
-    def from_dict(cls, values: dict) -> 'OneDofMaster':
-        unknown = sorted(set(values) - cls.KEYS)
-        if unknown:
-            raise ValueError(f'master: unknown key(s) {unknown}; known: {sorted(cls.KEYS)}')
-        return cls(**values)
 
     @property
     def position(self) -> np.ndarray:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import time
 from collections import Counter
 
@@ -76,14 +77,20 @@ def run_node(factory, args=None, done=None, on_exit=None) -> None:
     Uses rclpy's EventsExecutor (several times faster than the
     SingleThreadedExecutor for this graph); ``spin_once`` in a loop so an idle
     node does not keep a core busy. ``done(node)`` ends the loop (the plant
-    when its run is over); ``on_exit(node)`` runs before the node is destroyed.
+    when its run is over); ``on_exit(node)`` runs before the node is destroyed. A scenario
+    the node cannot use (ScenarioError) is one line on stderr and exit code 2, before it spins.
     """
     import rclpy
     from rclpy.experimental.events_executor import EventsExecutor
+    from coop_teleop_description.scenario import ScenarioError
     rclpy.init(args=args)
     node = None
     try:
-        node = factory()
+        try:
+            node = factory()
+        except ScenarioError as exc:
+            print(f'{getattr(factory, "__name__", "node")}: {exc}', file=sys.stderr)
+            raise SystemExit(2) from None
         executor = EventsExecutor()
         executor.add_node(node)
         spin_until(executor, node.context, (lambda: done(node)) if done else None)

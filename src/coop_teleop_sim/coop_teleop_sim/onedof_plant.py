@@ -48,6 +48,8 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
+from coop_teleop_description.scenario_model import DEFAULT_GRAVITY
+
 from .pybullet_client import OwnsPhysicsClient
 
 __all__ = ['OneDofState', 'OneDofEnergy', 'OneDofPlant', 'wall_force']
@@ -162,7 +164,7 @@ class OneDofPlant(OwnsPhysicsClient):
         cid = self._cid
         p.resetSimulation(physicsClientId=cid)
         # gravity along -z, joint along x: no gravity component along the joint axis
-        p.setGravity(0.0, 0.0, -9.81, physicsClientId=cid)
+        p.setGravity(*DEFAULT_GRAVITY, physicsClientId=cid)
         p.setTimeStep(self.dt, physicsClientId=cid)
         p.setPhysicsEngineParameter(fixedTimeStep=self.dt, numSubSteps=0, physicsClientId=cid)
         rail = p.createVisualShape(p.GEOM_BOX, halfExtents=[0.5, 0.005, 0.005],

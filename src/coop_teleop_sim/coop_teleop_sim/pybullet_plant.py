@@ -22,7 +22,7 @@
   at its centre of mass, so it does not rotate (constant orientation, (3.2)).
 * Fixed step ``dt`` (``setTimeStep``, ``numSubSteps=0``); PyBullet's multibody
   integrator is semi-implicit Euler, the same scheme as RigidArmsPlant.
-* Gravity: default ``(0, 0, -9.81)`` like RigidArmsPlant; see that module for the
+* Gravity: default ``DEFAULT_GRAVITY`` like RigidArmsPlant; see that module for the
   consequences for planar arms in the x-y plane (no gravity torques; the object
   hangs on the springs' tangential stiffness).  ``gravity=(0, 0, 0)`` gives the
   pure horizontal-plane world of the thesis's planar scenarios.
@@ -39,6 +39,8 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pinocchio as pin
 import pybullet as p
+
+from coop_teleop_description.scenario_model import DEFAULT_GRAVITY
 
 from .pybullet_client import OwnsPhysicsClient
 from .plant_state import (PlantEnergy, PlantState, check_joint_vectors, check_plant_arguments, check_torques,
@@ -85,7 +87,7 @@ class PyBulletArmsPlant(OwnsPhysicsClient):
     dynamics are the same either way (lockstep: the window shows each tick).
     """
 
-    def __init__(self, arms, grasp_object, dt, gravity=(0.0, 0.0, -9.81),
+    def __init__(self, arms, grasp_object, dt, gravity=DEFAULT_GRAVITY,
                  force_noise_std=0.0, seed=0, object_half_extents=(0.08, 0.03, 0.03), gui=False):
         self.arms, self.obj, self.dt, self.gravity, self.force_noise_std = check_plant_arguments(
             arms, grasp_object, dt, gravity, force_noise_std)

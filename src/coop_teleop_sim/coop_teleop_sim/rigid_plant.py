@@ -19,7 +19,7 @@ with the contact forces and Jacobians evaluated at the start of the step.  There
 is no joint damping or friction: the only energy sinks/sources are the actuators
 (and the integrator's O(dt) error, see ``energy()``).
 
-Gravity: ``gravity`` (default ``(0, 0, -9.81)``) acts on the arms (through
+Gravity: ``gravity`` (default ``DEFAULT_GRAVITY`` of the scenario model) acts on the arms (through
 Pinocchio's model) and on the object.  For the planar arms moving in the x-y
 plane (joint axes along z) it produces no joint torque; the object's weight is
 then carried by the contact springs' tangential stiffness (it sags by
@@ -33,13 +33,15 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from coop_teleop_description.scenario_model import DEFAULT_GRAVITY
+
 from .plant_state import (PlantEnergy, PlantState, check_gravity, check_joint_vectors, check_plant_arguments,
                           check_torques, measured_state, stored_energy)
 
 __all__ = ['RigidArmsPlant', 'build_pinocchio_model']
 
 
-def build_pinocchio_model(arm, gravity=(0.0, 0.0, -9.81)):
+def build_pinocchio_model(arm, gravity=DEFAULT_GRAVITY):
     """Pinocchio model, data and end-effector frame id of ``arm``.
 
     The model is built from ``arm.urdf()`` (which contains the fixed world <- base
@@ -71,7 +73,7 @@ class RigidArmsPlant:
     ``grasp_object`` (do not share one instance between two plants).
     """
 
-    def __init__(self, arms, grasp_object, dt, gravity=(0.0, 0.0, -9.81),
+    def __init__(self, arms, grasp_object, dt, gravity=DEFAULT_GRAVITY,
                  force_noise_std=0.0, seed=0):
         self.arms, self.obj, self.dt, self.gravity, self.force_noise_std = check_plant_arguments(
             arms, grasp_object, dt, gravity, force_noise_std)

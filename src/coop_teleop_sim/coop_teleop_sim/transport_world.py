@@ -5,29 +5,11 @@ behind the interface of :class:`~coop_teleop_sim.world.OneDofWorld` (``sensors``
 ``step``, ``hold_command``, ``dt``, ``arm_names``, ``joint_names``, ``t``, ``close``)
 plus ``object_state``, ``ground_truth`` and ``render``.  ROS-free.
 
-Scenario sections read here (everything else is the controllers' business):
-
-``plant``
-    ``engine``: ``pybullet`` (default, :class:`PyBulletArmsPlant`) or ``rigid``
-    (:class:`RigidArmsPlant`, Pinocchio ABA); ``gravity``: world gravity (default
-    ``[0, 0, -9.81]``, the same default the slave controllers and both plants use;
-    the planar scenarios give ``[0, 0, 0]``); ``force_noise_std`` [N] (default 0);
-    ``hold_damping`` D [N m s/rad] and ``hold_stiffness`` K_b [N m/rad] of
-    :meth:`TransportWorld.hold_command` (defaults :attr:`TransportWorld.HOLD_DAMPING` = 5,
-    :attr:`TransportWorld.HOLD_STIFFNESS` = 1000); ``gui`` (default false): open PyBullet's
-    GUI window when a display exists, else warn and run headless (``coop-teleop run
-    --gui`` sets it; ``engine: pybullet`` only).
-``object``
-    ``mass`` [kg] > 0, ``stiffness`` [N/m] > 0, ``position`` p_o (3,) at t = 0,
-    ``initial_squeeze_N`` >= 0 (scalar, or one value per arm), optional
-    ``tangential_stiffness`` [N/m] >= 0 (default = stiffness, isotropic springs),
-    optional ``half_extents`` of the box drawn (and used for its inertia) in PyBullet
-    (default: from the contact offsets, see below).
-``arms`` (one mapping per arm, in order)
-    ``name`` (distinct, a ROS name token), ``robot`` (``config/robots/<robot>.yaml``),
-    ``base_xyz``, ``base_rpy`` (default zeros, like the controllers), ``q0`` (one
-    value per joint), ``grasp_normal`` d_i (required, non-zero, from the end-effector
-    into the object), ``task_axes`` (controllers only; checked to be indices in 0..2).
+Sections read here: ``plant``, ``object`` and ``arms`` of the typed scenario
+(``coop_teleop_description.scenario_model``: TransportPlant, GraspObject, Arm hold every
+key's unit, default and bounds). Without ``object.half_extents`` the box drawn (and its
+inertia) reaches 90 % of the way to the contacts; ``plant.gui`` without a display warns
+and runs headless.
 
 Grasp at t = 0: the arms are built with their TRUE parameters, p_i = FK(q0_i), and
 the object with ``GraspObject.grasping(p_i, d_i, squeeze = initial_squeeze_N / k)``
@@ -65,78 +47,18 @@ from __future__ import annotations
 
 import copy
 import math
-import re
 
 import numpy as np
 import pinocchio as pin
 
 from coop_teleop_description import load_arm
-from coop_teleop_description.scenario import ScenarioError, section
+from coop_teleop_description.scenario import ScenarioError
+from coop_teleop_description.scenario_model import typed_scenario
 
 from .object_model import GraspObject
 from .world import ArmReading
 
 __all__ = ['TransportWorld', 'save_snapshot']
-
-PLANT_KEYS = {'engine', 'gravity', 'force_noise_std', 'hold_damping', 'hold_stiffness', 'gui'}
-OBJECT_KEYS = {'mass', 'stiffness', 'position', 'initial_squeeze_N', 'tangential_stiffness',
-               'half_extents'}
-ARM_KEYS = {'name', 'robot', 'base_xyz', 'base_rpy', 'q0', 'grasp_normal', 'task_axes'}
-ENGINES = ('pybullet', 'rigid')
-_NAME_RE = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
-
-
-# ---------------------------------------------------------------------------- checks
-def _number(where: str, value, minimum: float | None = None, strict: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f'{where} must be a number, got {value!r}')
-    x = float(value)
-    if not math.isfinite(x):
-        raise ScenarioError(f'{where} must be finite, got {value!r}')
-    if minimum is not None and (x < minimum or (strict and x == minimum)):
-        raise ScenarioError(f'{where} must be {">" if strict else ">="} {minimum}, got {value!r}')
-    return x
-
-
-def _vector(where: str, value, size: int) -> np.ndarray:
-    if isinstance(value, (str, bytes, dict)) or value is None:
-        raise ScenarioError(f'{where} must be a list of {size} numbers, got {value!r}')
-    try:
-        a = np.array(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise ScenarioError(f'{where} must be a list of {size} numbers, got {value!r}') from None
-    if np.ndim(value) != 1 or a.shape != (size,):
-        raise ScenarioError(f'{where} must have {size} entries, got {np.size(value)} ({value!r})')
-    if not np.all(np.isfinite(a)):
-        raise ScenarioError(f'{where} must be finite, got {value!r}')
-    return a
-
-
-def _arm_specs(scenario: dict) -> list:
-    arms = scenario.get('arms')
-    if not isinstance(arms, list) or len(arms) < 2:
-        n = len(arms) if isinstance(arms, list) else 0
-        raise ScenarioError(f'a transport scenario needs an "arms" list with at least 2 arms '
-                            f'(one per slave arm grasping the object), got {n}')
-    names = []
-    for i, spec in enumerate(arms):
-        if not isinstance(spec, dict):
-            raise ScenarioError(f'arms[{i}] must be a mapping, got {type(spec).__name__}')
-        unknown = sorted(set(spec) - ARM_KEYS)
-        if unknown:
-            raise ScenarioError(f'arms[{i}]: unknown key(s) {unknown}; known: {sorted(ARM_KEYS)}')
-        missing = sorted({'name', 'robot', 'q0', 'grasp_normal'} - set(spec))
-        if missing:
-            raise ScenarioError(f'arms[{i}]: missing key(s) {missing}')
-        name = spec['name']
-        if not isinstance(name, str) or not _NAME_RE.match(name):
-            raise ScenarioError(f'arms[{i}].name must be a ROS name token ([A-Za-z][A-Za-z0-9_]*), '
-                                f'got {name!r}')
-        if name in names:
-            raise ScenarioError(f'arms[{i}].name {name!r} is used twice (arm names must be distinct)')
-        names.append(name)
-    return arms
-
 
 # ---------------------------------------------------------------------------- world
 class TransportWorld:
@@ -145,74 +67,42 @@ class TransportWorld:
     HOLD_DAMPING = 5.0       # D of hold_command [N m s/rad]
     HOLD_STIFFNESS = 1000.0  # K_b of hold_command [N m/rad]
 
-    def __init__(self, scenario: dict) -> None:
-        if scenario.get('kind', 'transport') != 'transport':
-            raise ScenarioError(f'TransportWorld needs a kind: transport scenario, got {scenario.get("kind")!r}')
-        plant_cfg = section(scenario, 'plant', PLANT_KEYS)
-        obj_cfg = section(scenario, 'object', OBJECT_KEYS)
-        specs = _arm_specs(scenario)
-        n_arms = len(specs)
+    def __init__(self, scenario) -> None:
+        sc = typed_scenario(scenario)
+        if sc.kind != 'transport':
+            raise ScenarioError(f'TransportWorld needs a kind: transport scenario, got {sc.kind!r}')
+        plant_cfg, obj_cfg = sc.plant, sc.object
+        n_arms = len(sc.arms)
+        engine, gui = plant_cfg.engine, plant_cfg.gui
+        gravity = np.array(plant_cfg.gravity)
+        noise = plant_cfg.force_noise_std
+        self.hold_damping = plant_cfg.hold_damping
+        self.hold_stiffness = plant_cfg.hold_stiffness
+        mass, stiffness, k_t = obj_cfg.mass, obj_cfg.stiffness, obj_cfg.tangential_stiffness
+        p_o = np.array(obj_cfg.position)
+        sq = obj_cfg.initial_squeeze_N
+        squeeze_N = np.array(sq) if isinstance(sq, tuple) else np.full(n_arms, sq)
 
-        engine = plant_cfg.get('engine', 'pybullet')
-        if engine not in ENGINES:
-            raise ScenarioError(f'plant.engine must be one of {ENGINES}, got {engine!r}')
-        gravity = _vector('plant.gravity', plant_cfg.get('gravity', [0.0, 0.0, -9.81]), 3)
-        noise = _number('plant.force_noise_std', plant_cfg.get('force_noise_std', 0.0), 0.0)
-        gui = plant_cfg.get('gui', False)
-        if not isinstance(gui, bool):
-            raise ScenarioError(f'plant.gui must be true or false, got {gui!r}')
-        if gui and engine != 'pybullet':
-            raise ScenarioError('plant.gui needs plant.engine: pybullet (the rigid engine has no window)')
-        self.hold_damping = _number('plant.hold_damping',
-                                    plant_cfg.get('hold_damping', self.HOLD_DAMPING), 0.0)
-        self.hold_stiffness = _number('plant.hold_stiffness',
-                                      plant_cfg.get('hold_stiffness', self.HOLD_STIFFNESS), 0.0)
-        for key in ('mass', 'stiffness', 'position'):
-            if key not in obj_cfg:
-                raise ScenarioError(f'object.{key} is missing')
-        mass = _number('object.mass', obj_cfg['mass'], 0.0, strict=True)
-        stiffness = _number('object.stiffness', obj_cfg['stiffness'], 0.0, strict=True)
-        k_t = obj_cfg.get('tangential_stiffness')
-        if k_t is not None:
-            k_t = _number('object.tangential_stiffness', k_t, 0.0)
-        p_o = _vector('object.position', obj_cfg['position'], 3)
-        sq = obj_cfg.get('initial_squeeze_N', 0.0)
-        if isinstance(sq, list):
-            if len(sq) != n_arms:
-                raise ScenarioError(f'object.initial_squeeze_N has {len(sq)} entries for {n_arms} arms '
-                                    '(give one number, or one per arm)')
-            squeeze_N = np.array([_number(f'object.initial_squeeze_N[{i}]', v, 0.0)
-                                  for i, v in enumerate(sq)])
-        else:
-            squeeze_N = np.full(n_arms, _number('object.initial_squeeze_N', sq, 0.0))
-
-        self.dt = float(scenario['dt_s'])
-        seed = int(scenario.get('seed', 0))
+        self.dt = sc.dt_s
+        seed = sc.seed
         self.engine = engine
         self.gravity = gravity
-        self.arm_names = [s['name'] for s in specs]
+        self.arm_names = [a.name for a in sc.arms]
 
         arms, q0, normals = [], [], []
-        for i, spec in enumerate(specs):
-            where = f'arms[{i}] ({spec["name"]})'
+        for i, spec in enumerate(sc.arms):
+            where = f'arms[{i}] ({spec.name})'
             try:
-                base = load_arm(spec['robot'])
+                base = load_arm(spec.robot)
             except ValueError as exc:
                 raise ScenarioError(f'{where}.robot: {exc}') from None
-            arm = base.placed(_vector(f'{where}.base_xyz', spec.get('base_xyz', [0.0, 0.0, 0.0]), 3),
-                              _vector(f'{where}.base_rpy', spec.get('base_rpy', [0.0, 0.0, 0.0]), 3),
-                              name=spec['name'])
-            q0.append(_vector(f'{where}.q0', spec['q0'], arm.n))
-            d = _vector(f'{where}.grasp_normal', spec['grasp_normal'], 3)
-            if np.linalg.norm(d) < 1e-9:
-                raise ScenarioError(f'{where}.grasp_normal must be a non-zero vector')
+            arm = base.placed(np.array(spec.base_xyz), np.array(spec.base_rpy), name=spec.name)
+            if len(spec.q0) != arm.n:
+                raise ScenarioError(f'arms[{i}].q0: expected {arm.n} numbers (the joints of {spec.robot}), '
+                                    f'got {len(spec.q0)}')
+            q0.append(np.array(spec.q0))
+            d = np.array(spec.grasp_normal)
             normals.append(d / np.linalg.norm(d))
-            axes = spec.get('task_axes')
-            if axes is not None and (not isinstance(axes, list) or not axes
-                                     or any(isinstance(a, bool) or a not in (0, 1, 2) for a in axes)
-                                     or len(set(axes)) != len(axes)):
-                raise ScenarioError(f'{where}.task_axes must be a list of distinct indices in 0..2, '
-                                    f'got {axes!r}')
             arms.append(arm)
         self.arms = arms
         self.joint_names = {a.name: list(a.joint_names) for a in arms}
@@ -223,14 +113,11 @@ class TransportWorld:
         obj = GraspObject.grasping(p_ee, normals, mass=mass, stiffness=stiffness,
                                    squeeze=squeeze_N / stiffness, position=p_o,
                                    tangential_stiffness=k_t)
-        he = obj_cfg.get('half_extents')
-        if he is None:
+        if obj_cfg.half_extents is None:
             # a box that reaches (almost) to the contacts: 90 % of the largest offsets
             he = np.clip(0.9 * np.abs(obj.r).max(axis=0), 0.02, None)
         else:
-            he = _vector('object.half_extents', he, 3)
-            if np.any(he <= 0):
-                raise ScenarioError(f'object.half_extents must be positive, got {he.tolist()}')
+            he = np.array(obj_cfg.half_extents)
         self._half_extents = he
 
         # true-model Pinocchio copies for the hold command's gravity and contact terms

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from coop_teleop_description.scenario import ScenarioError, section
+from coop_teleop_description.scenario import ScenarioError
+from coop_teleop_description.scenario_model import typed_scenario
 
 
 @dataclass
@@ -29,16 +30,13 @@ class ArmReading:
 class OneDofWorld:
     """The slave of 4.1.3: a prismatic joint against the wall (4.21), in PyBullet."""
 
-    ONEDOF_KEYS = {'mass', 'damping', 'p0', 'wall_position', 'wall_stiffness', 'wall_damping',
-                   'force_noise_std'}
-
-    def __init__(self, scenario: dict) -> None:
+    def __init__(self, scenario) -> None:
         from .onedof_plant import OneDofPlant
-        cfg = section(scenario, 'plant', self.ONEDOF_KEYS)
-        self.dt = float(scenario['dt_s'])
+        sc = typed_scenario(scenario)
+        self.dt = sc.dt_s
         self.arm_names = ['slave']
         self.joint_names = {'slave': ['slave_prismatic']}
-        self.plant = OneDofPlant(dt=self.dt, seed=int(scenario.get('seed', 0)), **cfg)
+        self.plant = OneDofPlant(dt=self.dt, seed=sc.seed, **dict(sc.plant))
         self._state = self.plant.state
         self._last_command = np.zeros(1)
         self.t = 0.0
@@ -68,12 +66,12 @@ class OneDofWorld:
         self.plant.close()
 
 
-def build_world(scenario: dict):
+def build_world(scenario):
     """The world a scenario asks for."""
-    kind = scenario['kind']
-    if kind == 'onedof':
-        return OneDofWorld(scenario)
-    if kind == 'transport':
+    sc = typed_scenario(scenario)
+    if sc.kind == 'onedof':
+        return OneDofWorld(sc)
+    if sc.kind == 'transport':
         from .transport_world import TransportWorld
-        return TransportWorld(scenario)
-    raise ScenarioError(f'no world for scenario kind {kind!r}')
+        return TransportWorld(sc)
+    raise ScenarioError(f'no world for scenario kind {sc.kind!r}')

@@ -12,7 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from coop_teleop_description.scenario import ScenarioError, section
+from coop_teleop_description.scenario import ScenarioError
+from coop_teleop_description.scenario_model import typed_scenario
 
 from .onedof import onedof_slave_force
 
@@ -44,8 +45,6 @@ class MasterCommand:
 class OneDofArmController:
     """The slave controller of 4.1.3: f_s = -k_p (p_s - p_m^{T_m}) - k_v pdot_s  (4.19b)."""
 
-    KEYS = {'k_p', 'k_v'}
-
     def __init__(self, k_p: float, k_v: float) -> None:
         for name, v in (('k_p', k_p), ('k_v', k_v)):
             if not (np.isfinite(v) and v >= 0):
@@ -63,11 +62,11 @@ class OneDofArmController:
         return np.array([-self.k_v * dq[0]]), np.zeros(1), None
 
 
-def build_arm_controller(scenario: dict, arm: str):
-    if scenario['kind'] == 'onedof':
+def build_arm_controller(scenario, arm: str):
+    sc = typed_scenario(scenario)
+    if sc.kind == 'onedof':
         if arm != 'slave':
             raise ScenarioError(f'the onedof scenario has one arm, "slave"; got {arm!r}')
-        cfg = section(scenario, 'slave', OneDofArmController.KEYS)
-        return OneDofArmController(**cfg)
+        return OneDofArmController(**dict(sc.slave))
     from .transport_control import TransportArmController
-    return TransportArmController.from_scenario(scenario, arm)
+    return TransportArmController.from_scenario(sc, arm)

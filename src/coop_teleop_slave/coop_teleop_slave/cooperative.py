@@ -52,6 +52,8 @@ from dataclasses import dataclass, asdict
 
 import numpy as np
 
+from coop_teleop_description.scenario_model import DEFAULT_GRAVITY
+
 from .kinematics import ArmKinematics, parse_task_axes
 
 __all__ = ['CooperativeGains', 'CooperativeArmController', 'ControllerOutput',
@@ -240,6 +242,11 @@ class CooperativeGains:
             raise ValueError(f'unknown controller gain(s) {sorted(unknown)}; allowed: {sorted(allowed)}')
         return cls(**d)
 
+    @classmethod
+    def from_section(cls, gains) -> 'CooperativeGains':
+        """From the scenario's typed ``controller.gains`` (scenario_model.Gains)."""
+        return cls(**dict(gains))
+
 
 @dataclass
 class ControllerOutput:
@@ -302,7 +309,7 @@ class CooperativeArmController:
     """
 
     def __init__(self, nominal_arm, gains=None, mode='torque', dt=1e-3, task_axes=None,
-                 gravity=(0.0, 0.0, -9.81), regressor_arm=None, b_hat0=None, a_hat0=None):
+                 gravity=DEFAULT_GRAVITY, regressor_arm=None, b_hat0=None, a_hat0=None):
         if mode not in MODES:
             raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
         self.mode = mode

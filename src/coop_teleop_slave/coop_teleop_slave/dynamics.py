@@ -27,6 +27,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from coop_teleop_description.scenario_model import DEFAULT_GRAVITY
+
 __all__ = ['ArmDynamics', 'dynamic_parameters', 'PARAMS_PER_BODY']
 
 PARAMS_PER_BODY = 10
@@ -45,11 +47,11 @@ class ArmDynamics:
     Parameters
     ----------
     arm : ArmDescription (its geometry defines the model; its inertias the default a)
-    gravity : world gravity vector [m/s²], default (0, 0, -9.81); (0, 0, 0) switches it off.
+    gravity : world gravity vector [m/s²], default DEFAULT_GRAVITY; (0, 0, 0) switches it off.
         (A planar arm with vertical joint axes has g(q) = 0 anyway.)
     """
 
-    def __init__(self, arm, gravity=(0.0, 0.0, -9.81)):
+    def __init__(self, arm, gravity=DEFAULT_GRAVITY):
         self.arm = arm
         self.model = pin.buildModelFromXML(arm.urdf())
         g = np.asarray(gravity, dtype=float)

@@ -4,26 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from coop_teleop_description.scenario import ScenarioError
+from coop_teleop_description.scenario_model import typed_scenario
 
 
-def slave_arms(scenario: dict) -> list[tuple[str, int]]:
+def slave_arms(scenario) -> list[tuple[str, int]]:
     """(arm name, number of joints) of every slave arm in the scenario."""
-    if scenario['kind'] == 'onedof':
+    sc = typed_scenario(scenario)
+    if sc.kind == 'onedof':
         return [('slave', 1)]
     from coop_teleop_description import load_arm
-    arms = scenario.get('arms')
-    if not isinstance(arms, list) or not arms:
-        raise ScenarioError('a transport scenario needs a non-empty list "arms"')
-    out = []
-    for i, spec in enumerate(arms):
-        if not isinstance(spec, dict) or 'name' not in spec or 'robot' not in spec:
-            raise ScenarioError(f'arms[{i}] needs at least "name" and "robot"')
-        out.append((str(spec['name']), load_arm(spec['robot']).n))
-    names = [a for a, _ in out]
-    if len(set(names)) != len(names):
-        raise ScenarioError(f'arm names must be unique, got {names}')
-    return out
+    return [(spec.name, load_arm(spec.robot).n) for spec in sc.arms]
 
 
 class ForceReflection:
@@ -41,18 +31,15 @@ class ForceReflection:
         self.force_scale = float(force_scale)
 
     @classmethod
-    def from_scenario(cls, scenario: dict) -> 'ForceReflection':
-        if scenario['kind'] == 'onedof':
+    def from_scenario(cls, scenario) -> 'ForceReflection':
+        sc = typed_scenario(scenario)
+        if sc.kind == 'onedof':
             return cls()
         normals = {}
-        for spec in scenario['arms']:
-            d = np.asarray(spec.get('grasp_normal', [1.0, 0.0, 0.0]), dtype=float)
-            norm = np.linalg.norm(d)
-            if d.shape != (3,) or not norm > 0:
-                raise ScenarioError(f'arms[{spec["name"]}].grasp_normal must be a non-zero 3-vector')
-            normals[spec['name']] = d / norm
-        scale = float((scenario.get('operator') or {}).get('force_scale', 1.0))
-        return cls(normals, scale)
+        for spec in sc.arms:
+            d = np.asarray(spec.grasp_normal, dtype=float)
+            normals[spec.name] = d / np.linalg.norm(d)
+        return cls(normals, sc.operator.force_scale)
 
     def force(self, forces: dict[str, np.ndarray]) -> np.ndarray:
         if self.normals is None:

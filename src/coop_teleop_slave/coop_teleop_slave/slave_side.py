@@ -36,6 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from coop_teleop_channel.tank_port import TankPort
+from coop_teleop_description.scenario_model import typed_scenario
 
 from .reflection import ForceReflection, slave_arms
 from .step_model import NextStepModel
@@ -49,21 +50,14 @@ class SlaveTankOutput:
     telemetry: list[float]               # tank telemetry (topics.TANK_FIELDS)
 
 
-def servo_model(scenario: dict) -> tuple[float, float]:
+def servo_model(scenario) -> tuple[float, float]:
     """(K_s [N m/rad], T_s [s]) of ``hardware.servo``: the position loop as a joint spring (module doc)."""
     from coop_teleop_description.scenario import ScenarioError
-    hw = scenario.get('hardware') or {}
-    servo = hw.get('servo') if isinstance(hw, dict) else None
-    if not isinstance(servo, dict) or 'stiffness' not in servo:
+    hw = typed_scenario(scenario).hardware
+    if hw is None:
         raise ScenarioError('controller.mode velocity (position-controlled arms) needs hardware.servo.stiffness '
                             '[N m/rad], the servo model the slave tank meters (2.11) with')
-    out = []
-    for key, default in (('stiffness', None), ('time_constant_s', 0.02)):
-        v = servo.get(key, default)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v <= 0:
-            raise ScenarioError(f'hardware.servo.{key} must be a finite number > 0, got {v!r}')
-        out.append(float(v))
-    return out[0], out[1]
+    return hw.servo.stiffness, hw.servo.time_constant_s
 
 
 REJOIN_BLEND_S = 2.0    # a rejoining tank, once filled to E_d, blends its commands in over this time [s]
@@ -79,8 +73,8 @@ class SlaveTankSide:
         self._approved = {a: np.zeros(n) for a, n in self.arms}   # tank-limited part held over the sample
         # the arms' nominal dynamics, so the budget guard sees the next sample's acceleration (step_model)
         self.step_model = NextStepModel.from_scenario(scenario, self.port.tank.config.mobility_margin)
-        self.position_mode = scenario.get('kind') == 'transport' and \
-            (scenario.get('controller') or {}).get('mode', 'torque') == 'velocity'
+        sc = typed_scenario(scenario)
+        self.position_mode = sc.kind == 'transport' and sc.controller.position_mode
         self.servo_stiffness, self.servo_time_constant_s = servo_model(scenario) if self.position_mode \
             else (None, None)
         self._brakes: dict[str, tuple] = {}    # arm -> (q0, tau0) of its brake (hold_request)

@@ -26,12 +26,10 @@ import numpy as np
 import pinocchio as pin
 
 from coop_teleop_description.scenario import ScenarioError
+from coop_teleop_description.scenario_model import typed_scenario
 
 from .dynamics import ArmDynamics
 from .transport_control import nominal_arm_model
-
-
-BRAKE_STIFFNESS = 1000.0    # K_b of the brake hold [N m/rad] (controller.brake_stiffness)
 
 
 class NextStepModel:
@@ -39,29 +37,23 @@ class NextStepModel:
         if not (np.isfinite(margin) and margin >= 1.0):
             raise ScenarioError(f'mobility margin must be a number >= 1, got {margin!r}')
         self.margin = float(margin)
-        ctrl = scenario.get('controller') or {}
-        for key, default in (('hold_damping', 5.0), ('brake_stiffness', BRAKE_STIFFNESS)):
-            v = ctrl.get(key, default)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v < 0:
-                raise ScenarioError(f'controller.{key} must be a finite number >= 0, got {v!r}')
-        self.hold_damping = float(ctrl.get('hold_damping', 5.0))
-        self.brake_stiffness = float(ctrl.get('brake_stiffness', BRAKE_STIFFNESS))
-        gravity = (scenario.get('plant') or {}).get('gravity', (0.0, 0.0, -9.81))
+        sc = typed_scenario(scenario)
+        self.hold_damping = sc.controller.hold_damping
+        self.brake_stiffness = sc.controller.brake_stiffness
         self.arms = []
-        for spec in scenario.get('arms') or []:
-            arm = nominal_arm_model(scenario, spec['name'])
-            dyn = ArmDynamics(arm, gravity=gravity)
+        for spec in sc.arms:
+            arm = nominal_arm_model(sc, spec.name)
+            dyn = ArmDynamics(arm, gravity=sc.plant.gravity)
             ee = dyn.model.getFrameId(arm.ee_link_name)
-            self.arms.append((spec['name'], arm, dyn, ee))
+            self.arms.append((spec.name, arm, dyn, ee))
 
     @classmethod
-    def from_scenario(cls, scenario: dict, margin: float = 1.5) -> 'NextStepModel | None':
+    def from_scenario(cls, scenario, margin: float = 1.5) -> 'NextStepModel | None':
         """The model for a torque-controlled transport; None for the 1-DOF testbed and position mode."""
-        if scenario.get('kind') != 'transport':
+        sc = typed_scenario(scenario)
+        if sc.kind != 'transport' or sc.controller.position_mode:
             return None
-        if (scenario.get('controller') or {}).get('mode', 'torque') != 'torque':
-            return None
-        return cls(scenario, margin)
+        return cls(sc, margin)
 
     def _arm(self, arm: str):
         for entry in self.arms:

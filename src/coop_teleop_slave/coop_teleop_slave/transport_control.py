@@ -32,14 +32,10 @@ from __future__ import annotations
 import numpy as np
 
 from coop_teleop_description import load_arm
-from coop_teleop_description.scenario import ScenarioError, section
+from coop_teleop_description.scenario import ScenarioError
+from coop_teleop_description.scenario_model import typed_scenario
 
 from .cooperative import CooperativeArmController, CooperativeGains, desired_contact_forces
-
-CONTROLLER_KEYS = {'mode', 'gains', 'nominal_error', 'command_timeout_s', 'max_velocity',
-                   'max_grasp_force_N', 'hold_damping', 'resume_ramp_s', 'brake_stiffness'}
-OPERATOR_KEYS = {'velocity_scale', 'force_scale', 'grasp_scale'}
-
 
 def diagnostics_layout(n: int, m: int, n_b: int, n_a: int) -> list[tuple[str, int]]:
     """Names and sizes of the blocks of an arm's diagnostics array (after the stamp)."""
@@ -47,20 +43,14 @@ def diagnostics_layout(n: int, m: int, n_b: int, n_a: int) -> list[tuple[str, in
             ('b_hat', n_b), ('a_hat', n_a), ('command_age_s', 1)]
 
 
-def nominal_arm_model(scenario: dict, arm: str):
+def nominal_arm_model(scenario, arm: str):
     """The arm as its controller knows it: the robot file placed at the base, with the scenario's
     ``controller.nominal_error`` (4.1.4: kinematic and dynamic parameters 10 % high)."""
-    arms = scenario.get('arms') or []
-    spec = next((a for a in arms if a.get('name') == arm), None)
-    if spec is None:
-        raise ScenarioError(f'arm {arm!r} is not in the scenario (arms: {[a.get("name") for a in arms]})')
-    err = dict((scenario.get('controller') or {}).get('nominal_error') or {})
-    unknown = sorted(set(err) - {'kinematic', 'dynamic'})
-    if unknown:
-        raise ScenarioError(f'controller.nominal_error: unknown key(s) {unknown}')
-    nominal = load_arm(spec['robot']).placed(spec.get('base_xyz', (0, 0, 0)), spec.get('base_rpy', (0, 0, 0)),
-                                             name=arm)
-    return nominal.scaled(1.0 + float(err.get('kinematic', 0.0)), 1.0 + float(err.get('dynamic', 0.0)))
+    sc = typed_scenario(scenario)
+    spec = sc.arm(arm)
+    err = sc.controller.nominal_error
+    nominal = load_arm(spec.robot).placed(spec.base_xyz, spec.base_rpy, name=arm)
+    return nominal.scaled(1.0 + err.kinematic, 1.0 + err.dynamic)
 
 
 class TransportArmController:
@@ -90,38 +80,26 @@ class TransportArmController:
         self.layout = diagnostics_layout(self.n, controller.m, controller.l, n_a)
 
     @classmethod
-    def from_scenario(cls, scenario: dict, arm: str) -> 'TransportArmController':
-        arms = scenario.get('arms') or []
-        names = [a.get('name') for a in arms]
-        if arm not in names:
-            raise ScenarioError(f'arm {arm!r} is not in the scenario (arms: {names})')
-        index = names.index(arm)
-        spec = arms[index]
-        cfg = section(scenario, 'controller', CONTROLLER_KEYS)
-        op = section(scenario, 'operator', OPERATOR_KEYS)
-        nominal = nominal_arm_model(scenario, arm)
-        gravity = (scenario.get('plant') or {}).get('gravity', (0.0, 0.0, -9.81))
+    def from_scenario(cls, scenario, arm: str) -> 'TransportArmController':
+        sc = typed_scenario(scenario)
+        spec = sc.arm(arm)
+        index = sc.arms.index(spec)
+        cfg, op = sc.controller, sc.operator
+        nominal = nominal_arm_model(sc, arm)
+        gravity = sc.plant.gravity
         try:
-            gains = CooperativeGains.from_dict(cfg.get('gains'))
-            ctrl = CooperativeArmController(nominal, gains, mode=cfg.get('mode', 'torque'),
-                                            dt=float(scenario['dt_s']), task_axes=spec.get('task_axes'),
+            gains = CooperativeGains.from_section(cfg.gains)
+            ctrl = CooperativeArmController(nominal, gains, mode=cfg.mode, dt=sc.dt_s,
+                                            task_axes=None if spec.task_axes is None else list(spec.task_axes),
                                             gravity=gravity)
         except ValueError as exc:
             raise ScenarioError(f'controller for arm {arm!r}: {exc}') from exc
-        normals = np.array([a.get('grasp_normal', (1.0, 0.0, 0.0)) for a in arms], dtype=float)
-        obj = section(scenario, 'object')
-        for key in ('command_timeout_s', 'max_velocity', 'max_grasp_force_N', 'hold_damping', 'resume_ramp_s',
-                    'brake_stiffness'):
-            if key in cfg and not (isinstance(cfg[key], (int, float)) and cfg[key] >= 0):
-                raise ScenarioError(f'controller.{key} must be a number >= 0, got {cfg[key]!r}')
-        return cls(ctrl, index, normals, float(obj.get('mass', 1.0)), gravity,
-                   command_timeout_s=float(cfg.get('command_timeout_s', 0.5)),
-                   max_velocity=float(cfg.get('max_velocity', 0.5)),
-                   max_grasp_force_N=float(cfg.get('max_grasp_force_N', 50.0)),
-                   velocity_scale=float(op.get('velocity_scale', 1.0)),
-                   grasp_scale=float(op.get('grasp_scale', 1.0)),
-                   hold_damping=float(cfg.get('hold_damping', 5.0)),
-                   resume_ramp_s=max(float(cfg.get('resume_ramp_s', 2.0)), 1e-9))
+        normals = np.array([a.grasp_normal for a in sc.arms], dtype=float)
+        return cls(ctrl, index, normals, sc.object.mass, gravity,
+                   command_timeout_s=cfg.command_timeout_s, max_velocity=cfg.max_velocity,
+                   max_grasp_force_N=cfg.max_grasp_force_N, velocity_scale=op.velocity_scale,
+                   grasp_scale=op.grasp_scale, hold_damping=cfg.hold_damping,
+                   resume_ramp_s=max(cfg.resume_ramp_s, 1e-9))
 
     # ------------------------------------------------------------------ helpers
     def desired(self, t_ns: int, command) -> tuple[np.ndarray, float, float]:
