@@ -75,12 +75,12 @@ def test_ring_grasps_the_object_at_t0(name, n):
 
 
 @pytest.mark.parametrize('ring, match', [
-    ({'n': 1}, 'integer >= 2'),
-    ({'n': 3.0}, 'integer >= 2'),
-    ({'n': 3, 'contact_radius_m': 0.0}, 'contact_radius_m must be > 0'),
-    ({'n': 3, 'names': ['a', 'b']}, '3 distinct ROS name tokens'),
-    ({'n': 3, 'spacing': 1}, r"unknown key\(s\) \['spacing'\]"),
-    ({'robot': 'planar3'}, 'arm_ring.n'),
+    ({'n': 1}, r'arm_ring\.n: input should be greater than or equal to 2'),
+    ({'n': 3.0}, r'arm_ring\.n: expected an integer'),
+    ({'n': 3, 'contact_radius_m': 0.0}, r'arm_ring\.contact_radius_m: input should be greater than 0'),
+    ({'n': 3, 'names': ['a', 'b']}, r'arm_ring\.names: expected 3 distinct names'),
+    ({'n': 3, 'spacing': 1}, r'arm_ring\.spacing: unknown key'),
+    ({'robot': 'planar3'}, r'arm_ring\.n: missing'),
 ])
 def test_bad_ring_is_a_clear_error(ring, match):
     with pytest.raises(ScenarioError, match=match):

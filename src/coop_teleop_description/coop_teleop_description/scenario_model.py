@@ -405,7 +405,8 @@ class Retry(Section):
 class Servo(Section):
     """``hardware.servo``: the robot's position loop as a joint spring, for the tank (2.11)."""
 
-    stiffness: Real = key(20.0, 'K_s of the servo model', 'N m/rad', gt=0)
+    stiffness: Real = key(description='K_s of the servo model (the slave tank meters position mode with it)',
+                          unit='N m/rad', gt=0)
     time_constant_s: Real = key(0.02, 'T_s of the servo model (budget guard)', 's', gt=0)
 
 
@@ -439,7 +440,7 @@ class Hardware(Section):
     max_reference_speed: Real = key(1.0, 'the written reference never moves faster', 'rad/s', gt=0)
     extrapolate_max_s: Real = key(0.02, 'q_ref + qdot (t - t_ref) at most this far ahead', 's', ge=0)
     velocity_filter_hz: Real = key(25.0, 'cut-off of the joint velocity filter', 'Hz', gt=0)
-    servo: Servo = key(Servo(), 'the position loop model')
+    servo: Servo | None = key(None, 'the position loop model (required in position mode)')
     force: HardwareForce = key(HardwareForce(), 'the contact force source')
 
 
@@ -631,7 +632,7 @@ def _drop_union_tags(loc) -> tuple:
                                                                         r'none$|bool$|str$|list$|tuple$|dict$)', p))
 
 
-def format_error(exc: ValidationError, prefix: str = '') -> str:
+def format_error(exc: ValidationError, prefix: str = '', kind: str = '') -> str:
     """The first error as one line naming the key path (below ``prefix``, a section's own path)."""
     errors = exc.errors(include_url=False)
     # prefer errors that say more than "wrong union member" and name the deepest key
@@ -642,7 +643,7 @@ def format_error(exc: ValidationError, prefix: str = '') -> str:
     if msg.startswith('Value error, '):
         msg = msg[len('Value error, '):]
     if err['type'] == 'extra_forbidden':
-        msg = 'unknown key'
+        msg = f'unknown key for kind {kind}' if kind and len(loc) == 1 else 'unknown key'
     elif err['type'] == 'missing':
         msg = 'missing (required)'
     elif err['type'] in ('model_type', 'model_attributes_type', 'dict_type'):
@@ -670,7 +671,7 @@ def validate_scenario(data: dict, source: str = '') -> Scenario:
     try:
         return model.model_validate(body)
     except ValidationError as exc:
-        raise ScenarioError(format_error(exc) + suffix) from None
+        raise ScenarioError(format_error(exc, kind=kind) + suffix) from None
 
 
 def validate_section(model: type[Section], data, where: str) -> Section:

@@ -54,7 +54,7 @@ def servo_model(scenario) -> tuple[float, float]:
     """(K_s [N m/rad], T_s [s]) of ``hardware.servo``: the position loop as a joint spring (module doc)."""
     from coop_teleop_description.scenario import ScenarioError
     hw = typed_scenario(scenario).hardware
-    if hw is None:
+    if hw is None or hw.servo is None:
         raise ScenarioError('controller.mode velocity (position-controlled arms) needs hardware.servo.stiffness '
                             '[N m/rad], the servo model the slave tank meters (2.11) with')
     return hw.servo.stiffness, hw.servo.time_constant_s
