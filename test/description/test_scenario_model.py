@@ -178,3 +178,16 @@ def test_a_node_started_alone_prints_the_line_and_exits_2(tmp_path):
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and 'object.mass: input should be greater than 0' in lines[0], proc.stderr
+
+
+# ---------------------------------------------------------------------------- generated reference
+def test_the_checked_in_reference_page_is_the_models(capsys):
+    from coop_teleop_bringup import cli
+    from coop_teleop_description.scenario_model import reference_markdown
+    page = Path(__file__).resolve().parents[2] / 'docs' / 'scenario-reference.md'
+    assert page.read_text() == reference_markdown() + '\n', \
+        'docs/scenario-reference.md is stale: coop-teleop scenario-reference --out docs/scenario-reference.md'
+    assert cli.main(['scenario-reference']) == 0
+    assert capsys.readouterr().out == page.read_text()
+    for key in ('`initial_squeeze_N`', '`desired_J`', '`base_xyz`', '`servo`', '`grasp_force_N`'):
+        assert key in page.read_text()

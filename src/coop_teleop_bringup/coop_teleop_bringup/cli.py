@@ -40,7 +40,19 @@ def main(argv: list[str] | None = None) -> int:
     p_f.add_argument('--out', help='results folder (default runs/faults-<time>)')
     p_f.add_argument('--quick', action='store_true', help='shortened durations (as the tests use)')
 
+    p_ref = sub.add_parser('scenario-reference', help='print the scenario reference (docs/scenario-reference.md)')
+    p_ref.add_argument('--out', help='write it to this file instead')
+
     args = parser.parse_args(argv)
+    if args.command == 'scenario-reference':
+        from pathlib import Path
+        from coop_teleop_description.scenario_model import reference_markdown
+        text = reference_markdown()
+        if args.out:
+            Path(args.out).write_text(text + '\n')
+        else:
+            print(text)
+        return 0
     if args.command == 'faults':
         return _faults(args)
     if args.command == 'plot':

@@ -30,7 +30,7 @@ from pydantic_core import PydanticCustomError
 from .scenario import ScenarioError
 
 __all__ = ['Scenario', 'OneDofScenario', 'TransportScenario', 'HarnessScenario', 'SCENARIO_MODELS',
-           'DEFAULT_GRAVITY', 'validate_scenario', 'validate_section', 'typed_scenario', 'format_error']
+           'DEFAULT_GRAVITY', 'validate_scenario', 'validate_section', 'reference_markdown', 'typed_scenario', 'format_error']
 
 DEFAULT_GRAVITY = (0.0, 0.0, -9.81)      # world gravity [m/s^2] of the transport plant and controllers
 _NAME_RE = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
@@ -70,6 +70,7 @@ def _vector(size: int | None):
                 raise PydanticCustomError('vector_item', 'expected {what}, item {i} is {got}',
                                           {'what': what, 'i': i, 'got': repr(x)})
         return tuple(float(x) for x in v)
+    check.type_name = what
     return BeforeValidator(check)
 
 
@@ -554,7 +555,7 @@ class GraphSections(Section):
     faults: Empty = key(Empty(), 'reserved')
 
 
-class OneDofScenario(ScenarioBase, GraphSections):
+class OneDofScenario(GraphSections, ScenarioBase):
     """``kind: onedof``: the 1-DOF master/slave testbed of thesis 4.1.3."""
 
     kind: Literal['onedof'] = key(description='onedof')
@@ -563,7 +564,7 @@ class OneDofScenario(ScenarioBase, GraphSections):
     slave: OneDofSlave = key(description='slave controller')
 
 
-class TransportScenario(ScenarioBase, GraphSections):
+class TransportScenario(GraphSections, ScenarioBase):
     """``kind: transport``: N arms carry one object, one haptic master (thesis 4.1.4 / 4.2.2)."""
 
     kind: Literal['transport'] = key(description='transport')
@@ -689,3 +690,103 @@ def typed_scenario(scenario) -> Scenario:
     if isinstance(scenario, BaseModel):
         return scenario
     return validate_scenario(scenario, str(scenario.get('_source', '')) if isinstance(scenario, dict) else '')
+
+
+# ---------------------------------------------------------------------------- generated reference
+_TYPE_NAMES = {_finite: 'number', _number_or_inf: 'number or .inf', _integer: 'integer', _boolean: 'true/false',
+               _text: 'string', _ros_name: 'name', _gain: 'number, list or matrix'}
+_AFTER_NAMES = {_nonzero: 'non-zero', _distinct: 'distinct'}
+
+
+def _type_name(tp) -> str:
+    import typing
+    from annotated_types import BaseMetadata
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin is Annotated:
+        names = [getattr(m.func, 'type_name', None) or _TYPE_NAMES.get(m.func) for m in args[1:]
+                 if isinstance(m, BeforeValidator)]
+        after = [_AFTER_NAMES[m.func] for m in args[1:] if isinstance(m, AfterValidator) and m.func in _AFTER_NAMES]
+        bounds = _bounds([m for m in args[1:] if isinstance(m, BaseMetadata)] +
+                         [x for m in args[1:] if hasattr(m, 'metadata') for x in m.metadata])
+        base = next((n for n in names if n), None) or _type_name(args[0])
+        return ' '.join([*after, base] + ([f'({bounds})'] if bounds else []))
+    if origin is Literal:
+        return ' \\| '.join(f'`{str(a).lower() if isinstance(a, bool) else a}`' for a in args)
+    if origin in (Union, getattr(__import__('types'), 'UnionType')):
+        return ' or '.join(_type_name(a) for a in args if a is not type(None))
+    if origin in (list, tuple):
+        items = [a for a in args if a is not Ellipsis]
+        if len(items) > 1 and len(set(map(str, items))) == 1:
+            return f'{len(items)} × {_type_name(items[0])}'
+        return f'list of {_type_name(items[0])}' if items else 'list'
+    if origin is dict:
+        return f'map {_type_name(args[0])} → {_type_name(args[1])}'
+    if isinstance(tp, type) and issubclass(tp, Section):
+        return f'[{tp.__name__}](#{tp.__name__.lower()})'
+    return {float: 'number', int: 'integer', bool: 'true/false', str: 'string'}.get(tp, str(tp))
+
+
+def _bounds(metadata) -> str:
+    signs = {'gt': '>', 'ge': '>=', 'lt': '<', 'le': '<='}
+    return ', '.join(f'{signs[k]} {getattr(m, k):g}' for m in metadata for k in signs
+                     if getattr(m, k, None) is not None)
+
+
+def _default(field) -> str:
+    from pydantic_core import PydanticUndefined
+    v = field.default
+    if v is PydanticUndefined:
+        return '**required**'
+    if v is None:
+        return '—'
+    if isinstance(v, Section):
+        return 'see section'
+    if isinstance(v, bool):
+        return f'`{str(v).lower()}`'
+    if isinstance(v, float) and math.isinf(v):
+        return '`.inf`'
+    if isinstance(v, tuple):
+        return f'`{list(v)}`'
+    if isinstance(v, str):
+        return f'`{v}`' if v else "`''`"
+    return f'`{v!r}`'
+
+
+def _sections(model: type[Section], seen: list) -> list:
+    """``model`` and every section class below it, depth first, each once."""
+    import typing
+    if model in seen:
+        return seen
+    seen.append(model)
+
+    def walk(tp):
+        if isinstance(tp, type) and issubclass(tp, Section):
+            _sections(tp, seen)
+        for a in typing.get_args(tp):
+            walk(a)
+    for field in model.model_fields.values():
+        walk(field.annotation)
+    return seen
+
+
+def reference_markdown() -> str:
+    """``docs/scenario-reference.md``: every section and key of the model (``coop-teleop scenario-reference``)."""
+    out = ['# Scenario reference', '',
+           'Generated from `coop_teleop_description/scenario_model.py` by `coop-teleop scenario-reference`;',
+           'do not edit (a test fails when this page and the model differ). How a scenario is loaded and',
+           'validated: [configuration.md](configuration.md). Units are SI; "—" means "not set" (the row says',
+           'what is used then).', '']
+    seen: list = []
+    for kind, model in SCENARIO_MODELS.items():
+        _sections(model, seen)
+    out += ['Kinds: ' + ', '.join(f'[`{k}`](#{m.__name__.lower()})' for k, m in SCENARIO_MODELS.items()), '']
+    for model in seen:
+        out += [f'## {model.__name__}', '', ' '.join((model.__doc__ or '').split()), '',
+                '| key | type | unit | default | description |', '| --- | --- | --- | --- | --- |']
+        for name, field in model.model_fields.items():
+            unit = (field.json_schema_extra or {}).get('unit', '') if isinstance(field.json_schema_extra, dict) else ''
+            bounds = _bounds(field.metadata)
+            tp = _type_name(field.annotation) + (f' ({bounds})' if bounds else '')
+            out.append(f'| `{name}` | {tp} | {unit} | {_default(field)} | {field.description or ""} |')
+        out.append('')
+    return '\n'.join(out)
