@@ -218,26 +218,26 @@ def _bad(mutate):
 
 
 @pytest.mark.parametrize('mutate, match', [
-    (lambda s: s['plant'].update(frition=1.0), r"unknown key\(s\) \['frition'\]"),
+    (lambda s: s['plant'].update(frition=1.0), r'plant\.frition: unknown key'),
     (lambda s: s['plant'].update(engine='mujoco'), 'plant.engine'),
-    (lambda s: s['plant'].update(gravity=[0.0, -9.81]), 'plant.gravity must have 3'),
-    (lambda s: s['plant'].update(force_noise_std=-0.1), 'force_noise_std must be >= 0'),
-    (lambda s: s['object'].update(stiffness=-500.0), 'object.stiffness must be > 0'),
-    (lambda s: s['object'].update(mass=0.0), 'object.mass must be > 0'),
-    (lambda s: s['object'].update(colour='red'), r"unknown key\(s\) \['colour'\]"),
+    (lambda s: s['plant'].update(gravity=[0.0, -9.81]), r'plant\.gravity: expected 3 numbers, got 2'),
+    (lambda s: s['plant'].update(force_noise_std=-0.1), r'plant\.force_noise_std: input should be greater than or equal to 0'),
+    (lambda s: s['object'].update(stiffness=-500.0), r'object\.stiffness: input should be greater than 0'),
+    (lambda s: s['object'].update(mass=0.0), r'object\.mass: input should be greater than 0'),
+    (lambda s: s['object'].update(colour='red'), r'object\.colour: unknown key'),
     (lambda s: s['object'].update(initial_squeeze_N=[2.0, 2.0, 2.0]), '3 entries for 2 arms'),
-    (lambda s: s['object'].update(initial_squeeze_N=-1.0), 'initial_squeeze_N must be >= 0'),
+    (lambda s: s['object'].update(initial_squeeze_N=-1.0), r'object\.initial_squeeze_N: input should be greater than or equal to 0'),
     (lambda s: s['object'].update(position=[0.0, 0.9, 0.0]), 'from the centroid'),
     (lambda s: s['object'].update(position=[0.3, 0.5, 0.0]), 'inner side of arm 0'),
-    (lambda s: s['arms'][0].update(q0=[1.0, 1.0]), r'arms\[0\] \(right\).q0 must have 3 entries'),
+    (lambda s: s['arms'][0].update(q0=[1.0, 1.0]), r'arms\[0\]\.q0: expected 3 numbers'),
     (lambda s: s['arms'][1].update(grasp_normal=[0.0, 0.0, 0.0]), 'non-zero'),
     (lambda s: s['arms'][1].update(robot='nosuchbot'), "unknown robot 'nosuchbot'"),
-    (lambda s: s['arms'][1].update(base_xyz=[0.0, 0.0]), 'base_xyz must have 3'),
+    (lambda s: s['arms'][1].update(base_xyz=[0.0, 0.0]), r'arms\[1\]\.base_xyz: expected 3 numbers, got 2'),
     (lambda s: s['arms'][1].update(name='right'), 'used twice'),
-    (lambda s: s['arms'][1].update(gripper=True), r"arms\[1\]: unknown key\(s\) \['gripper'\]"),
+    (lambda s: s['arms'][1].update(gripper=True), r'arms\[1\]\.gripper: unknown key'),
     (lambda s: s['arms'][1].update(task_axes=[0, 5]), 'task_axes'),
-    (lambda s: s['arms'].pop(), 'at least 2 arms'),
-    (lambda s: s['arms'][0].pop('q0'), r"missing key\(s\) \['q0'\]"),
+    (lambda s: s['arms'].pop(), r'arms: expected at least 2 items, got 1'),
+    (lambda s: s['arms'][0].pop('q0'), r'arms\[0\]\.q0: missing'),
 ])
 def test_bad_scenarios_are_rejected_with_a_clear_message(mutate, match):
     with pytest.raises(ScenarioError, match=match):
@@ -311,7 +311,7 @@ def test_gui_without_display_warns_and_runs_headless(monkeypatch):
         assert w.render(80, 60).shape == (60, 80, 3)
     finally:
         w.close()
-    with pytest.raises(ScenarioError, match='plant.gui must be true or false'):
+    with pytest.raises(ScenarioError, match=r'plant\.gui: expected true or false'):
         TransportWorld(scenario('plant.gui=yes please'))
-    with pytest.raises(ScenarioError, match='plant.gui needs plant.engine: pybullet'):
+    with pytest.raises(ScenarioError, match=r'plant\.gui: needs engine pybullet'):
         TransportWorld(scenario('plant.gui=true', 'plant.engine=rigid'))

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from coop_teleop_description.scenario_model import typed_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import time_ns
 
@@ -160,7 +161,7 @@ def onedof_metrics(series: dict, scenario: dict) -> dict:
         'settled': bool(np.abs(dq[last5, 0]).max() < 1e-3),
         'slave_position_final_m': float(q[-1, 0]),
         'master_position_final_m': float(p_m[-1]) if tm.size else None,
-        'wall_position_m': float((scenario.get('plant') or {}).get('wall_position', 0.15)),
+        'wall_position_m': typed_scenario(scenario).plant.wall_position,
         'slave_p2p_5s_windows_m': windows,
         'p2p_growing': bool(growing),
         'slave_position_max_m': float(q[:, 0].max()),
@@ -211,17 +212,18 @@ def transport_series(messages, scenario: dict, arms: list[str]) -> dict:
               'tank_master': array_series(messages(topics.tank_topic('master'))),
               'tank_slave': array_series(messages(topics.tank_topic('slave'))),
               'master_state': array_series(messages(topics.MASTER_STATE)), 'arms': {}}
-    for i, arm in enumerate(arms):
-        ctrl = TransportArmController.from_scenario(scenario, arm)
+    sc = typed_scenario(scenario)
+    for arm in arms:
+        ctrl = TransportArmController.from_scenario(sc, arm)
         diag = array_series(messages(topics.arm_topic(arm, 'diagnostics')))
         series['arms'][arm] = {
             'diag': diagnostics_blocks(diag, ctrl.layout) if diag.size else None,
             'ee': vector_series(messages(topics.arm_topic(arm, 'ee_position')), 'point'),
             'force': vector_series(messages(topics.arm_topic(arm, 'wrench')), 'force'),
             'joints': joint_series(messages(topics.arm_topic(arm, 'joint_states'))),
-            'normal': np.asarray(scenario['arms'][i]['grasp_normal'], dtype=float),
+            'normal': np.asarray(sc.arm(arm).grasp_normal, dtype=float),
             'task_axes': list(ctrl.ctrl.task_axes),
-            'b_true': load_arm(scenario['arms'][i]['robot']).kinematic_parameters(),
+            'b_true': load_arm(sc.arm(arm).robot).kinematic_parameters(),
         }
     return series
 
@@ -233,8 +235,9 @@ def normal_deformation(series: dict, scenario: dict, arm: str) -> tuple[np.ndarr
     delta_i(t) = delta_i(0) + [p_i(t) - p_o(t)] - [p_i(0) - p_o(0)], and the
     initial normal deformation is the scenario's initial squeeze.
     """
-    obj = scenario.get('object') or {}
-    squeeze0 = float(obj.get('initial_squeeze_N', 0.0)) / float(obj.get('stiffness', 500.0))
+    sc = typed_scenario(scenario)
+    sq = sc.object.initial_squeeze_N
+    squeeze0 = (sq[[a.name for a in sc.arms].index(arm)] if isinstance(sq, tuple) else sq) / sc.object.stiffness
     t_o, p_o = series['object']
     t_e, p_e = series['arms'][arm]['ee']
     n = min(len(t_o), len(t_e))
@@ -273,7 +276,7 @@ def transport_metrics(series: dict, scenario: dict) -> dict:
     ok = (idx < len(t_v)) & (np.abs(t_v[np.minimum(idx, len(t_v) - 1)] - t) < 1e-9)
     t, idx = t[ok], idx[ok]
     t_c, v_c = series.get('commanded_velocity', (np.zeros(0), np.zeros((0, 3))))
-    scale = float((scenario.get('operator') or {}).get('velocity_scale', 1.0))
+    scale = typed_scenario(scenario).operator.velocity_scale
     k = np.searchsorted(np.round(t_c, 9), np.round(t, 9), side='right') - 1
     v_ref = np.where((k >= 0)[:, None], scale * v_c[np.maximum(k, 0)] if len(t_c) else 0.0, 0.0)
     verr = v_o[idx][:, axes] - v_ref[:, axes]
@@ -297,14 +300,15 @@ def manipulability_stats(series: dict, scenario: dict, every_s: float = 0.01) ->
     """Per arm: min / mean / max of w = sqrt(det(J_p J_pᵀ)) over the task axes (true model),
     from the recorded joint states every ``every_s`` (the thesis keeps the DIA10's in 0.1-0.2)."""
     from coop_teleop_description import load_arm
+    sc = typed_scenario(scenario)
     out = {}
     for i, (arm, s) in enumerate(series['arms'].items()):
-        spec = scenario['arms'][i]
+        spec = sc.arms[i]
         t, q = s['joints'][0], s['joints'][1]
         if not t.size:
             continue
-        model = load_arm(spec['robot']).placed(spec.get('base_xyz', (0, 0, 0)), spec.get('base_rpy', (0, 0, 0)))
-        step = max(1, int(round(every_s / max(float(scenario['dt_s']), 1e-12))))
+        model = load_arm(spec.robot).placed(spec.base_xyz, spec.base_rpy)
+        step = max(1, int(round(every_s / sc.dt_s)))
         # (a recording may hold rejected, non-finite joint states injected by a fault test: skip them)
         w = np.array([model.manipulability(qk, s['task_axes']) for qk in q[::step] if np.all(np.isfinite(qk))])
         if not w.size:

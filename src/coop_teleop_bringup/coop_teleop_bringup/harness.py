@@ -25,54 +25,12 @@ velocity; V_d needs w2 = 0 and the (3.42) law.)  "Non-increasing within toleranc
 reported as the largest single-step increase and the sum of all increases, both
 relative to V(0); ``checks.storage_rel_tol`` bounds the sum.
 
-Scenario schema (YAML or dict; every key is checked, unknown keys are errors)
------------------------------------------------------------------------------
-::
-
-  scenario: name                      # free text
-  kind: harness
-  description: text
-  duration_s: 20.0                    # simulated time [s]
-  dt_s: 0.001                         # step [s]
-  seed: 0                             # noise seed
-  log_every: 10                       # keep every k-th sample in timeseries.npz (default 10)
-  plant:
-    gravity: [0, 0, 0]                # world gravity [m/s²] (planar arms: zero)
-    force_noise_std: 0.0              # Gaussian force-sensor noise per axis [N]
-  object:
-    mass: 0.5                         # m_o [kg]
-    stiffness: 500.0                  # k [N/m] of each contact spring
-    tangential_stiffness: 500.0       # optional, default = stiffness (isotropic)
-    position: [0, 0.5, 0]             # p_o at t = 0
-    initial_squeeze_N: 2.0            # spring force at t = 0 (contacts set from the arms' poses)
-  arms:                               # one mapping per arm
-    - name: right
-      robot: planar3                  # config/robots/<robot>.yaml (or a path)
-      base_xyz: [0.45, 0, 0]
-      base_rpy: [0, 0, 0]
-      q0: [..]                        # initial joints (or p0 + q_guess: IK on the true arm)
-      grasp_normal: [-1, 0, 0]        # d_i, from the end-effector into the object
-      contact_offset: [0.1, 0, 0]     # optional r_i; default from the initial pose and squeeze
-      task_axes: [0, 1]
-  controller:
-    mode: velocity | torque
-    nominal_error: {kinematic: 0.10, dynamic: 0.10}   # b̂(0) = (1+e_k) b, â(0) = (1+e_d) a
-    regressor_geometry: true          # true: Y on the true link lengths (Theorem 4's "measured Y"); nominal (or false)
-    gains: {K_v, lambda_k, K_d, lambda_d, Gamma_k, Gamma_d, damping, kinematic_law, adapt_dynamics}
-  desired:
-    velocity: {type: zero}            # or {type: constant, value: [vx, vy, vz]}
-                                      # or {type: circle, radius: 0.1, period: 32.0, axes: [0, 1]}
-                                      #    ṗ_o^d = (2π r/T)[-sin(2πt/T), cos(2πt/T)] (4.1.4: r = 0.1, T = 32)
-    grasp_force_N: 10.0               # f_g of desired_contact_forces (3.21)
-  checks:                             # optional pass/fail thresholds on the summary
-    storage: V_k | V_d | none         # which storage must be non-increasing
-    storage_rel_tol: 1.0e-3           # Σ increases / V(0) allowed
-    final_window_s: 1.0               # window at the end for the "final" figures
-    f_tilde_max: 0.05                 # [N]  max |f̃| in the window
-    delta_tilde_max: ...              # [m]
-    eps_max: ...                      # [m]
-    velocity_error_max: ...           # [m/s] |ṗ_o - ṗ_o^d|
-    sigma_max: ...                    # [rad/s]
+Scenario: ``kind: harness`` (``scenario_model.HarnessScenario``: every key with its unit,
+default and bounds, listed in docs/scenario-reference.md), e.g.
+config/scenarios/harness_dynamic.yaml; ``desired.velocity`` is zero, constant (``value``)
+or the circle ṗ_o^d = (2π r/T)[-sin(2πt/T), cos(2πt/T)] (4.1.4: r = 0.1, T = 32) on
+``axes``; ``desired.grasp_force_N`` is f_g of (3.21); ``checks`` are pass/fail thresholds
+on the summary (the storage that must not increase, and maxima over the final window).
 
 Transport scenario files (``kind: transport``, the node graph's files, e.g.
 config/scenarios/transport_base.yaml, ``extends`` merged) are read too, so the graph and
@@ -101,19 +59,17 @@ and arms of δ_i·d_i) and ``contact_released``.  Windows: t <= 5 s, t >= T - 20
 
 from __future__ import annotations
 
-import copy
 import json
 import math
 import time
 from pathlib import Path
 
 import numpy as np
-import yaml
+from pydantic import BaseModel
 
 from coop_teleop_description import load_arm
 from coop_teleop_description.scenario import ScenarioError, load_scenario
 from coop_teleop_description.scenario_model import HarnessScenario, TransportScenario, typed_scenario
-from pydantic import BaseModel
 
 __all__ = ['run_harness', 'load_harness_scenario', 'transport_to_harness', 'desired_velocity', 'HarnessError']
 

@@ -54,7 +54,6 @@ back).  ``seed=None`` draws fresh OS entropy (not reproducible).
 from __future__ import annotations
 
 import heapq
-import math
 import numbers
 import operator
 from collections.abc import Mapping
@@ -62,6 +61,8 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
+
+from coop_teleop_description.checks import real
 
 __all__ = ['LOSS_MODELS', 'LinkConfig', 'LinkStats', 'Link']
 
@@ -73,18 +74,6 @@ _NS_PER_S = 1_000_000_000
 def _s_to_ns(seconds: float) -> int:
     """Seconds -> whole nanoseconds (0.05 s -> exactly 50_000_000 ns)."""
     return int(round(seconds * _NS_PER_S))
-
-
-def _real(name: str, value, lo: float = 0.0, hi: float = math.inf) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ValueError(f'LinkConfig.{name} must be a number, got {value!r}')
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f'LinkConfig.{name} must be finite, got {v}')
-    if v < lo or v > hi:
-        what = 'a probability in [0, 1]' if hi == 1.0 else f'>= {lo}'
-        raise ValueError(f'LinkConfig.{name}={v} must be {what}')
-    return v
 
 
 @dataclass(frozen=True)
@@ -115,17 +104,17 @@ class LinkConfig:
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
-        set_('delay_s', _real('delay_s', self.delay_s))
+        set_('delay_s', real('LinkConfig.delay_s', self.delay_s, 0.0))
         set_('delay_max_s', self.delay_s if self.delay_max_s is None
-             else _real('delay_max_s', self.delay_max_s))
+             else real('LinkConfig.delay_max_s', self.delay_max_s, 0.0))
         if self.delay_max_s < self.delay_s:
             raise ValueError(f'LinkConfig.delay_max_s={self.delay_max_s} is below '
                              f'delay_s={self.delay_s}; variable delay is drawn in [delay_s, delay_max_s]')
-        set_('jitter_s', _real('jitter_s', self.jitter_s))
+        set_('jitter_s', real('LinkConfig.jitter_s', self.jitter_s, 0.0))
         if self.loss_model not in LOSS_MODELS:
             raise ValueError(f'LinkConfig.loss_model={self.loss_model!r} is not one of {LOSS_MODELS}')
         for name in ('loss_p', 'p_good_to_bad', 'p_bad_to_good', 'loss_good', 'loss_bad', 'duplicate_p'):
-            set_(name, _real(name, getattr(self, name), 0.0, 1.0))
+            set_(name, real(f'LinkConfig.{name}', getattr(self, name), 0.0, 1.0))
         defaults = {f.name: f.default for f in fields(self)}
         inactive = {'none': ('loss_p', 'p_good_to_bad', 'p_bad_to_good', 'loss_good', 'loss_bad'),
                     'bernoulli': ('p_good_to_bad', 'p_bad_to_good', 'loss_good', 'loss_bad'),
@@ -151,8 +140,8 @@ class LinkConfig:
         for i, window in enumerate(outages):
             if isinstance(window, (str, bytes)) or not hasattr(window, '__len__') or len(window) != 2:
                 raise ValueError(f'LinkConfig.outages[{i}] must be a [start_s, end_s] pair, got {window!r}')
-            start = _real(f'outages[{i}][0]', window[0])
-            end = _real(f'outages[{i}][1]', window[1])
+            start = real(f'LinkConfig.outages[{i}][0]', window[0], 0.0)
+            end = real(f'LinkConfig.outages[{i}][1]', window[1], 0.0)
             if end <= start:
                 raise ValueError(f'LinkConfig.outages[{i}]=[{start}, {end}]: end must be after start')
             out.append((start, end))

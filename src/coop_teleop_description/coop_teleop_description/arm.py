@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from .checks import real
 from .paths import config_dir
 
 __all__ = ['DHJoint', 'LinkInertia', 'ArmDescription', 'load_arm', 'available_arms',
@@ -71,16 +72,6 @@ def _homogeneous(R: np.ndarray, p) -> np.ndarray:
     T[:3, :3] = R
     T[:3, 3] = np.asarray(p, dtype=float).reshape(3)
     return T
-
-
-def _finite_float(where: str, value) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f'{where}: expected a number, got {value!r}') from None
-    if not math.isfinite(v):
-        raise ValueError(f'{where}: must be finite, got {value!r}')
-    return v
 
 
 def _vector(where: str, value, size: int) -> np.ndarray:
@@ -136,7 +127,7 @@ class DHJoint:
 
     def __post_init__(self):
         for k in ('d', 'a', 'alpha', 'theta'):
-            object.__setattr__(self, k, _finite_float(f'DHJoint.{k}', getattr(self, k)))
+            object.__setattr__(self, k, real(f'DHJoint.{k}', getattr(self, k)))
         if self.kind not in JOINT_KINDS:
             raise ValueError(f'DHJoint.kind must be one of {JOINT_KINDS}, got {self.kind!r}')
 
@@ -162,7 +153,7 @@ class LinkInertia:
     inertia: np.ndarray
 
     def __post_init__(self):
-        m = _finite_float('LinkInertia.mass', self.mass)
+        m = real('LinkInertia.mass', self.mass)
         if m < 0:
             raise ValueError(f'LinkInertia.mass must be >= 0, got {m}')
         c = _vector('LinkInertia.com', self.com, 3)
@@ -359,8 +350,8 @@ class ArmDescription:
         Centres of mass stay where they are in DH frame i (they are not scaled).
         A 10 % high nominal model is ``scaled(1.1, 1.1)``.
         """
-        k = _finite_float('kinematic', kinematic)
-        dyn = _finite_float('dynamic', dynamic)
+        k = real('kinematic', kinematic)
+        dyn = real('dynamic', dynamic)
         if k <= 0 or dyn <= 0:
             raise ValueError(f'scale factors must be > 0, got kinematic={k}, dynamic={dyn}')
         arm = self.with_kinematic_parameters(self.kinematic_parameters() * k)
@@ -429,13 +420,6 @@ def _check_keys(where: str, d, allowed: set, required: set = frozenset()):
         raise ValueError(f'{where}: missing key(s) {sorted(missing)}')
 
 
-def _nonneg(where: str, v) -> float:
-    x = _finite_float(where, v)
-    if x < 0:
-        raise ValueError(f'{where}: must be >= 0, got {x}')
-    return x
-
-
 def _link_from_dict(where: str, spec: dict, joint: DHJoint) -> LinkInertia:
     _check_keys(where, spec, _LINK_KEYS)
     parts = []
@@ -444,8 +428,8 @@ def _link_from_dict(where: str, spec: dict, joint: DHJoint) -> LinkInertia:
             raise ValueError(f'{where}: give either rod or mass/com/inertia, not both')
         rod = spec['rod']
         _check_keys(f'{where}.rod', rod, _ROD_KEYS, {'mass', 'radius'})
-        m = _nonneg(f'{where}.rod.mass', rod['mass'])
-        r = _nonneg(f'{where}.rod.radius', rod['radius'])
+        m = real(f'{where}.rod.mass', rod['mass'], 0.0)
+        r = real(f'{where}.rod.radius', rod['radius'], 0.0)
         # segment from the origin of frame i-1 to the origin of frame i, in frame i (q = 0)
         o_prev = np.linalg.inv(joint.fixed_transform())[:3, 3]
         L = float(np.linalg.norm(o_prev))
@@ -454,11 +438,11 @@ def _link_from_dict(where: str, spec: dict, joint: DHJoint) -> LinkInertia:
         missing = {'mass', 'com', 'inertia'} - set(spec)
         if missing:
             raise ValueError(f'{where}: missing key(s) {sorted(missing)} (mass, com and inertia go together)')
-        m = _nonneg(f'{where}.mass', spec['mass'])
+        m = real(f'{where}.mass', spec['mass'], 0.0)
         parts.append((m, _vector(f'{where}.com', spec['com'], 3), _inertia_matrix(f'{where}.inertia', spec['inertia'])))
     for k, pm in enumerate(spec.get('point_masses') or []):
         _check_keys(f'{where}.point_masses[{k}]', pm, _POINT_KEYS, {'mass', 'at'})
-        parts.append((_nonneg(f'{where}.point_masses[{k}].mass', pm['mass']),
+        parts.append((real(f'{where}.point_masses[{k}].mass', pm['mass'], 0.0),
                       _vector(f'{where}.point_masses[{k}].at', pm['at'], 3), np.zeros((3, 3))))
     if not parts:
         raise ValueError(f'{where}: no mass given (use rod, mass/com/inertia and/or point_masses)')
@@ -492,9 +476,9 @@ def arm_from_dict(spec: dict, default_name: str = 'arm') -> ArmDescription:
         kind = js.get('kind', 'revolute')
         if kind not in JOINT_KINDS:
             raise ValueError(f'{where}.kind: must be one of {JOINT_KINDS}, got {kind!r}')
-        j = DHJoint(d=_finite_float(f'{where}.d', js['d']), a=_finite_float(f'{where}.a', js['a']),
-                    alpha=_finite_float(f'{where}.alpha', js['alpha']),
-                    theta=_finite_float(f'{where}.theta', js.get('theta', 0.0)), kind=kind)
+        j = DHJoint(d=real(f'{where}.d', js['d']), a=real(f'{where}.a', js['a']),
+                    alpha=real(f'{where}.alpha', js['alpha']),
+                    theta=real(f'{where}.theta', js.get('theta', 0.0)), kind=kind)
         joints.append(j)
         links.append(_link_from_dict(f'{where}.link', js['link'], j))
         names.append(str(js.get('name', f'joint{i + 1}')))
@@ -504,14 +488,14 @@ def arm_from_dict(spec: dict, default_name: str = 'arm') -> ArmDescription:
         lim = js.get('limits') or {}
         _check_keys(f'{where}.limits', lim, _LIMIT_KEYS)
         lim = {**default_lim, **lim}
-        lo, hi = _finite_float(f'{where}.limits.lower', lim['lower']), _finite_float(f'{where}.limits.upper', lim['upper'])
+        lo, hi = real(f'{where}.limits.lower', lim['lower']), real(f'{where}.limits.upper', lim['upper'])
         if lo > hi:
             raise ValueError(f'{where}.limits: lower {lo} > upper {hi}')
-        limits.append((lo, hi, _nonneg(f'{where}.limits.velocity', lim['velocity']),
-                       _nonneg(f'{where}.limits.effort', lim['effort'])))
+        limits.append((lo, hi, real(f'{where}.limits.velocity', lim['velocity'], 0.0),
+                       real(f'{where}.limits.effort', lim['effort'], 0.0)))
     if len(set(names)) != len(names):
         raise ValueError(f'{where0}: joint names must be distinct, got {names}')
-    vr = _nonneg(f'{where0}.visual_radius', spec.get('visual_radius', 0.03))
+    vr = real(f'{where0}.visual_radius', spec.get('visual_radius', 0.03), 0.0)
     return ArmDescription(name=name, joints=tuple(joints), links=tuple(links), base=base_T,
                           joint_names=tuple(names), ee_link_name=str(spec.get('ee_link', 'ee')),
                           joint_limits=tuple(limits), visual_radius=vr)

@@ -280,14 +280,19 @@ class TransportPlant(Section):
         return self
 
 
-class GraspObject(Section):
-    """``object``: the deformable object the arms carry, contact springs (3.4)."""
+class ObjectBase(Section):
+    """The object's keys common to the graph's plant and the harness: contact springs (3.4)."""
 
     mass: Real = key(description='object mass m_o', unit='kg', gt=0)
     stiffness: Real = key(description='contact spring stiffness (normal)', unit='N/m', gt=0)
     tangential_stiffness: Real | None = key(None, 'tangential contact stiffness; default stiffness', 'N/m',
                                             ge=0)
     position: Vec3 = key(description='initial object position p_o(0)', unit='m')
+
+
+class GraspObject(ObjectBase):
+    """``object``: the deformable object the arms carry."""
+
     initial_squeeze_N: Annotated[Real, Field(ge=0)] | tuple[Annotated[Real, Field(ge=0)], ...] = key(
         0.0, 'contact force at t = 0 (one number, or one per arm)', 'N')
     half_extents: Vec3 | None = key(None, 'half sizes of the box drawn in PyBullet (and its inertia)', 'm',)
@@ -453,14 +458,9 @@ class HarnessPlant(Section):
     force_noise_std: Real = key(0.0, 'force-sensor noise (Gaussian, per axis)', 'N', ge=0)
 
 
-class HarnessObject(Section):
+class HarnessObject(ObjectBase):
     """``object`` of the harness."""
 
-    mass: Real = key(description='object mass m_o', unit='kg', gt=0)
-    stiffness: Real = key(description='contact spring stiffness', unit='N/m', gt=0)
-    tangential_stiffness: Real | None = key(None, 'tangential contact stiffness; default stiffness', 'N/m',
-                                            ge=0)
-    position: Vec3 = key(description='initial object position p_o(0)', unit='m')
     initial_squeeze_N: Real = key(0.0, 'contact force at t = 0', 'N', ge=0)
 
 
@@ -649,10 +649,18 @@ def format_error(exc: ValidationError, prefix: str = '', kind: str = '') -> str:
         msg = 'missing (required)'
     elif err['type'] in ('model_type', 'model_attributes_type', 'dict_type'):
         msg = f'expected a mapping, got {err.get("input")!r}'
-    elif err['type'].startswith(('greater', 'less', 'literal', 'too_short', 'too_long', 'list_type',
-                                 'tuple_type', 'int_', 'float_', 'string_')):
+    elif err['type'] in ('too_short', 'too_long'):
+        ctx = err.get('ctx', {})
+        bound = ctx.get('min_length') if err['type'] == 'too_short' else ctx.get('max_length')
+        msg = f'expected {"at least" if err["type"] == "too_short" else "at most"} {bound} items, ' \
+              f'got {ctx.get("actual_length")}'
+    elif err['type'].startswith(('greater', 'less', 'literal', 'list_type', 'tuple_type', 'int_', 'float_',
+                                 'string_')):
         msg = f'{msg[0].lower()}{msg[1:]}, got {err.get("input")!r}'
-    more = len(errors) - 1
+    key = re.match(r'^([A-Za-z_][A-Za-z0-9_]*): (.*)$', msg)      # a rule of a section about one of its keys
+    if key:
+        loc, msg = tuple(loc) + (key.group(1),), key.group(2)
+    more = len({_drop_union_tags(e['loc']) for e in errors}) - 1      # union members tried count once
     where = _path(((prefix,) if prefix else ()) + tuple(loc))
     text = f'{where}: {msg}' if where else msg
     return text + (f' (and {more} more error{"s" * (more > 1)})' if more else '')

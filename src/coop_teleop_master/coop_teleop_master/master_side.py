@@ -47,10 +47,11 @@ class MasterSide:
     values to the live ones over ``clutch_ramp_s``, so nothing jumps.
     """
 
-    def __init__(self, scenario: dict, clutch_ramp_s: float = 1.0) -> None:
-        self.dt = float(scenario['dt_s'])
-        self.model = build_master_model(scenario)
-        self.port = TankPort.for_side(scenario, 'master')
+    def __init__(self, scenario, clutch_ramp_s: float = 1.0) -> None:
+        sc = typed_scenario(scenario)
+        self.dt = sc.dt_s
+        self.model = build_master_model(sc)
+        self.port = TankPort.for_side(sc, 'master')
         self.engaged = True
         self.clutch_ramp_s = float(clutch_ramp_s)
         self._blend = 1.0                   # 0 -> 1 after re-engaging

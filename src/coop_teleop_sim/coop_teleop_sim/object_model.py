@@ -32,9 +32,9 @@ semi-implicit (symplectic) Euler: ``v⁺ = v + dt (Σ f_i / m_o + g)``,
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
+
+from coop_teleop_description.checks import real
 
 __all__ = ['GraspObject', 'as_vec3', 'as_points']
 
@@ -69,16 +69,6 @@ def as_points(name: str, value, n: int | None = None) -> np.ndarray:
     return arr
 
 
-def _positive(name: str, value, allow_zero: bool = False) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f'{name} must be a real number, got {value!r}') from exc
-    if not math.isfinite(x) or x < 0.0 or (x == 0.0 and not allow_zero):
-        raise ValueError(f'{name} must be {">= 0" if allow_zero else "> 0"} and finite, got {x}')
-    return x
-
-
 class GraspObject:
     """Deformable, purely translating object grasped at n contacts, eqs. (3.1)-(3.7).
 
@@ -96,11 +86,10 @@ class GraspObject:
 
     def __init__(self, mass, stiffness, contact_offsets, normals, position,
                  velocity=(0.0, 0.0, 0.0), tangential_stiffness=None):
-        self.mass = _positive('mass', mass)
-        self.stiffness = _positive('stiffness', stiffness)
+        self.mass = real('mass', mass, 0.0, strict=True)
+        self.stiffness = real('stiffness', stiffness, 0.0, strict=True)
         self.tangential_stiffness = (self.stiffness if tangential_stiffness is None
-                                     else _positive('tangential_stiffness',
-                                                    tangential_stiffness, allow_zero=True))
+                                     else real('tangential_stiffness', tangential_stiffness, 0.0))
         self.r = as_points('contact_offsets', contact_offsets)
         self.n = self.r.shape[0]
         if self.n < 1:
@@ -230,7 +219,7 @@ class GraspObject:
         object (e.g. from :meth:`contact_forces`).  Bad shapes / non-finite values
         raise ValueError and leave the state untouched.
         """
-        dt = _positive('dt', dt)
+        dt = real('dt', dt, 0.0, strict=True)
         acc = self.acceleration(forces, gravity)
         v = self.v + dt * acc
         self.p = self.p + dt * v

@@ -48,25 +48,12 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
+from coop_teleop_description.checks import real
 from coop_teleop_description.scenario_model import DEFAULT_GRAVITY
 
 from .pybullet_client import OwnsPhysicsClient
 
 __all__ = ['OneDofState', 'OneDofEnergy', 'OneDofPlant', 'wall_force']
-
-
-def _check_scalar(name: str, value, *, positive: bool = False, nonneg: bool = False) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f'{name} must be a real number, got {value!r}') from exc
-    if not math.isfinite(x):
-        raise ValueError(f'{name} must be finite, got {x}')
-    if positive and not x > 0.0:
-        raise ValueError(f'{name} must be > 0, got {x}')
-    if nonneg and x < 0.0:
-        raise ValueError(f'{name} must be >= 0, got {x}')
-    return x
 
 
 def wall_force(p_s: float, v_s: float, wall_position: float, stiffness: float,
@@ -145,13 +132,13 @@ class OneDofPlant(OwnsPhysicsClient):
     def __init__(self, mass: float = 1.0, damping: float = 1.0, wall_position: float = 0.15,
                  wall_stiffness: float = 25.0, wall_damping: float = 10.0, dt: float = 0.001,
                  p0: float = 0.0, force_noise_std: float = 0.0, seed: int = 0, v0: float = 0.0):
-        self.mass = _check_scalar('mass', mass, positive=True)
-        self.damping = _check_scalar('damping', damping, nonneg=True)
-        self.wall_position = _check_scalar('wall_position', wall_position)
-        self.wall_stiffness = _check_scalar('wall_stiffness', wall_stiffness, nonneg=True)
-        self.wall_damping = _check_scalar('wall_damping', wall_damping, nonneg=True)
-        self.dt = _check_scalar('dt', dt, positive=True)
-        self.force_noise_std = _check_scalar('force_noise_std', force_noise_std, nonneg=True)
+        self.mass = real('mass', mass, 0.0, strict=True)
+        self.damping = real('damping', damping, 0.0)
+        self.wall_position = real('wall_position', wall_position)
+        self.wall_stiffness = real('wall_stiffness', wall_stiffness, 0.0)
+        self.wall_damping = real('wall_damping', wall_damping, 0.0)
+        self.dt = real('dt', dt, 0.0, strict=True)
+        self.force_noise_std = real('force_noise_std', force_noise_std, 0.0)
         self._seed = seed
         self._cid = p.connect(p.DIRECT)
         if self._cid < 0:
@@ -192,8 +179,8 @@ class OneDofPlant(OwnsPhysicsClient):
 
     def reset(self, p0: float = 0.0, v0: float = 0.0, seed: int | None = None) -> OneDofState:
         """Reset position, velocity, time, energy bookkeeping and (optionally) the noise seed."""
-        p0 = _check_scalar('p0', p0)
-        v0 = _check_scalar('v0', v0)
+        p0 = real('p0', p0)
+        v0 = real('v0', v0)
         if seed is not None:
             self._seed = seed
         self._rng = np.random.default_rng(self._seed)
@@ -266,7 +253,7 @@ class OneDofPlant(OwnsPhysicsClient):
         ``f_e`` from (4.21), all evaluated at the state at the start of the step.
         Raises ``ValueError`` for a non-finite ``f_s`` (nothing is integrated).
         """
-        f_s = _check_scalar('f_s', f_s)
+        f_s = real('f_s', f_s)
         p_k, v_k = self._p, self._v
         f_damp = -self.damping * v_k
         f_e = wall_force(p_k, v_k, self.wall_position, self.wall_stiffness, self.wall_damping)

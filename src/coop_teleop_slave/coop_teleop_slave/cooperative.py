@@ -52,6 +52,7 @@ from dataclasses import dataclass, asdict
 
 import numpy as np
 
+from coop_teleop_description.checks import real
 from coop_teleop_description.scenario_model import DEFAULT_GRAVITY
 
 from .kinematics import ArmKinematics, parse_task_axes
@@ -82,16 +83,6 @@ def _gain_matrix(name: str, value, size: int) -> np.ndarray:
     if size and np.linalg.eigvalsh(a).min() <= 0:
         raise ValueError(f'gain {name} must be positive definite')
     return a
-
-
-def _positive(name: str, value, allow_zero=False) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f'{name} must be a number, got {value!r}') from None
-    if not math.isfinite(x) or x < 0 or (x == 0 and not allow_zero):
-        raise ValueError(f'{name} must be {">= 0" if allow_zero else "> 0"} and finite, got {value!r}')
-    return x
 
 
 def _finite_vector(name: str, x, sizes) -> np.ndarray:
@@ -187,7 +178,7 @@ def desired_contact_forces(normals, grasp_force, object_mass: float = 0.0, pddot
     internal = internal - internal.mean(axis=0)
     acc = np.zeros(3) if pddot_o_d is None else _finite_vector('pddot_o_d', pddot_o_d, (3,))
     grav = _finite_vector('gravity', gravity, (3,))
-    m_o = _positive('object_mass', object_mass, allow_zero=True)
+    m_o = real('object_mass', object_mass, 0.0)
     if shares is None:
         s = np.full(n, 1.0 / n)
     else:
@@ -314,7 +305,7 @@ class CooperativeArmController:
             raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
         self.mode = mode
         self.arm = nominal_arm
-        self.dt = _positive('dt', dt)
+        self.dt = real('dt', dt, 0.0, strict=True)
         self.gains = gains if isinstance(gains, CooperativeGains) else CooperativeGains.from_dict(gains)
         g = self.gains
         if g.kinematic_law not in KINEMATIC_LAWS:
@@ -326,10 +317,10 @@ class CooperativeArmController:
         self.kin = ArmKinematics(nominal_arm, self.task_axes)
         self.n, self.m, self.l = self.kin.n, self.kin.m, self.kin.l
         self.K_v = _gain_matrix('K_v', g.K_v, self.m)
-        self.lambda_k = _positive('lambda_k', g.lambda_k)
+        self.lambda_k = real('lambda_k', g.lambda_k, 0.0, strict=True)
         self.Gamma_k = _gain_matrix('Gamma_k', g.Gamma_k, self.l)
-        self.gamma_eps = _positive('Gamma_eps', g.Gamma_eps)       # γ_ε
-        self.damping = _positive('damping', g.damping, allow_zero=True)
+        self.gamma_eps = real('Gamma_eps', g.Gamma_eps, 0.0, strict=True)       # γ_ε
+        self.damping = real('damping', g.damping, 0.0)
         self.Lambda_l = self.K_v / self.lambda_k          # λ_l of (3.27): K_v = λ_l λ_k
         self._Gk_inv = np.linalg.inv(self.Gamma_k) if self.l else np.zeros((0, 0))
         self._filter_decay = math.exp(-self.lambda_k * self.dt)
@@ -341,7 +332,7 @@ class CooperativeArmController:
             if self.dyn.n != self.n:
                 raise ValueError('regressor_arm must have as many joints as nominal_arm')
             self.K_d = _gain_matrix('K_d', g.K_d, self.n)
-            self.lambda_d = _positive('lambda_d', g.lambda_d)
+            self.lambda_d = real('lambda_d', g.lambda_d, 0.0, strict=True)
             self.Gamma_d = _gain_matrix('Gamma_d', g.Gamma_d, self.dyn.n_params)
             self._Gd_inv = np.linalg.inv(self.Gamma_d)
             a0 = dynamic_parameters(nominal_arm) if a_hat0 is None else a_hat0

@@ -64,18 +64,18 @@ REJOIN_BLEND_S = 2.0    # a rejoining tank, once filled to E_d, blends its comma
 
 
 class SlaveTankSide:
-    def __init__(self, scenario: dict) -> None:
-        self.dt = float(scenario['dt_s'])
-        self.arms = slave_arms(scenario)
-        self.reflection = ForceReflection.from_scenario(scenario)
-        self.port = TankPort.for_side(scenario, 'slave')
+    def __init__(self, scenario) -> None:
+        sc = typed_scenario(scenario)
+        self.dt = sc.dt_s
+        self.arms = slave_arms(sc)
+        self.reflection = ForceReflection.from_scenario(sc)
+        self.port = TankPort.for_side(sc, 'slave')
         self._q_prev: dict[str, np.ndarray | None] = {a: None for a, _ in self.arms}
         self._approved = {a: np.zeros(n) for a, n in self.arms}   # tank-limited part held over the sample
         # the arms' nominal dynamics, so the budget guard sees the next sample's acceleration (step_model)
-        self.step_model = NextStepModel.from_scenario(scenario, self.port.tank.config.mobility_margin)
-        sc = typed_scenario(scenario)
+        self.step_model = NextStepModel.from_scenario(sc, self.port.tank.config.mobility_margin)
         self.position_mode = sc.kind == 'transport' and sc.controller.position_mode
-        self.servo_stiffness, self.servo_time_constant_s = servo_model(scenario) if self.position_mode \
+        self.servo_stiffness, self.servo_time_constant_s = servo_model(sc) if self.position_mode \
             else (None, None)
         self._brakes: dict[str, tuple] = {}    # arm -> (q0, tau0) of its brake (hold_request)
         self._braked_now: set[str] = set()     # arms braked in the sample being served
