@@ -9,6 +9,7 @@ import matplotlib
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 
+from coop_teleop_description.scenario_model import typed_scenario  # noqa: E402
 from coop_teleop_msgs import topics  # noqa: E402
 
 from . import analysis  # noqa: E402
@@ -36,7 +37,7 @@ def plot_onedof(out: Path, series: dict, scenario: dict) -> list[Path]:
     ms = series['master_state']
     tf, f = series['slave_force']
     tm, ts = series['tank_master'], series['tank_slave']
-    wall = float((scenario.get('plant') or {}).get('wall_position', 0.15))
+    wall = typed_scenario(scenario).plant.wall_position
     fig, axes = plt.subplots(4, 1, figsize=(9, 11), sharex=True)
     ax = axes[0]
     ax.plot(ms[:, 0], ms[:, 1], label='p_m (master)')

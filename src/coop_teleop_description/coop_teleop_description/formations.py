@@ -25,8 +25,9 @@ With the normals evenly spread, Σ_i d_i = 0 (N ≥ 2), so the squeeze f_g d_i
 of (3.21) is self-equilibrated as it stands (desired_contact_forces then
 returns f_g d_i exactly).
 
-The keys, their defaults and bounds are those of ``scenario_model.ArmRing``.  ``arm_ring`` and a non-empty
-``arms`` are exclusive (a file extending transport_base writes ``arms: []``).
+The keys, their defaults and bounds are those of ``scenario_model.ArmRing``.
+``arm_ring`` and a non-empty ``arms`` are exclusive (a file extending
+transport_base writes ``arms: []``).
 """
 
 from __future__ import annotations
