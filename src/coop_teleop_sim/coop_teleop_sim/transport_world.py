@@ -53,7 +53,7 @@ import pinocchio as pin
 
 from coop_teleop_description import load_arm
 from coop_teleop_description.scenario import ScenarioError
-from coop_teleop_description.scenario_model import typed_scenario
+from coop_teleop_description.scenario_model import TransportPlant, typed_scenario
 
 from .object_model import GraspObject
 from .world import ArmReading
@@ -64,8 +64,8 @@ __all__ = ['TransportWorld', 'save_snapshot']
 class TransportWorld:
     """n arms (true parameters) grasping the deformable object, in PyBullet or Pinocchio."""
 
-    HOLD_DAMPING = 5.0       # D of hold_command [N m s/rad]
-    HOLD_STIFFNESS = 1000.0  # K_b of hold_command [N m/rad]
+    HOLD_DAMPING = TransportPlant.model_fields['hold_damping'].default       # D of hold_command [N m s/rad]
+    HOLD_STIFFNESS = TransportPlant.model_fields['hold_stiffness'].default   # K_b of hold_command [N m/rad]
 
     def __init__(self, scenario) -> None:
         sc = typed_scenario(scenario)
