@@ -12,14 +12,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from coop_teleop_channel.tank_port import TankPort
-from coop_teleop_description.scenario import section
+from coop_teleop_description.scenario_model import typed_scenario
 
 
-def build_master_model(scenario: dict):
+def build_master_model(scenario):
     """The master model a scenario asks for (operator + device)."""
-    if scenario['kind'] == 'onedof':
+    sc = typed_scenario(scenario)
+    if sc.kind == 'onedof':
         from .onedof import OneDofMaster
-        return OneDofMaster.from_dict(section(scenario, 'master'))
+        return OneDofMaster(**dict(sc.master))
     from .haptic import HapticMaster
     return HapticMaster.from_scenario(scenario)
 
@@ -46,10 +47,11 @@ class MasterSide:
     values to the live ones over ``clutch_ramp_s``, so nothing jumps.
     """
 
-    def __init__(self, scenario: dict, clutch_ramp_s: float = 1.0) -> None:
-        self.dt = float(scenario['dt_s'])
-        self.model = build_master_model(scenario)
-        self.port = TankPort.for_side(scenario, 'master')
+    def __init__(self, scenario, clutch_ramp_s: float = 1.0) -> None:
+        sc = typed_scenario(scenario)
+        self.dt = sc.dt_s
+        self.model = build_master_model(sc)
+        self.port = TankPort.for_side(sc, 'master')
         self.engaged = True
         self.clutch_ramp_s = float(clutch_ramp_s)
         self._blend = 1.0                   # 0 -> 1 after re-engaging
