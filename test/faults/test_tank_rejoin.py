@@ -51,7 +51,7 @@ def test_without_the_rejoin_brake_the_object_sloshes(monkeypatch):
     from coop_teleop_bringup.floor import run_floor
     from coop_teleop_description.scenario import load_scenario
     from coop_teleop_slave.slave_side import SlaveTankSide
-    monkeypatch.setattr(SlaveTankSide, 'rejoin', lambda self: self.port.start_empty())
+    monkeypatch.setattr(SlaveTankSide, 'rejoin', lambda self, t_ns: self.port.start_empty())
     fl = run_floor(load_scenario('transport_base', ['duration_s=2.0']), tank_death=faults.TANK_DEATH_S,
                    record_object=True)
     t, v, _ = faults._object_series(fl)

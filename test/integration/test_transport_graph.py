@@ -130,3 +130,29 @@ def test_clutch_holds_the_slaves_and_re_engages_without_a_jump_and_parameters_ar
     assert steps[t[1:] > 2.5].max() < 1e-4                        # re-engaging blends in: no jump
     assert not summary['metrics']['contact_released']
     assert summary['passivity']['max_created_J'] <= 1e-9
+
+
+def test_every_safe_state_change_is_on_diagnostics_and_in_the_bag(short_run):
+    """Each arm controller waits for the first master command, blends its velocity in over
+    resume_ramp_s (2 s) and then runs: both transitions are published once each on /diagnostics
+    (diagnostic_msgs/DiagnosticArray) and recorded, readable by rosbags alone."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+    out, _ = short_run
+    store = get_typestore(Stores.ROS2_JAZZY)
+    seen = {}
+    with Reader(out / 'bag') as reader:
+        conns = [c for c in reader.connections if c.topic == topics.DIAGNOSTICS]
+        assert conns and conns[0].msgtype == 'diagnostic_msgs/msg/DiagnosticArray'
+        for conn, _, raw in reader.messages(connections=conns):
+            msg = store.deserialize_cdr(raw, conn.msgtype)
+            for st in msg.status:
+                kv = {v.key: v.value for v in st.values}
+                seen.setdefault(st.hardware_id, []).append((kv['previous'], kv['state'], float(kv['t_s']), st.level))
+    for arm in ('right', 'left'):
+        tr = seen[f'arm_controller_{arm}']
+        assert [(a, b) for a, b, _, _ in tr] == [('waiting', 'blending'), ('blending', 'running')]
+        (_, _, t_blend, warn), (_, _, t_run, ok) = tr
+        assert warn == 1 and ok == 0                                    # WARN while blending, OK running
+        assert 2.0 - 0.01 <= t_run - t_blend <= 2.0 + 0.01              # resume_ramp_s, to a few ticks
+    assert 'slave_tank' not in seen                                     # it never left RUNNING

@@ -98,7 +98,7 @@ def run_floor(scenario: dict, tank_death: tuple[float, float] | None = None,
             c3 = time.perf_counter()
             if k == restarts_k:                             # a new slave tank joins the running loop
                 tank = SlaveTankSide(scenario)
-                tank.rejoin()
+                tank.rejoin(t)
             if dies_k is not None and dies_k <= k < restarts_k:
                 commands = {a: world.hold_command(a) for a in controllers}   # no tank: the plant holds
             else:

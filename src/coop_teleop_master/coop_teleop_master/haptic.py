@@ -30,6 +30,7 @@ import math
 import numpy as np
 
 from coop_teleop_description.scenario import ScenarioError, section
+from coop_teleop_msgs.safe_state import smooth_step
 
 MASTER_KEYS = {'mass', 'damping', 'plane_point', 'plane_normal', 'plane_stiffness', 'operator', 'device'}
 DEVICES = ('cartesian', 'phantom3r')
@@ -110,8 +111,7 @@ class HapticMaster:
     def _target_grasp(self, t: float) -> float:
         if self.ramp <= 0.0 or t >= self.ramp:
             return self.grasp_force
-        s = t / self.ramp
-        s = s * s * (3.0 - 2.0 * s)               # smooth step
+        s = smooth_step(t / self.ramp)
         return self.initial_grasp + (self.grasp_force - self.initial_grasp) * s
 
     def _reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -206,3 +207,19 @@ def bytes_msg(data: bytes) -> UInt8MultiArray:
 
 def bytes_from_msg(m: UInt8MultiArray) -> bytes:
     return bytes(m.data)
+
+
+def safe_state_msg(node_name: str, transition) -> DiagnosticArray:
+    """One transition of a core's safe state (safe_state.Transition) as a DiagnosticArray:
+    level OK when the control law is in charge (RUNNING), WARN in every safe state."""
+    from .safe_state import SafeState
+    status = DiagnosticStatus(
+        level=DiagnosticStatus.OK if transition.after is SafeState.RUNNING else DiagnosticStatus.WARN,
+        name=f'coop_teleop/{node_name}/safe_state', message=f'{transition.after.value}: {transition.reason}',
+        hardware_id=node_name,
+        values=[KeyValue(key='state', value=transition.after.value),
+                KeyValue(key='previous', value=transition.before.value),
+                KeyValue(key='t_s', value=f'{transition.t_ns * 1e-9:.9f}')])
+    msg = DiagnosticArray(status=[status])
+    msg.header.stamp = time_msg(transition.t_ns)
+    return msg

@@ -336,3 +336,18 @@ def guarded_subscription(node: Node, scenario: dict, msg_type, topic: str, callb
         node.publisher_guards = {}
     node.publisher_guards[topic] = guard
     return sub
+
+
+def report_safe_states(node: Node, machine) -> None:
+    """Log every transition of a core's SafeStateMachine once and publish it on /diagnostics."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from . import topics
+    from .convert import safe_state_msg
+    pub = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.PUBLISH_QOS)
+
+    def on_transition(tr) -> None:
+        node.get_logger().info(f'{machine.name}: {tr.before.value} -> {tr.after.value} at t = '
+                               f'{tr.t_ns * 1e-9:.3f} s ({tr.reason})')
+        pub.publish(safe_state_msg(node.get_name(), tr))
+    machine.on_transition = on_transition

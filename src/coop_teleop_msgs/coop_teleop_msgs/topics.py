@@ -36,6 +36,7 @@ lockstep/recorder_at               rosgraph_msgs/Clock            newest /clock 
 
 from __future__ import annotations
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -46,6 +47,9 @@ from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 
 PREFIX = '/coop_teleop'
 CLOCK = '/clock'
+# every change of a core's safe state (safe_state.py), the ROS convention that rqt_robot_monitor
+# and Foxglove read: diagnostic_msgs/DiagnosticArray, one status per transition
+DIAGNOSTICS = '/diagnostics'
 
 MASTER_TX = f'{PREFIX}/master'        # published by the master node
 SLAVE_RX = f'{PREFIX}/slave_rx'       # delivered by the relay to the slave side
@@ -127,7 +131,7 @@ def graph_topics(arms: list[str], position_mode: bool = False) -> list[tuple[str
     """
     out = [(CLOCK, Clock), (RELAY_DONE, Clock), (OBJECT_POSE, PoseStamped), (OBJECT_TWIST, TwistStamped),
            (MASTER_STATE, Float64MultiArray), (tank_topic('master'), Float64MultiArray),
-           (tank_topic('slave'), Float64MultiArray)]
+           (tank_topic('slave'), Float64MultiArray), (DIAGNOSTICS, DiagnosticArray)]
     out += [(src, PAYLOAD_TYPES[name]) for _, name, src, _ in relay_routes()]
     out += [(dst, PAYLOAD_TYPES[name]) for _, name, _, dst in relay_routes()]
     for arm in arms:

@@ -33,7 +33,8 @@ from coop_teleop_msgs.convert import (BadMessage, array_msg, effort_request_msg,
                                       linear_from_twist, position_from_point, position_from_pose,
                                       position_request_msg, time_ns)
 from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_runtime_parameters,
-                                           declare_scenario_parameters, guarded_subscription, run_node)
+                                           declare_scenario_parameters, guarded_subscription, report_safe_states,
+                                           run_node)
 
 from .arm_control import MasterCommand, build_arm_controller
 
@@ -79,6 +80,8 @@ class ArmControllerNode(Node):
         guarded_subscription(self, self.scenario, WrenchStamped, topics.channel_topic(topics.SLAVE_RX, 'grasp_force'),
                              self._on_grasp, q)
         self.create_subscription(JointState, topics.arm_topic(a, 'joint_states'), self._on_joints, q)
+        if getattr(self.controller, 'state', None) is not None:
+            report_safe_states(self, self.controller.state)
 
     def _on_peer(self, label: str, alive: bool) -> None:
         if not alive and hasattr(self.controller, 'master_lost'):

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from coop_teleop_channel.tank_port import TankPort
+from coop_teleop_msgs.safe_state import SafeState, SafeStateMachine, SmoothRamp
 
 from .reflection import ForceReflection, slave_arms
 from .step_model import NextStepModel
@@ -85,7 +86,9 @@ class SlaveTankSide:
             else (None, None)
         self._brakes: dict[str, tuple] = {}    # arm -> (q0, tau0) of its brake (hold_request)
         self._braked_now: set[str] = set()     # arms braked in the sample being served
-        self._rejoin: float | None = None      # blend factor while rejoining (rejoin), else None
+        # RUNNING, or after rejoin: FILLING (braked until the tank holds E_d), then BLENDING
+        self.state = SafeStateMachine('slave_tank')
+        self._rejoin_ramp = SmoothRamp(REJOIN_BLEND_S, self.dt)
 
     def hold_request(self, arm: str, q, dq, applied=None, force=None):
         """What to serve for an arm whose controller is gone: in torque mode the brake hold
@@ -104,7 +107,7 @@ class SlaveTankSide:
         q0, tau0 = self._brakes[arm]
         return np.vstack([np.zeros(len(q)), self.step_model.brake(arm, q, dq, q0, tau0)])
 
-    def rejoin(self) -> None:
+    def rejoin(self, t_ns: int) -> None:
         """This tank joins a loop already running (a restarted node): it starts empty (a restart
         brings no energy in, TankPort.start_empty) and, until SETP has filled it to its desired
         level, :meth:`serve` brakes every arm where it is, with the grasp it finds (torque mode;
@@ -113,7 +116,9 @@ class SlaveTankSide:
         arms with gravity compensation only (k_s = 0 in (2.15)): no damping and no squeeze, and
         the energy in the squeezed contacts would slosh undamped."""
         self.port.start_empty()
-        self._rejoin = None if self.position_mode or self.step_model is None else 0.0
+        if not (self.position_mode or self.step_model is None):
+            self._rejoin_ramp.restart()
+            self.state.to(SafeState.FILLING, t_ns, 'joined a running loop: braked until filled')
 
     def serve_position(self, t_ns: int, q: dict, dq: dict, requests: dict, forces: dict) -> SlaveTankOutput:
         """Position mode: meter (2.11) with the servo torque, exchange, saturate the reference offset.
@@ -166,7 +171,7 @@ class SlaveTankSide:
         packet = self._meter_and_exchange(t_ns, q)                                  # (2.11)-(2.13)
         reflected = self.reflection.force(forces)
         names = [a for a, _ in self.arms]
-        blend = self._rejoin_step(tank)
+        blend = self._rejoin_step(t_ns, tank)
         if blend == 0.0:                        # rejoining, tank still filling: brake every arm
             requests = {a: self.hold_request(a, q[a], dq[a], applied.get(a), forces.get(a)) for a in names}
         requested = np.concatenate([requests[a][0] for a in names])
@@ -189,22 +194,23 @@ class SlaveTankSide:
     @property
     def rejoining(self) -> bool:
         """True from :meth:`rejoin` until the approved commands are fully blended in."""
-        return self._rejoin is not None
+        return self.state.state is not SafeState.RUNNING
 
     @property
     def braking(self) -> bool:
         """True while a rejoining tank still brakes every arm (its level is below E_d)."""
-        return self._rejoin == 0.0
+        return self.state.state is SafeState.FILLING
 
-    def _rejoin_step(self, tank) -> float:
+    def _rejoin_step(self, t_ns: int, tank) -> float:
         """1 in normal operation; while rejoining 0 until the tank holds its desired level
-        (k_s = 1), then rising to 1 over REJOIN_BLEND_S."""
-        if self._rejoin is None:
+        (k_s = 1), then rising to 1 over REJOIN_BLEND_S (smooth step)."""
+        if self.state.state is SafeState.RUNNING:
             return 1.0
-        if self._rejoin == 0.0 and tank.level < tank.config.desired_J:
-            return 0.0
-        self._rejoin = min(1.0, self._rejoin + self.dt / REJOIN_BLEND_S)
-        s = self._rejoin
-        if s >= 1.0:
-            self._rejoin = None
-        return s * s * (3.0 - 2.0 * s)          # smooth step, as the controllers' resume ramp
+        if self.state.state is SafeState.FILLING:
+            if tank.level < tank.config.desired_J:
+                return 0.0
+            self.state.to(SafeState.BLENDING, t_ns, f'filled to {tank.level:.3f} J: blending the commands in')
+        blend = self._rejoin_ramp.advance()
+        if self._rejoin_ramp.done:
+            self.state.to(SafeState.RUNNING, t_ns, 'rejoined: the approved commands are in')
+        return blend

@@ -52,7 +52,7 @@ from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, byt
                                       wrench_msg)
 from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_runtime_parameters,
                                            declare_scenario_parameters, guard_untrusted, guarded_subscription,
-                                           run_node)
+                                           report_safe_states, run_node)
 
 from .slave_side import SlaveTankSide
 
@@ -63,6 +63,7 @@ class SlaveTankNode(Node):
         path, overrides = declare_scenario_parameters(self)
         self.scenario = load_scenario(path, overrides)
         self.side = SlaveTankSide(self.scenario)
+        report_safe_states(self, self.side.state)
         self.arms = self.side.arms
         self.rejections = RejectionCounter(self)
         tank = self.side.port.tank
@@ -172,22 +173,16 @@ class SlaveTankNode(Node):
             return
         if self._last_t < 0 and t > topics.JOIN_AFTER_NS and self.get_parameter('use_sim_time').value:
             # joining a lockstep loop that is already running (a restart): bring no energy in
-            self.side.rejoin()
             self.get_logger().warning(f'joined a running loop at t = {t * 1e-9:.3f} s: the slave tank starts empty '
                                       'and brakes the arms until it is filled')
+            self.side.rejoin(t)
         self._last_t = t
         q = {a: states[a][0] for a, _ in self.arms}
         dq = {a: states[a][1] for a, _ in self.arms}
-        was = (self.side.rejoining, self.side.braking)
         if self.position_mode:
             out = self.side.serve_position(t, q, dq, requests, self._force)
         else:
             out = self.side.serve(t, q, dq, requests, self._force, {a: states[a][2] for a, _ in self.arms})
-        if was[1] and not self.side.braking:
-            self.get_logger().info(f'the slave tank holds {self.side.port.tank.level:.2f} J at t = {t * 1e-9:.3f} s: '
-                                   'blending the approved commands in')
-        elif was[0] and not self.side.rejoining:
-            self.get_logger().info(f'rejoined at t = {t * 1e-9:.3f} s: the approved commands are in')
         for book in (self._states, self._requests, self._complete_at):   # forget this tick and anything older
             for old in [s for s in book if s <= t]:
                 del book[old]

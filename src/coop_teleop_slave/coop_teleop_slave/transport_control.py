@@ -33,6 +33,7 @@ import numpy as np
 
 from coop_teleop_description import load_arm
 from coop_teleop_description.scenario import ScenarioError, section
+from coop_teleop_msgs.safe_state import SafeState, SafeStateMachine, SmoothRamp
 
 from .cooperative import CooperativeArmController, CooperativeGains, desired_contact_forces
 
@@ -81,8 +82,11 @@ class TransportArmController:
         self.grasp_scale = float(grasp_scale)
         self.hold_damping = float(hold_damping)
         self.resume_ramp_s = float(resume_ramp_s)
-        self._resume = 0.0                     # 0..1: blend of the velocity command after a lost link
-        self._join = 1.0                       # 0..1: blend from the hold to the control law (join_running)
+        # WAITING for the first command, RUNNING, PEER_LOST (stale link or lost master: velocity 0),
+        # BLENDING (the velocity command, or after join_running the torque, ramps back in)
+        self.state = SafeStateMachine(f'arm_controller_{arm_index}', SafeState.WAITING)
+        self._resume = SmoothRamp(self.resume_ramp_s, controller.dt, start=0.0)   # velocity after a lost link
+        self._join = SmoothRamp(self.resume_ramp_s, controller.dt)                # hold -> law (join_running)
         self._master_lost_at = -1              # newest command stamp when the master was reported gone
         self.last_output = None
         self.position_mode = controller.mode == 'velocity'     # position-controlled arm (hardware bridge)
@@ -135,12 +139,13 @@ class TransportArmController:
             v = v * (self.max_velocity / speed)
         if age_ns > self.command_timeout_ns or command.stamp_ns <= self._master_lost_at:
             v = np.zeros(3)                    # lost link or master: the velocity command falls to zero
-            self._resume = 0.0
-        elif self._resume < 1.0:
+            self._resume.restart()
+            self.state.to(SafeState.PEER_LOST, t_ns, 'master lost' if command.stamp_ns <= self._master_lost_at
+                          else f'command {age_ns * 1e-9:.3f} s old')
+        elif not self._resume.done:
             # the link is back (or first command): blend the velocity in, so nothing jumps
-            self._resume = min(1.0, self._resume + self.ctrl.dt / self.resume_ramp_s)
-            s = self._resume
-            v = (s * s * (3.0 - 2.0 * s)) * v          # smooth step: no kink at either end
+            v = self._resume.advance() * v
+            self.state.to(SafeState.BLENDING, t_ns, 'command back: blending the velocity in')
         grasp = min(max(self.grasp_scale * float(command.grasp_force), 0.0), self.max_grasp)
         return v, grasp, age_ns * 1e-9
 
@@ -169,14 +174,19 @@ class TransportArmController:
                                out.f_tilde_f, v[ax], f_d[ax], out.b_hat,
                                out.a_hat if out.a_hat is not None else [], [age]])
         if self.position_mode:
+            self._running_when_blended(t_ns)
             return out.q_ref, out.qdot_ref, diag            # Theorem 2: q_ref = integral of u, qdot_ref = u (3.16)
         metered = out.tau - gravity
-        if self._join < 1.0:
+        if not self._join.done:
             # joined a running loop (restarted): blend from the grasp-keeping hold into the law
-            self._join = min(1.0, self._join + self.ctrl.dt / self.resume_ramp_s)
-            s = self._join * self._join * (3.0 - 2.0 * self._join)
+            s = self._join.advance()
             metered = s * metered + (1.0 - s) * self.hold(q, dq, force)[0]
+        self._running_when_blended(t_ns)
         return metered, gravity, diag
+
+    def _running_when_blended(self, t_ns: int) -> None:
+        if self._resume.done and self._join.done:
+            self.state.to(SafeState.RUNNING, t_ns, 'the control law is in charge')
 
     def master_lost(self, command) -> None:
         """The master is gone (liveliness): what it sent is not followed any more; commands sent
@@ -187,7 +197,7 @@ class TransportArmController:
         """This controller starts inside a loop that is already running (a restarted node): its
         estimates start again from the nominal model, so its torque is blended in from the
         grasp-keeping hold over ``resume_ramp_s`` (smooth step) instead of switched on."""
-        self._join = 0.0
+        self._join.restart()
 
     # ------------------------------------------------------------------ run-time settings
     SCALARS = ('velocity_scale', 'grasp_scale', 'max_velocity', 'max_grasp_force_N')
