@@ -70,31 +70,113 @@ def spin_until(executor, context, done=None) -> None:
         executor.spin_once(timeout_sec=0.1)
 
 
+class StopSignals:
+    """SIGINT and SIGTERM as a request to stop, not an exception.
+
+    While installed (a context manager, main thread only: elsewhere it does nothing) each of
+    the two signals only records its name in :attr:`received` (the first one wins); the spin
+    loop polls it. rclpy's own handlers are not used: they shut the context down under the
+    running callbacks (a publish from one then fails with "publisher's context is invalid")
+    and make the executor raise ``ExternalShutdownException``, so a node could not send its
+    last safe command. The previous handlers are restored on leaving.
+    """
+
+    SIGNALS = ('SIGINT', 'SIGTERM')
+
+    def __init__(self) -> None:
+        self.received: str | None = None
+        self._previous: dict = {}
+
+    def _handle(self, signum, frame) -> None:
+        import signal
+        if self.received is None:
+            self.received = signal.Signals(signum).name
+
+    def __enter__(self) -> 'StopSignals':
+        import signal
+        import threading
+        if threading.current_thread() is threading.main_thread():
+            for name in self.SIGNALS:
+                sig = getattr(signal, name)
+                self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import signal
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        self._previous.clear()
+
+
+def _configuration_errors() -> tuple[type[BaseException], ...]:
+    """What a node raises while it is built when its scenario or parameters cannot be used:
+    a ScenarioError (a ValueError), a missing file, a parameter of the wrong type or value."""
+    from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
+                                  ParameterException)
+    return (ValueError, OSError, ParameterException, InvalidParameterTypeException,
+            InvalidParameterValueException)
+
+
+EXIT_CONFIG_ERROR = 2   # the exit code of a node that could not be built from its scenario/parameters
+
+
 def run_node(factory, args=None, done=None, on_exit=None) -> None:
-    """The ``main`` of every coop_teleop executable: init, build, spin, clean up.
+    """The ``main`` of every coop_teleop executable: init, build, spin, stop cleanly.
 
     Uses rclpy's EventsExecutor (several times faster than the
     SingleThreadedExecutor for this graph); ``spin_once`` in a loop so an idle
-    node does not keep a core busy. ``done(node)`` ends the loop (the plant
-    when its run is over); ``on_exit(node)`` runs before the node is destroyed.
+    node does not keep a core busy. The loop ends when ``done(node)`` is true
+    (the plant when its run is over) or on SIGINT or SIGTERM (:class:`StopSignals`);
+    every ending then takes the same path:
+
+    1. spinning stops (no callback runs any more);
+    2. ``on_exit(node)`` runs while the context is still valid, so it can still
+       publish and wait for acknowledgements (the plant brakes the arms and flushes
+       its publishers; a hardware bridge sends its hold reference here);
+    3. the node is destroyed and rclpy shut down.
+
+    Returns normally (exit code 0) when the run ended or a signal stopped it. A node that
+    cannot be built from its scenario or parameters raises ``SystemExit`` with
+    :data:`EXIT_CONFIG_ERROR` after one line on stderr naming the problem (no traceback).
     """
+    import sys
+
     import rclpy
     from rclpy.experimental.events_executor import EventsExecutor
-    rclpy.init(args=args)
+    from rclpy.signals import SignalHandlerOptions
     node = None
-    try:
-        node = factory()
-        executor = EventsExecutor()
-        executor.add_node(node)
-        spin_until(executor, node.context, (lambda: done(node)) if done else None)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        if node is not None:
+    with StopSignals() as stop:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            try:
+                node = factory()
+            except SystemExit as exc:
+                if isinstance(exc.code, int) or exc.code is None:
+                    raise
+                _config_error(sys.argv, str(exc.code))
+            except _configuration_errors() as exc:
+                _config_error(sys.argv, f'{type(exc).__name__}: {exc}')
+            executor = EventsExecutor()
+            executor.add_node(node)
+            spin_until(executor, node.context,
+                       lambda: stop.received is not None or (done is not None and done(node)))
+            if stop.received is not None:
+                node.get_logger().info(f'{stop.received}: stopping')
             if on_exit is not None:
                 on_exit(node)
-            node.destroy_node()
-        rclpy.try_shutdown()
+            executor.shutdown()
+        finally:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+
+
+def _config_error(argv, message: str) -> None:
+    import os
+    import sys
+    name = os.path.basename(argv[0]) if argv and argv[0] else 'node'
+    print(f'{name}: error: {" ".join(message.split())}', file=sys.stderr)
+    raise SystemExit(EXIT_CONFIG_ERROR)
 
 
 def declare_runtime_parameters(node: Node, values: dict, apply) -> None:

@@ -105,6 +105,7 @@ class PlantNode(Node):
         self.rejections = RejectionCounter(self)
         self.wall_start = None
         self.wall_end = None
+        self.braked = False
 
         self.peers = PeerWatch(self)
         self.held_ticks = 0
@@ -327,6 +328,19 @@ class PlantNode(Node):
         except Exception as exc:     # a picture must never stop the run
             self.rejections.reject('snapshot_failed', f'{label}: {exc}')
 
+    def brake(self) -> None:
+        """The safe last state of a run stopped before its end (SIGINT, SIGTERM): one last sample
+        with every arm's hold command (the world's brake), so the arms are left braked, not with
+        whatever torque the last tick had. Nothing is published; a finished run is left as it is."""
+        if not self.started or self.done:
+            return
+        self.world.step({a: self.world.hold_command(a) for a in self.world.arm_names})
+        self.commands = {}
+        self.braked = True
+        self.wall_end = time.monotonic()
+        self.get_logger().info(f'stopped at t = {self.t_ns / 1e9:.3f} s (tick {self.k} of {self.n_ticks}): '
+                               'arms braked with the hold command')
+
     def flush(self, timeout_s: float = 2.0) -> None:
         """Wait until every subscriber acknowledged what was published (before the process exits)."""
         from rclpy.duration import Duration
@@ -338,13 +352,14 @@ class PlantNode(Node):
         wall = (self.wall_end or time.monotonic()) - (self.wall_start or time.monotonic())
         t0 = self.wall_start or 0.0
         return {'ticks': self.k, 'missed_ticks': self.missed_ticks, 'republished_ticks': self.republished,
-                'held_ticks': self.held_ticks, 'recorder_waits': self.recorder_waits,
+                'held_ticks': self.held_ticks, 'braked': self.braked, 'recorder_waits': self.recorder_waits,
                 'liveliness': [(round(t - t0, 4), label, n) for t, label, n in self.peers.events],
                 'rejected': self.rejections.as_dict(), 'wall_time_s': wall, 'snapshots': list(self.snapshots)}
 
 
 def main(args=None) -> None:
     def finish(node: PlantNode) -> None:
+        node.brake()
         node.get_logger().info(f'plant stats: {node.stats()}')
         node.flush()
         node.world.close()
