@@ -1,7 +1,8 @@
 """colcon build of every package under src/, and what ``ros2 run`` / ``ros2 launch`` need from it.
 
-Slow-ish: the module runs one ``colcon build`` of all packages into a temporary
-directory (never into the repository; ~15-60 s), shared by the tests below.
+Slow-ish: the module copies ``src/`` alone into a temporary workspace (nothing
+else of the repository, as a user's ``ws/src`` holds it) and runs one ``colcon
+build`` of all packages there (~15-60 s), shared by the tests below.
 Skipped, with the reason, when there is no ``colcon`` next to the running
 Python (``pip install colcon-common-extensions ros-jazzy-ament-package``).
 
@@ -14,11 +15,14 @@ Checks:
   list kept here) is an executable ``install/<pkg>/lib/<pkg>/<exe>``, which is
   where ``ros2 run <pkg> <exe>`` looks;
 * the ament index marker and ``share/<pkg>/package.xml`` are installed;
-* the bringup package installs config/scenarios, config/robots (through the
-  ``src/coop_teleop_bringup/config -> ../../config`` symlink) and launch/;
+* the bringup package installs config/scenarios, config/robots (its package data,
+  ``src/coop_teleop_bringup/config``; the top-level ``config`` is a symlink to it) and launch/;
 * the installed ``coop-teleop --help`` runs with the environment
   ``source install/setup.bash`` would give, importing the installed packages
   and finding the installed config/;
+* the 1-DOF graph runs from ``install/`` (each node started as ``install/<pkg>/lib/<pkg>/<exe>``,
+  which is what ``ros2 run`` starts), the plant ends its short run, the others stop on SIGINT,
+  all with exit code 0 and no traceback;
 * the launch files compile, start exactly the executables the setup.py files
   declare, and build the graph the runner builds (through stand-in ``launch``
   modules when ROS's ``launch``/``launch_ros`` are not installed, as here).
@@ -33,6 +37,8 @@ import json
 import os
 import py_compile
 import re
+import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -165,18 +171,16 @@ class Build(types.SimpleNamespace):
     seconds: float
 
 
-def _src_artifacts() -> set[Path]:
-    return {p for pattern in ('*/*.egg-info', '*/build', '*/install', '*/log') for p in SRC.glob(pattern)}
-
-
 @pytest.fixture(scope='module')
 def build(tmp_path_factory) -> Build:
     _require_colcon()
     root = tmp_path_factory.mktemp('colcon_ws')
-    before = _src_artifacts()
+    # src/ alone, links kept as links: one that points out of src/ dangles here as in a user's workspace
+    shutil.copytree(SRC, root / 'src', symlinks=True,
+                    ignore=shutil.ignore_patterns('*.egg-info', '__pycache__', 'build', 'install', 'log'))
     cmd = [str(COLCON), '--log-base', str(root / 'log'), 'build',
-           '--base-paths', str(SRC), '--build-base', str(root / 'build'), '--install-base', str(root / 'install'),
-           '--event-handlers', 'console_direct-']
+           '--base-paths', str(root / 'src'), '--build-base', str(root / 'build'),
+           '--install-base', str(root / 'install'), '--event-handlers', 'console_direct-']
     t0 = time.monotonic()
     try:
         proc = subprocess.run(cmd, cwd=root, env=dict(os.environ), stdout=subprocess.PIPE,
@@ -187,8 +191,6 @@ def build(tmp_path_factory) -> Build:
     print(f'colcon build: {seconds:.1f} s, exit {proc.returncode}')
     if proc.returncode != 0:
         pytest.fail(f'colcon build failed (exit {proc.returncode}, {seconds:.0f} s):\n{proc.stdout[-6000:]}')
-    new = _src_artifacts() - before
-    assert not new, f'colcon build wrote into the source tree: {sorted(map(str, new))}'
     return Build(root=root, install=root / 'install', output=proc.stdout, seconds=seconds)
 
 
@@ -223,14 +225,16 @@ def test_ament_index_marker_and_package_xml_installed(build, package):
 
 def test_bringup_installs_config_and_launch_files(build):
     share = build.install / BRINGUP / 'share' / BRINGUP
-    assert (SRC / BRINGUP / 'config').resolve() == (REPO / 'config').resolve()
+    config = SRC / BRINGUP / 'config'
+    assert config.is_dir() and not config.is_symlink(), f'{config}: the configuration must live in the package'
+    assert (REPO / 'config').resolve() == config.resolve(), 'the top-level config is not the package\'s config'
     for sub in ('scenarios', 'robots'):
-        sources = sorted(p.name for p in (REPO / 'config' / sub).glob('*.yaml'))
-        assert sources, f'no config/{sub}/*.yaml in the repository'
+        sources = sorted(p.name for p in (config / sub).glob('*.yaml'))
+        assert sources, f'no {config}/{sub}/*.yaml'
         installed = sorted(p.name for p in (share / 'config' / sub).glob('*.yaml'))
         assert installed == sources, f'config/{sub} not fully installed under {share}'
         for name in sources:
-            assert filecmp.cmp(share / 'config' / sub / name, REPO / 'config' / sub / name, shallow=False)
+            assert filecmp.cmp(share / 'config' / sub / name, config / sub / name, shallow=False)
     sources = sorted(p.name for p in LAUNCH_DIR.glob('*.launch.py'))
     assert set(LAUNCH_FILES) <= set(sources)
     assert sorted(p.name for p in (share / 'launch').glob('*.launch.py')) == sources
@@ -284,10 +288,24 @@ def test_install_is_self_contained(build):
     for pkg, file in out['files'].items():
         assert Path(file).resolve().is_relative_to(install / pkg), f'{pkg} imported from {file}, not the install'
     installed_config = install / BRINGUP / 'share' / BRINGUP / 'config'
-    if not (Path(sys.prefix) / 'share' / BRINGUP / 'config').is_dir():   # a pip install into the venv wins
-        assert Path(out['config']).resolve() == installed_config.resolve()
+    assert Path(out['config']).resolve() == installed_config.resolve()   # found through the ament index
     for pkg, prefix in out.get('prefixes', {}).items():
         assert Path(prefix).resolve() == install / pkg
+
+
+def test_installed_graph_runs_and_stops_cleanly(build, tmp_path):
+    """The 1-DOF graph from install/ alone: its scenario found in the installed share/, a short run
+    that the plant ends by itself (exit 0), then SIGINT to the others (exit 0, no traceback)."""
+    from node_procs import Graph, domain_id
+    exes = {exe: str(build.install / pkg / 'lib' / pkg / exe)
+            for pkg, names in node_executables().items() for exe in names if exe != 'rr_bridge_node'}
+    env = dict(_install_env(build.install), ROS_DOMAIN_ID=domain_id(40), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               PYTHONUNBUFFERED='1')
+    with Graph(exes, tmp_path, env, overrides=['duration_s=0.3']) as graph:
+        graph.wait_for_log('plant_node', 'run finished at t = 0.300 s')
+        assert graph.procs['plant_node'].wait(timeout=60) == 0, graph.log('plant_node')[-3000:]
+        codes = graph.stop(signal.SIGINT)
+    graph.assert_clean(codes)
 
 
 # ---------------------------------------------------------------------------- launch files
