@@ -9,7 +9,8 @@ the slaves, and advances the device model.
 
 Run-time parameters (validated; a refused value changes nothing):
 ``tank.desired_J``, ``tank.beta``, ``tank.alpha``, ``tank.limit``,
-``velocity_scale``, ``force_scale`` (transport master), ``clutch_ramp_s``.
+``velocity_scale``, ``force_scale`` (the operator scaling, 1-DOF and transport), ``clutch_ramp_s``;
+a float parameter takes an integer too (``ros2 param set /master velocity_scale 1``).
 Clutch: the std_srvs/SetBool service ``master/clutch`` (false = disengage).
 
 Trigger: in lockstep with a relay the node runs on ``lockstep/relay_done``

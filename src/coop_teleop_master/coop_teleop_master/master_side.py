@@ -19,7 +19,10 @@ def build_master_model(scenario: dict):
     """The master model a scenario asks for (operator + device)."""
     if scenario['kind'] == 'onedof':
         from .onedof import OneDofMaster
-        return OneDofMaster.from_dict(section(scenario, 'master'))
+        scaling = section(scenario, 'operator')
+        return OneDofMaster.from_dict(section(scenario, 'master'),
+                                      velocity_scale=float(scaling.get('velocity_scale', 1.0)),
+                                      force_scale=float(scaling.get('force_scale', 1.0)))
     from .haptic import HapticMaster
     return HapticMaster.from_scenario(scenario)
 

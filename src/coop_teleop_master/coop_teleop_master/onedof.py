@@ -65,22 +65,45 @@ class OneDofMaster:
     ``reflect(f_e)`` (the actuator force the transparency layer asks for),
     ``outputs()`` (what is sent to the slaves) and
     ``step(actuator_force, dt)``.
+
+    Operator scaling (the scenario's ``operator`` section, changeable at run time like the
+    transport master's): the slave is sent ``velocity_scale`` x the master's motion and the
+    master reflects ``force_scale`` x f_e. A change of ``velocity_scale`` keeps the sent
+    position where it is (an offset takes up the difference), so the slave's reference does
+    not jump; at the default 1.0 both are exactly the unscaled (4.19a) values.
     """
 
     KEYS = {'mass', 'damping', 'p0', 'k_h', 'b_h', 'p_d'}
 
     def __init__(self, mass: float = 1.0, damping: float = 1.0, p0: float = 0.0,
-                 k_h: float = 5.0, b_h: float = 1.0, p_d: float = 0.20) -> None:
+                 k_h: float = 5.0, b_h: float = 1.0, p_d: float = 0.20,
+                 velocity_scale: float = 1.0, force_scale: float = 1.0) -> None:
+        for name, v in (('velocity_scale', velocity_scale), ('force_scale', force_scale)):
+            if not (math.isfinite(v) and v > 0.0):
+                raise ValueError(f'operator.{name} must be a finite number > 0, got {v!r}')
         self.device = OneDofDevice(mass=mass, damping=damping, p=p0)
         self.operator = OperatorModel(k_h=k_h, b_h=b_h, p_d=p_d)
         self.last_operator_force = 0.0
+        self._velocity_scale = float(velocity_scale)
+        self._offset = 0.0              # sent position = velocity_scale x p + offset
+        self.force_scale = float(force_scale)
 
     @classmethod
-    def from_dict(cls, values: dict) -> 'OneDofMaster':
+    def from_dict(cls, values: dict, **scaling) -> 'OneDofMaster':
         unknown = sorted(set(values) - cls.KEYS)
         if unknown:
             raise ValueError(f'master: unknown key(s) {unknown}; known: {sorted(cls.KEYS)}')
-        return cls(**values)
+        return cls(**values, **scaling)
+
+    @property
+    def velocity_scale(self) -> float:
+        return self._velocity_scale
+
+    @velocity_scale.setter
+    def velocity_scale(self, value: float) -> None:
+        value = float(value)
+        self._offset += (self._velocity_scale - value) * self.device.p
+        self._velocity_scale = value
 
     @property
     def position(self) -> np.ndarray:
@@ -91,12 +114,13 @@ class OneDofMaster:
         return np.array([self.device.v])
 
     def reflect(self, f_e: np.ndarray) -> np.ndarray:
-        """(4.19a) on the joint axis (x)."""
-        return np.array([reflected_force(float(f_e[0]))])
+        """(4.19a) on the joint axis (x), times force_scale."""
+        return np.array([self.force_scale * reflected_force(float(f_e[0]))])
 
     def outputs(self) -> tuple[np.ndarray, np.ndarray, float]:
-        """(position, velocity, desired grasp force) sent to the slave: P-F sends p_m."""
-        return self.position, self.velocity, 0.0
+        """(position, velocity, desired grasp force) sent to the slave: P-F sends p_m (scaled)."""
+        s = self._velocity_scale
+        return np.array([s * self.device.p + self._offset]), np.array([s * self.device.v]), 0.0
 
     def step(self, actuator_force: np.ndarray, dt: float) -> None:
         f_h = self.operator.force(self.device.p, self.device.v)

@@ -182,19 +182,55 @@ def _config_error(argv, message: str) -> None:
 def declare_runtime_parameters(node: Node, values: dict, apply) -> None:
     """Declare parameters that may change while the graph runs, validated on every set.
 
-    ``values`` maps parameter name -> initial value; ``apply(name, value)``
-    applies one change and raises ValueError (with the reason) to refuse it,
-    in which case nothing of that request is applied.
+    ``values`` maps parameter name -> initial value; ``apply(name, value, dry_run)``
+    applies one change (or with ``dry_run`` only checks it) and raises ValueError
+    (with the reason) to refuse it, in which case nothing of that request is applied.
+
+    Types are checked here, with a reason, not by rclpy's static typing: a parameter
+    whose value is a float also takes an integer, as that float (``ros2 param set
+    /master velocity_scale 1`` sets 1.0, and ``-1`` is refused by ``apply`` for its
+    value); any other type is refused ("expects a double, got string 'x'"). A value
+    given at start (``-p name:=value``) is checked and applied like a later set; one
+    that is refused stops the node with its reason (ValueError).
     """
     from rcl_interfaces.msg import SetParametersResult
+    from rclpy.parameter import Parameter
+    expected = {name: Parameter.Type.from_parameter_value(value) for name, value in values.items()}
+
+    def coerced(p: Parameter) -> Parameter:
+        if expected.get(p.name) == Parameter.Type.DOUBLE and p.type_ == Parameter.Type.INTEGER:
+            return Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+        return p
+
+    def check(p: Parameter) -> None:
+        if p.type_ != expected[p.name]:
+            raise TypeError(f'expects {expected[p.name].name.lower()}, got {p.type_.name.lower()} {p.value!r}')
+        apply(p.name, p.value, dry_run=True)
+
+    given = []
     for name, value in values.items():
-        node.declare_parameter(name, value, ParameterDescriptor(description='changeable at run time'))
+        node.declare_parameter(name, value, ParameterDescriptor(description='changeable at run time',
+                                                                dynamic_typing=True))
+        p = coerced(node.get_parameter(name))
+        if p.type_ != expected[name] or p.value != value:
+            try:
+                check(p)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f'parameter {name}: {exc}') from None
+            given.append(p)
+    for p in given:
+        apply(p.name, p.value, dry_run=False)
+    if given:
+        node.set_parameters(given)       # the coerced values (before the callbacks below exist)
+
+    def on_pre_set(params):
+        return [coerced(p) for p in params]
 
     def on_set(params):
         for p in params:
             if p.name in values:
                 try:
-                    apply(p.name, p.value, dry_run=True)
+                    check(p)
                 except (TypeError, ValueError) as exc:
                     return SetParametersResult(successful=False, reason=f'{p.name}: {exc}')
         for p in params:
@@ -203,6 +239,7 @@ def declare_runtime_parameters(node: Node, values: dict, apply) -> None:
                 node.get_logger().info(f'parameter {p.name} set to {p.value!r}')
         return SetParametersResult(successful=True)
 
+    node.add_pre_set_parameters_callback(on_pre_set)
     node.add_on_set_parameters_callback(on_set)
 
 
