@@ -111,10 +111,8 @@ class StopSignals:
 def _configuration_errors() -> tuple[type[BaseException], ...]:
     """What a node raises while it is built when its scenario or parameters cannot be used:
     a ScenarioError (a ValueError), a missing file, a parameter of the wrong type or value."""
-    from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
-                                  ParameterException)
-    return (ValueError, OSError, ParameterException, InvalidParameterTypeException,
-            InvalidParameterValueException)
+    from rclpy.exceptions import ParameterException    # wrong type or value of a -p given at start
+    return (ValueError, OSError, ParameterException)
 
 
 EXIT_CONFIG_ERROR = 2   # the exit code of a node that could not be built from its scenario/parameters

@@ -35,6 +35,10 @@ recorder that falls behind on a loaded machine slows the run instead of losing s
 from the DDS histories; with no report for ``recorder_timeout_s`` (wall) it stops
 waiting (``recorder_lagging`` rejection). ``stats()['recorder_waits']`` counts the waits.
 
+Stopping: on SIGINT or SIGTERM mid-run (:func:`~coop_teleop_msgs.node_support.run_node`)
+the plant applies every arm's hold command for one last sample (:meth:`PlantNode.brake`,
+``stats()['braked']``), then waits for its subscribers' acknowledgements and closes the world.
+
 Snapshots: with the parameter ``snapshot_dir`` (empty = off) a world that can
 render (the transport world) writes ``snapshot_start.png`` (t = 0, before the
 first step), ``snapshot_middle.png`` (tick n/2) and ``snapshot_end.png`` (after
