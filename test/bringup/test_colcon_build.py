@@ -308,6 +308,35 @@ def test_installed_graph_runs_and_stops_cleanly(build, tmp_path):
     graph.assert_clean(codes)
 
 
+def _ros2(args: list[str], env: dict, cwd: Path) -> subprocess.CompletedProcess:
+    """The ``ros2`` CLI (ros2cli, pure Python; not on PyPI), skipped where it is not importable."""
+    probe = subprocess.run([sys.executable, '-c', 'import ros2cli.cli, ros2run, ros2pkg'], env=env,
+                           capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
+    if probe.returncode != 0:
+        pytest.skip('the ros2 CLI (ros2cli, ros2run, ros2pkg) is not importable here')
+    code = 'import sys; from ros2cli.cli import main; sys.argv[0] = "ros2"; sys.exit(main())'
+    return subprocess.run([sys.executable, '-c', code] + args, env=env, cwd=cwd, capture_output=True, text=True,
+                          timeout=RUN_TIMEOUT_S)
+
+
+def test_ros2_run_finds_and_starts_the_installed_nodes(build, tmp_path):
+    """``ros2 pkg executables`` lists every console script of the install, and ``ros2 run`` starts one
+    from it (here with a scenario that does not exist: its one-line error and exit code come through)."""
+    from node_procs import domain_id
+    env = dict(_install_env(build.install), ROS_DOMAIN_ID=domain_id(41), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    proc = _ros2(['pkg', 'executables'], env, tmp_path)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    listed = {tuple(line.split()) for line in proc.stdout.splitlines() if line.strip()}
+    for pkg in PACKAGES:
+        for exe in console_scripts(pkg):
+            assert (pkg, exe) in listed, f'ros2 pkg executables does not list {pkg} {exe}:\n{proc.stdout}'
+    proc = _ros2(['run', 'coop_teleop_master', 'master_node', '--ros-args', '-p', 'scenario_file:=no_such_scenario'],
+                 env, tmp_path)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert 'master_node: error: ScenarioError' in proc.stderr and 'Traceback' not in proc.stderr, proc.stderr
+    assert str(build.install / BRINGUP / 'share' / BRINGUP / 'config') in proc.stderr   # looked in the install
+
+
 # ---------------------------------------------------------------------------- launch files
 
 def _launch_path(name: str) -> Path:
