@@ -156,7 +156,7 @@ class Section(BaseModel):
 
 # ---------------------------------------------------------------------------- shared sections
 class OperatorScaling(Section):
-    """``operator``: master <-> slave scaling (transport)."""
+    """``operator``: master <-> slave scaling."""
 
     velocity_scale: Real = key(1.0, 'slave object velocity = scale x master in-plane velocity', gt=0)
     grasp_scale: Real = key(1.0, 'slave grasp force = scale x operator force f_h', ge=0)
@@ -561,6 +561,7 @@ class OneDofScenario(GraphSections, ScenarioBase):
     kind: Literal['onedof'] = key(description='onedof')
     plant: OneDofPlant = key(OneDofPlant(), 'slave device and wall')
     master: OneDofMaster = key(OneDofMaster(), 'master device and operator')
+    operator: OperatorScaling = key(OperatorScaling(), 'master <-> slave scaling (velocity_scale, force_scale)')
     slave: OneDofSlave = key(description='slave controller')
 
 

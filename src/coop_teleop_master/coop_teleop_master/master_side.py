@@ -20,7 +20,8 @@ def build_master_model(scenario):
     sc = typed_scenario(scenario)
     if sc.kind == 'onedof':
         from .onedof import OneDofMaster
-        return OneDofMaster(**dict(sc.master))
+        return OneDofMaster(**dict(sc.master), velocity_scale=sc.operator.velocity_scale,
+                            force_scale=sc.operator.force_scale)
     from .haptic import HapticMaster
     return HapticMaster.from_scenario(scenario)
 

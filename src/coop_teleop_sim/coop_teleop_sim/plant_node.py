@@ -35,6 +35,10 @@ recorder that falls behind on a loaded machine slows the run instead of losing s
 from the DDS histories; with no report for ``recorder_timeout_s`` (wall) it stops
 waiting (``recorder_lagging`` rejection). ``stats()['recorder_waits']`` counts the waits.
 
+Stopping: on SIGINT or SIGTERM mid-run (:func:`~coop_teleop_msgs.node_support.run_node`)
+the plant applies every arm's hold command for one last sample (:meth:`PlantNode.brake`,
+``stats()['braked']``), then waits for its subscribers' acknowledgements and closes the world.
+
 Snapshots: with the parameter ``snapshot_dir`` (empty = off) a world that can
 render (the transport world) writes ``snapshot_start.png`` (t = 0, before the
 first step), ``snapshot_middle.png`` (tick n/2) and ``snapshot_end.png`` (after
@@ -105,6 +109,7 @@ class PlantNode(Node):
         self.rejections = RejectionCounter(self)
         self.wall_start = None
         self.wall_end = None
+        self.braked = False
 
         self.peers = PeerWatch(self)
         self.held_ticks = 0
@@ -327,6 +332,19 @@ class PlantNode(Node):
         except Exception as exc:     # a picture must never stop the run
             self.rejections.reject('snapshot_failed', f'{label}: {exc}')
 
+    def brake(self) -> None:
+        """The safe last state of a run stopped before its end (SIGINT, SIGTERM): one last sample
+        with every arm's hold command (the world's brake), so the arms are left braked, not with
+        whatever torque the last tick had. Nothing is published; a finished run is left as it is."""
+        if not self.started or self.done:
+            return
+        self.world.step({a: self.world.hold_command(a) for a in self.world.arm_names})
+        self.commands = {}
+        self.braked = True
+        self.wall_end = time.monotonic()
+        self.get_logger().info(f'stopped at t = {self.t_ns / 1e9:.3f} s (tick {self.k} of {self.n_ticks}): '
+                               'arms braked with the hold command')
+
     def flush(self, timeout_s: float = 2.0) -> None:
         """Wait until every subscriber acknowledged what was published (before the process exits)."""
         from rclpy.duration import Duration
@@ -338,13 +356,14 @@ class PlantNode(Node):
         wall = (self.wall_end or time.monotonic()) - (self.wall_start or time.monotonic())
         t0 = self.wall_start or 0.0
         return {'ticks': self.k, 'missed_ticks': self.missed_ticks, 'republished_ticks': self.republished,
-                'held_ticks': self.held_ticks, 'recorder_waits': self.recorder_waits,
+                'held_ticks': self.held_ticks, 'braked': self.braked, 'recorder_waits': self.recorder_waits,
                 'liveliness': [(round(t - t0, 4), label, n) for t, label, n in self.peers.events],
                 'rejected': self.rejections.as_dict(), 'wall_time_s': wall, 'snapshots': list(self.snapshots)}
 
 
 def main(args=None) -> None:
     def finish(node: PlantNode) -> None:
+        node.brake()
         node.get_logger().info(f'plant stats: {node.stats()}')
         node.flush()
         node.world.close()
