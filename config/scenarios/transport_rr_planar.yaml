@@ -1,9 +1,9 @@
 # The transport of 4.1.4 / 4.2.2 on position-controlled arms behind the Robot Raconteur
-# hardware bridge (coop_teleop_sim.rr_bridge_node) instead of the PyBullet plant, in
+# hardware bridge (coop_teleop_hardware.rr_bridge_node) instead of the PyBullet plant, in
 # real time (wall clock, no /clock).
 #
 # The arms are the two planar 3R arms of transport_base, served here by the test
-# robot (tools/rr_test_robot.py: a first-order servo at 500 Hz, Motoman HSC-style
+# robot (rr_test_robot of coop_teleop_hardware: a first-order servo at 500 Hz, Motoman HSC-style
 # properties on 127.0.0.1:62222). On a real robot only hardware.arms.<arm>.url
 # (and style) change, e.g.
 #   --set hardware.arms.right.url='rr+tcp://192.168.1.10:52511?service=robot'

@@ -3,7 +3,7 @@
 <package format="3">
   <name>coop_teleop_sim</name>
   <version>0.1.0</version>
-  <description>PyBullet plant, grasp/object contact model and plant node; hardware bridge.</description>
+  <description>PyBullet plant, grasp/object contact model and plant node.</description>
   <maintainer email="maintainers@coop-teleop.org">coop_teleop maintainers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>rclpy</exec_depend>
@@ -16,8 +16,6 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-pybullet-pip</exec_depend>
   <exec_depend>pinocchio</exec_depend>
-  <exec_depend>python3-robotraconteur-pip</exec_depend>
-  <exec_depend>python3-robotraconteurcompanion-pip</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

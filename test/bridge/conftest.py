@@ -12,8 +12,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-TOOL = ROOT / 'tools' / 'rr_test_robot.py'
+TOOL = ['-m', 'coop_teleop_hardware.rr_test_robot']
 PLANAR_Q0 = {'right': [1.155536, 1.537379, 0.448678], 'left': [1.986057, -1.537379, -0.448678]}
 
 
@@ -23,7 +22,7 @@ def port_for(offset: int) -> int:
 
 
 class RobotService:
-    """tools/rr_test_robot.py in a subprocess; stop() and start() again keep the joint angles."""
+    """coop_teleop_hardware.rr_test_robot in a subprocess; stop() and start() again keep the joint angles."""
 
     def __init__(self, port: int, arms: dict, robot: str = 'planar3', state_file: str = '', extra=()) -> None:
         self.port, self.arms, self.robot, self.state_file, self.extra = port, arms, robot, state_file, list(extra)
@@ -32,7 +31,7 @@ class RobotService:
     def start(self, timeout: float = 10.0) -> "RobotService":
         specs = [f'{a}={self.robot[a] if isinstance(self.robot, dict) else self.robot}:'
                  + ','.join(str(x) for x in q) for a, q in self.arms.items()]
-        args = [sys.executable, str(TOOL), '--port', str(self.port)] + specs + self.extra
+        args = [sys.executable, *TOOL, '--port', str(self.port)] + specs + self.extra
         if self.state_file:
             args += ['--state-file', self.state_file]
         import tempfile

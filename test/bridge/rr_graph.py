@@ -41,7 +41,7 @@ def run_rr_graph(duration_s: float, restart_at_s: float | None = None, outage_s:
     from coop_teleop_description.scenario import load_scenario
     from coop_teleop_master.master_node import MasterNode
     from coop_teleop_msgs import topics
-    from coop_teleop_sim.rr_bridge_node import RRBridgeNode
+    from coop_teleop_hardware.rr_bridge_node import RRBridgeNode
     from coop_teleop_slave.arm_controller_node import ArmControllerNode
     from coop_teleop_slave.slave_tank_node import SlaveTankNode
 

@@ -8,8 +8,9 @@ import pytest
 
 from coop_teleop_description.scenario import ScenarioError, load_scenario
 from coop_teleop_msgs.convert import BadMessage, position_request_from_msg, position_request_msg
-from coop_teleop_sim.rr_bridge_core import (BridgeConfig, ReferenceShaper, deformation_forces,
-                                            object_length_from_poses)
+from coop_teleop_hardware.config import BridgeConfig
+from coop_teleop_hardware.force_model import deformation_forces, object_length_from_poses
+from coop_teleop_hardware.reference import ReferenceShaper
 from coop_teleop_slave.slave_side import SlaveTankSide
 from coop_teleop_slave.transport_control import TransportArmController
 

@@ -20,7 +20,7 @@ from conftest import PLANAR_Q0, port_for
 
 
 def test_bridge_node_publishes_the_plant_contract_and_rejects_bad_commands(test_robot_factory):
-    from coop_teleop_sim.rr_bridge_node import RRBridgeNode
+    from coop_teleop_hardware.rr_bridge_node import RRBridgeNode
     robot = test_robot_factory(port_for(7), PLANAR_Q0)
     overrides = [f'hardware.arms.{a}.url={robot.url(a)}' for a in PLANAR_Q0] + ['hardware.force.noise_std_N=0.0']
     ctx = Context()

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from coop_teleop_description import load_arm
-from coop_teleop_sim.rr_bridge_core import ArmLinkConfig, BridgeConfig, RRBridge
+from coop_teleop_hardware.bridge_process import RRBridge
+from coop_teleop_hardware.config import ArmLinkConfig, BridgeConfig
 
 from conftest import PLANAR_Q0, port_for, wait_for
 

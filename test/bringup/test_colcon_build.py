@@ -55,7 +55,7 @@ LAUNCH_FILES = ('transport.launch.py', 'onedof.launch.py', 'transport_rr.launch.
 NOT_STARTED = {'transport.launch.py': {'rr_bridge_node'}, 'onedof.launch.py': {'rr_bridge_node'},
                'transport_rr.launch.py': {'plant_node'}}
 # packages whose executables are the nodes of the graph the launch files start
-NODE_PACKAGES = ('coop_teleop_sim', 'coop_teleop_channel', 'coop_teleop_master', 'coop_teleop_slave')
+NODE_PACKAGES = ('coop_teleop_sim', 'coop_teleop_hardware', 'coop_teleop_channel', 'coop_teleop_master', 'coop_teleop_slave')
 
 
 # ---------------------------------------------------------------------------- source-tree facts

@@ -9,7 +9,7 @@ arms' sensors on wall time; relay_node polls its links every ``poll_period_s``, 
 samples on a wall timer of the scenario's ``dt_s`` (``real_time``), slave_tank_node and one
 arm_controller_node per arm run on the bridge's samples. No node uses /clock
 (use_sim_time false). The scenario must be a position-mode one (``controller.mode:
-velocity``, e.g. transport_rr_planar); start the robots' services (or tools/rr_test_robot.py)
+velocity``, e.g. transport_rr_planar); start the robots' services (or rr_test_robot)
 first. The launch shuts down when the bridge exits.
 """
 
@@ -32,7 +32,7 @@ def _graph(context, *args, **kwargs):
     if overrides:
         params['scenario_overrides'] = overrides
     nodes = [
-        Node(package='coop_teleop_sim', executable='rr_bridge_node', output='screen', parameters=[params],
+        Node(package='coop_teleop_hardware', executable='rr_bridge_node', output='screen', parameters=[params],
              on_exit=[Shutdown(reason='rr_bridge_node exited')]),
         Node(package='coop_teleop_channel', executable='relay_node', output='screen',
              parameters=[dict(params, poll_period_s=0.002)]),

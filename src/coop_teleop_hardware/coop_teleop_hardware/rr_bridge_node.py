@@ -7,12 +7,14 @@ sample, ns), ``arms/<arm>/wrench`` (the force the end-effector exerts on the
 object), ``arms/<arm>/ee_position`` and, last, ``arms/<arm>/joint_states``. It
 subscribes to ``arms/<arm>/position_command`` (n joint positions, the approved
 references of the slave tank) and hands them to the ROS-free bridge
-(:mod:`coop_teleop_sim.rr_bridge_core`), whose own thread writes a reference to
-every robot at ``hardware.rate_hz`` (500 Hz by default) and reads the joint angles.
+(:class:`~coop_teleop_hardware.bridge_process.RRBridge`), whose loop, in a process of its
+own, writes a reference to every robot at ``hardware.rate_hz`` (500 Hz by default) and reads
+the joint angles; the node exchanges the newest command and reading with it through shared
+memory.
 
 The contact force comes from ``hardware.force.source``: ``deformation`` computes
 it from the end-effector positions as in thesis 4.2.2, (4.30)
-(:func:`~coop_teleop_sim.rr_bridge_core.deformation_forces`); ``service`` reads a
+(:func:`~coop_teleop_hardware.force_model.deformation_forces`); ``service`` reads a
 ``com.robotraconteur.sensor.WrenchSensor`` per arm (``hardware.arms.<arm>.force_url``).
 The end-effector position is the forward kinematics of the robot file with the
 measured joint angles (what the robot's own kinematics would report).
@@ -32,9 +34,16 @@ once per burst and counted (``rejections['missed_command']``, ``stats()['held_sa
 Parameters: ``scenario_file``, ``scenario_overrides`` (e.g.
 ``hardware.arms.right.url=rr+tcp://192.168.1.10:52511?service=robot``),
 ``stats_period_s`` (log the loop statistics this often; 0 = only at exit),
-``gil_switch_interval_s`` (0.5 ms: Python's thread switch interval for this process, so the
-500 Hz loop thread does not wait up to the default 5 ms behind executor callbacks; 0 keeps it),
-``command_timeout_s`` (0.1: a sample without a command for this long counts as held).
+``loop_process`` (true: the 500 Hz loop runs in its own process; false: in a thread of the
+node's process, where it shares the GIL with the executor; kept to measure the difference),
+``gil_switch_interval_s`` (0.5 ms, only with ``loop_process`` false: Python's thread switch
+interval for this process, so the loop thread does not wait up to the default 5 ms behind
+executor callbacks; 0 keeps it), ``command_timeout_s`` (0.1: a sample without a command for
+this long counts as held).
+
+On shutdown (``destroy_node``) the loop writes the measured joint angles as every connected
+arm's hold reference before it disconnects; the loop process does the same on SIGTERM and when
+the node's process is gone.
 """
 
 from __future__ import annotations
@@ -47,54 +56,16 @@ import numpy as np
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
-from coop_teleop_description import load_arm
-from coop_teleop_description.scenario import ScenarioError, load_scenario, section
+from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import BadMessage, array_from_msg, joint_state_msg, point_msg, wrench_msg
 from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_scenario_parameters,
                                            guarded_subscription, run_node)
 
-from .rr_bridge_core import BridgeConfig, RRBridge, deformation_forces, object_length_from_poses
-
-
-class BridgeModel:
-    """What the node computes from the readings (ROS-free): end-effector positions and forces."""
-
-    def __init__(self, scenario: dict, cfg: BridgeConfig) -> None:
-        if scenario.get('kind') != 'transport':
-            raise ScenarioError('the hardware bridge drives transport scenarios (arms: [...])')
-        self.cfg = cfg
-        self.arms = {}
-        self.normals = {}
-        self.q0 = {}
-        for spec in scenario['arms']:
-            arm = load_arm(spec['robot']).placed(spec.get('base_xyz', (0, 0, 0)), spec.get('base_rpy', (0, 0, 0)),
-                                                 name=spec['name'])
-            self.arms[spec['name']] = arm
-            d = np.asarray(spec.get('grasp_normal', (1.0, 0.0, 0.0)), dtype=float)
-            self.normals[spec['name']] = d / np.linalg.norm(d)
-            self.q0[spec['name']] = np.asarray(spec.get('q0', np.zeros(arm.n)), dtype=float)
-        obj = section(scenario, 'object')
-        self.stiffness = cfg.force_stiffness if cfg.force_stiffness is not None else float(obj.get('stiffness', 500.0))
-        if cfg.force_length_m is not None:
-            self.length = cfg.force_length_m
-        else:
-            p0 = {a: arm.ee_position(self.q0[a]) for a, arm in self.arms.items()}
-            self.length = object_length_from_poses(p0, self.normals, float(obj.get('initial_squeeze_N', 0.0)),
-                                                   self.stiffness)
-        self.rng = np.random.default_rng(int(scenario.get('seed', 0)))
-
-    def ee_positions(self, q: dict) -> dict:
-        return {a: self.arms[a].ee_position(q[a]) for a in self.arms}
-
-    def forces(self, positions: dict, service_forces: dict | None = None) -> dict:
-        if self.cfg.force_source == 'service':
-            out = {a: np.asarray(service_forces[a], dtype=float) for a in self.arms}
-        else:
-            out = deformation_forces(positions, self.normals, self.length, self.stiffness)   # (4.30)
-        if self.cfg.force_noise_std_N > 0:
-            out = {a: f + self.rng.normal(0.0, self.cfg.force_noise_std_N, 3) for a, f in out.items()}
-        return out
+from .bridge_loop import BridgeLoop
+from .bridge_process import RRBridge
+from .config import BridgeConfig
+from .force_model import BridgeModel
 
 
 class RRBridgeNode(Node):
@@ -102,10 +73,11 @@ class RRBridgeNode(Node):
         super().__init__('rr_bridge', **kwargs)
         path, overrides = declare_scenario_parameters(self)
         self.stats_period_s = float(self.declare_parameter('stats_period_s', 10.0).value)
-        # the 500 Hz loop is a Python thread: with the default 5 ms GIL switch interval it can wait up to
-        # 5 ms behind the executor's callbacks; a shorter interval bounds that wait (process-wide setting)
+        in_process = not bool(self.declare_parameter('loop_process', True).value)
+        # a loop thread in this process waits for the GIL behind the executor's callbacks, up to the
+        # switch interval (default 5 ms); a shorter one bounds that wait (process-wide setting)
         switch = float(self.declare_parameter('gil_switch_interval_s', 0.0005).value)
-        if switch > 0:
+        if in_process and switch > 0:
             sys.setswitchinterval(switch)
         self.scenario = load_scenario(path, overrides)
         self.cfg = BridgeConfig.from_scenario(self.scenario)
@@ -115,7 +87,8 @@ class RRBridgeNode(Node):
         self.joint_names = {a: [f'{a}_{j}' for j in arm.joint_names] for a, arm in self.model.arms.items()}
         self.samples = 0
         self.skipped = 0
-        self.bridge = RRBridge(self.cfg, [(a, arm.n) for a, arm in self.model.arms.items()], log=self._log)
+        self.bridge = (BridgeLoop if in_process else RRBridge)(
+            self.cfg, [(a, arm.n) for a, arm in self.model.arms.items()], log=self._log)
         self.command_timeout_s = float(self.declare_parameter('command_timeout_s', 0.1).value)
         if not self.command_timeout_s > 0:
             raise SystemExit(f'rr_bridge: command_timeout_s must be > 0, got {self.command_timeout_s}')

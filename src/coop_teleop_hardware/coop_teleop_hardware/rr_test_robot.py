@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """A Robot Raconteur test robot: position-controlled arms with a first-order servo at 500 Hz.
 
-Stands in for the real robot behind the hardware bridge (coop_teleop_sim.rr_bridge_node)
-in tests and in the README example. It listens on the loopback interface only
+Stands in for the real robot behind the hardware bridge (coop_teleop_hardware.rr_bridge_node)
+in tests, the bridge benchmark and the documentation's example. It listens on the loopback interface only
 (127.0.0.1, TCP; no discovery announcements, no local transport) and emulates, per arm:
 
 * the robot's own position loop, a first-order servo q' = (q_ref - q) / T run at
@@ -30,7 +30,7 @@ the bridge resumes without a jump.
 
 Example::
 
-    python tools/rr_test_robot.py --port 62222 \
+    rr_test_robot --port 62222 \
         right=planar3:1.155536,1.537379,0.448678 left=planar3:1.986057,-1.537379,-0.448678
     # url of the right arm (Motoman style): rr+tcp://127.0.0.1:62222?service=right
     # the same arm as a standard robot:      rr+tcp://127.0.0.1:62222?service=right_robot
@@ -49,8 +49,6 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-
 HSC_ROBDEF = """\
 service experimental.coop_teleop_hsc
 
@@ -68,7 +66,6 @@ POSITION_COMMAND_MODE = 3          # RobotCommandMode.position_command
 
 def joint_count(robot: str) -> int:
     """Number of joints of a robot file of config/robots (ROS-free loader)."""
-    sys.path.insert(0, str(ROOT / 'src' / 'coop_teleop_description'))
     from coop_teleop_description import load_arm
     return load_arm(robot).n
 
