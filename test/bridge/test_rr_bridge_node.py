@@ -1,5 +1,8 @@
 """The bridge node alone against the test robot: the sensor contract (one stamp, wall clock, joint
-state last), (4.30) forces on the wire, and bad position commands rejected, counted, never written."""
+state last), (4.30) forces on the wire, and bad position commands rejected, counted, never written.
+
+Waits are for a number of samples or a state, with generous timeouts, never for a fixed count per
+wall-clock interval: the verdicts do not depend on the machine's speed or load."""
 
 import math
 import time
@@ -50,15 +53,25 @@ def test_bridge_node_publishes_the_plant_contract_and_rejects_bad_commands(test_
             end = time.monotonic() + seconds
             while time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.01)
-        spin(1.5)
+
+        def spin_until(cond, timeout=30.0):
+            end = time.monotonic() + timeout
+            while not cond() and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.01)
+            return cond()
+
+        def joint_states(arm=None):
+            return [s for s in seen if s[0] == 'js' and (arm is None or s[1] == arm)]
+        assert spin_until(lambda: all(len(joint_states(a)) >= 20 for a in PLANAR_Q0))
         bad = array_msg([math.nan, 0.0, 0.0])
         pub['right'].publish(bad)                               # non-finite
         pub['left'].publish(array_msg([1.0, 2.0]))              # wrong size
-        spin(0.5)
+        assert spin_until(lambda: node.rejections.counts['bad_position_command'] == 2)
+        n_js = len(joint_states())
+        assert spin_until(lambda: len(joint_states()) >= n_js + 10)     # samples went on after the bad commands
         assert node.rejections.counts['bad_position_command'] == 2
         # the sensor contract: per stamp, every arm's three readings, the joint state after the other two
-        js = [s for s in seen if s[0] == 'js']
-        assert len(js) > 50
+        js = joint_states()
         wall = time.time_ns()
         assert all(abs(s[2] - wall) < 10e9 for s in js)                      # wall-clock stamps, not sim time
         stamp = js[len(js) // 2][2]
@@ -80,17 +93,19 @@ def test_bridge_node_publishes_the_plant_contract_and_rejects_bad_commands(test_
         for _ in range(20):
             pub['right'].publish(array_msg(target))
             spin(0.02)
-        spin(0.5)
-        last = [p for k, a, _, p in seen if k == 'js' and a == 'right'][-1]
-        np.testing.assert_allclose(last, target, atol=2e-3)
+        assert spin_until(lambda: np.abs(joint_states('right')[-1][3] - target).max() < 2e-3)
+        # no command for command_timeout_s: the samples count as held (the commands stopped above)
+        assert spin_until(lambda: node.rejections.counts['missed_command'] >= 1)
         # the commanding node dies: the bridge notices (liveliness at once for a node destroyed in
         # this process; the command timeout per sample) and the robot holds the last reference
-        assert node.rejections.counts['missed_command'] >= 1      # (the right arm's commands stopped 0.5 s ago)
-        before = node.rejections.counts['missed_command']
+        before, held_before = node.rejections.counts['missed_command'], node.held_samples
+        samples_before = node.samples
         probe.destroy_node()
-        spin(1.0)
+        assert spin_until(lambda: node.samples >= samples_before + 30)
         assert any(label == 'position_command/right' and n == 0 for _, label, n in node.peers.events)
-        assert node.rejections.counts['missed_command'] > before and node.held_samples > 50
+        # every sample since then was held (no command came), and there were missed-command reports
+        assert node.held_samples - held_before == node.samples - samples_before
+        assert node.rejections.counts['missed_command'] > before
         q_now = node.bridge.snapshot()['right'].q
         np.testing.assert_allclose(q_now, target, atol=2e-3)
         node.destroy_node()

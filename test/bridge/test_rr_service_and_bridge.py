@@ -77,7 +77,9 @@ def test_bridge_drives_the_motoman_arms_in_both_styles(test_robot_factory, style
     arms = {'right': 'motoman_dia10_right', 'left': 'motoman_dia10_left'}
     q0 = {a: [0.1 * (i + 1) for i in range(load_arm(r).n)] for a, r in arms.items()}
     robot = test_robot_factory(port_for(1 if style == 'hsc' else 2), q0, robot=arms)
-    bridge = RRBridge(bridge_config({a: robot.url(a, style) for a in arms}, style), [(a, 8) for a in arms])
+    logs = []
+    bridge = RRBridge(bridge_config({a: robot.url(a, style) for a in arms}, style), [(a, 8) for a in arms],
+                      log=lambda level, text: logs.append(text))
     bridge.start()
     try:
         assert wait_for(lambda: bridge.all_connected, 5.0)
@@ -87,10 +89,20 @@ def test_bridge_drives_the_motoman_arms_in_both_styles(test_robot_factory, style
         target = {a: np.asarray(q0[a]) + 0.05 for a in arms}
         for a in arms:
             bridge.command(a, target[a])
-        assert wait_for(lambda: all(np.abs(bridge.snapshot()[a].q - target[a]).max() < 1e-3 for a in arms), 3.0)
-        time.sleep(0.3)                                                     # holding there: writes go on
+        assert wait_for(lambda: all(np.abs(bridge.snapshot()[a].q - target[a]).max() < 1e-3 for a in arms), 30.0)
+        # holding there, the writes go on: every cycle writes one reference, or skips it while the previous
+        # write is still in flight (counted), whatever rate the loop reached on this machine
+        s0 = bridge.stats()
+        assert wait_for(lambda: bridge.stats()['cycles'] >= s0['cycles'] + 100, 30.0, step=0.05)
         s = bridge.stats()
-        assert s['loop_errors'] == 0 and all(s['arms'][a]['writes'] > 50 for a in arms)
+        cycles = s['cycles'] - s0['cycles']
+        assert s['loop_errors'] == 0
+        for a in arms:
+            arm, arm0 = s['arms'][a], s0['arms'][a]
+            assert arm['disconnects'] == 0, logs
+            writes = arm['writes'] - arm0['writes']
+            assert writes > 0 and abs(writes + arm['write_overruns'] - arm0['write_overruns'] - cycles) <= 2
+            np.testing.assert_allclose(bridge.snapshot()[a].q, target[a], atol=1e-3)
         assert max(s['arms'][a]['max_reference_step_rad'] for a in arms) <= 1.0 / 500 + 1e-12
     finally:
         bridge.stop()
@@ -187,3 +199,42 @@ def test_force_from_a_wrench_sensor_service(test_robot_factory):
         np.testing.assert_allclose(snap['left'].force, [-2.5, 0.0, 0.0])      # force_sign -1
     finally:
         bridge.stop()
+
+
+@pytest.mark.parametrize('style', ['hsc', 'robot'])
+def test_stopping_the_bridge_holds_the_arms_where_they_are(test_robot_factory, style):
+    """stop() writes the measured joint angles as the last reference: an arm ramping towards a far
+    command stops where it is instead of being left with a reference it is still moving to."""
+    import RobotRaconteur as RR
+    # a slow servo (T = 0.3 s), so the measured q is well behind the ramping reference at the stop
+    robot = test_robot_factory(port_for(8 if style == 'hsc' else 9), PLANAR_Q0, extra=['--time-constant', '0.3'])
+    bridge = RRBridge(bridge_config({a: robot.url(a, style) for a in PLANAR_Q0}, style),
+                      [(a, 3) for a in PLANAR_Q0])
+    bridge.start()
+    far = {a: np.asarray(q) + 1.0 for a, q in PLANAR_Q0.items()}       # >= 1 s of ramp at <= 1 rad/s
+    try:
+        assert wait_for(lambda: bridge.all_connected, 30.0)
+        for a in PLANAR_Q0:
+            bridge.command(a, far[a])
+        assert wait_for(lambda: all(np.abs(bridge.snapshot()[a].q - PLANAR_Q0[a]).max() > 0.1
+                                    for a in PLANAR_Q0), 30.0)
+    finally:
+        bridge.stop()
+    s = bridge.stats()
+    assert set(s['held_on_stop']) == set(PLANAR_Q0) and not bridge.all_connected
+    for a in PLANAR_Q0:
+        # the hold reference is the measured q, behind the last ramp reference by the servo lag
+        hold, last = np.asarray(s['held_on_stop'][a]), np.asarray(s['arms'][a]['last_reference'])
+        assert np.abs(hold - last).max() > 0.02
+    node = RR.RobotRaconteurNode()
+    node.Init()
+    setup = RR.ClientNodeSetup(node=node, argv=[])  # noqa: F841 - the transports live as long as it
+    try:
+        for a in PLANAR_Q0:
+            c = node.ConnectService(robot.url(a))
+            desired = np.asarray(c.DesiredRobotJointAngles)
+            np.testing.assert_allclose(desired, s['held_on_stop'][a], rtol=0, atol=1e-12)
+            q = np.asarray(c.ActualRobotJointAngles)                      # where it stopped: near the hold
+            assert np.abs(q - desired).max() < 0.01 < np.abs(q - np.asarray(s['arms'][a]['last_reference'])).max()
+    finally:
+        node.Shutdown()

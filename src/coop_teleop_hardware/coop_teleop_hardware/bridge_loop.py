@@ -108,7 +108,7 @@ class BridgeLoop:
         self.cycles = 0
         self.missed_cycles = 0
         self.loop_errors = 0
-        self.held_on_stop: dict[str, bool] = {}
+        self.held_on_stop: dict[str, list | None] = {}      # arm -> the hold reference written at the stop
         self._t0 = None
         self._t_last = None
 
@@ -135,11 +135,11 @@ class BridgeLoop:
             links = [(link, link.client, None if link.q is None else link.q.copy(), link.connected)
                      for link in self.links.values()]
         for link, client, q, connected in links:
-            held = False
+            held = None
             if connected and client is not None and q is not None:
                 try:
                     client.hold(q)
-                    held = True
+                    held = q.tolist()
                 except Exception as exc:                       # noqa: BLE001 - the link may be gone
                     self.log('warn', f'{link.name}: could not write the hold reference ({exc})')
             self.held_on_stop[link.name] = held
@@ -194,6 +194,7 @@ class BridgeLoop:
                               'write_overruns': link.overruns_done + getattr(c, 'write_overruns', 0),
                               'rejected_commands': link.shaper.rejected,
                               'max_reference_step_rad': link.max_ref_step,
+                              'last_reference': None if link.last_ref is None else link.last_ref.tolist(),
                               'resume_step_rad': [float(x) for x in link.resume_steps],
                               'resume_q_jump_rad': [float(x) for x in link.resume_q_jumps],
                               'last_error': link.last_error}
