@@ -5,9 +5,13 @@ Waits are for a number of samples or a state, with generous timeouts, never for 
 wall-clock interval: the verdicts do not depend on the machine's speed or load."""
 
 import math
+import signal
+import subprocess
+import sys
 import time
 
 import numpy as np
+import pytest
 import rclpy
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.context import Context
@@ -19,7 +23,7 @@ from std_msgs.msg import Float64MultiArray
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import array_msg, time_ns
 
-from conftest import PLANAR_Q0, port_for
+from conftest import PLANAR_Q0, port_for, wait_for
 
 
 def test_bridge_node_publishes_the_plant_contract_and_rejects_bad_commands(test_robot_factory):
@@ -111,3 +115,60 @@ def test_bridge_node_publishes_the_plant_contract_and_rejects_bad_commands(test_
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        return [int(c) for c in open(f'/proc/{pid}/task/{pid}/children').read().split()]
+    except OSError:
+        return []
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return open(f'/proc/{pid}/stat').read().split(')')[-1].split()[0] != 'Z'
+    except OSError:
+        return False
+
+
+@pytest.mark.parametrize('how', ['SIGINT', 'SIGTERM', 'SIGKILL'])
+def test_the_loop_process_holds_the_arms_and_ends_with_the_node(test_robot_factory, tmp_path, how):
+    """rr_bridge_node as its own process: on SIGINT and SIGTERM it ends, its loop process writes the
+    hold reference and ends with it; when the node is killed outright, the loop process notices that its
+    node is gone, holds the arms and ends too."""
+    import RobotRaconteur as RR
+    robot = test_robot_factory(port_for(7), PLANAR_Q0)
+    overrides = ','.join(f"'hardware.arms.{a}.url={robot.url(a)}'" for a in PLANAR_Q0)
+    log = open(tmp_path / 'bridge.log', 'w+')
+    node = subprocess.Popen([sys.executable, '-m', 'coop_teleop_hardware.rr_bridge_node', '--ros-args',
+                             '-p', 'scenario_file:=transport_rr_planar', '-p', f'scenario_overrides:=[{overrides}]',
+                             '-p', 'stats_period_s:=0.0'], stdout=log, stderr=subprocess.STDOUT,
+                            start_new_session=True)
+    try:
+        def text():
+            return (tmp_path / 'bridge.log').read_text()
+        assert wait_for(lambda: text().count('connected to') >= 2 or node.poll() is not None, 60.0), text()
+        assert node.poll() is None, text()
+        loops = [c for c in _children(node.pid) if b'spawn_main' in open(f'/proc/{c}/cmdline', 'rb').read()]
+        assert len(loops) == 1, (loops, text())
+        node.send_signal(getattr(signal, how))
+        code = node.wait(timeout=30.0)
+        assert wait_for(lambda: not _alive(loops[0]), 30.0)             # the loop process ended too
+        if how != 'SIGKILL':
+            assert text().count('hold reference written') == 2, text()   # one per arm, relayed by the node
+        if how == 'SIGINT':                     # (the exit status on SIGTERM is node_support.run_node's)
+            assert code == 0, text()
+    finally:
+        if node.poll() is None:
+            node.kill()
+            node.wait()
+    rr = RR.RobotRaconteurNode()
+    rr.Init()
+    setup = RR.ClientNodeSetup(node=rr, argv=[])  # noqa: F841 - the transports live as long as it
+    try:
+        for a in PLANAR_Q0:                      # the arms are held where they were (no command was sent)
+            c = rr.ConnectService(robot.url(a))
+            np.testing.assert_allclose(np.asarray(c.DesiredRobotJointAngles), PLANAR_Q0[a], atol=1e-9)
+            np.testing.assert_allclose(np.asarray(c.ActualRobotJointAngles), PLANAR_Q0[a], atol=1e-9)
+    finally:
+        rr.Shutdown()

@@ -140,6 +140,7 @@ class BridgeLoop:
                 try:
                     client.hold(q)
                     held = q.tolist()
+                    self.log('info', f'{link.name}: hold reference written (the measured joint angles)')
                 except Exception as exc:                       # noqa: BLE001 - the link may be gone
                     self.log('warn', f'{link.name}: could not write the hold reference ({exc})')
             self.held_on_stop[link.name] = held

@@ -53,6 +53,7 @@ import sys
 import time
 
 import numpy as np
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
@@ -115,6 +116,9 @@ class RRBridgeNode(Node):
                                f'force from {self.cfg.force_source}')
 
     def _log(self, level: str, text: str) -> None:
+        if not self.context.ok():           # after shutdown (the loop's last lines): no /rosout to publish to
+            print(f'[{level.upper()}] [rr_bridge]: {text}', file=sys.stderr, flush=True)
+            return
         logger = self.get_logger()          # one call site per severity (rclpy requires it)
         if level == 'error':
             logger.error(text)
@@ -153,12 +157,17 @@ class RRBridgeNode(Node):
         q = {a: r.q for a, r in snap.items()}
         positions = self.model.ee_positions(q)
         forces = self.model.forces(positions, {a: r.force for a, r in snap.items()})
-        for a in self.model.arms:
-            wrench_pub, ee_pub, _ = self.pub[a]
-            wrench_pub.publish(wrench_msg(forces[a], t))
-            ee_pub.publish(point_msg(positions[a], t))
-        for a, r in snap.items():                     # joint states last: they trigger the controllers
-            self.pub[a][2].publish(joint_state_msg(self.joint_names[a], r.q, r.dq, np.zeros(r.q.size), t))
+        try:
+            for a in self.model.arms:
+                wrench_pub, ee_pub, _ = self.pub[a]
+                wrench_pub.publish(wrench_msg(forces[a], t))
+                ee_pub.publish(point_msg(positions[a], t))
+            for a, r in snap.items():                     # joint states last: they trigger the controllers
+                self.pub[a][2].publish(joint_state_msg(self.joint_names[a], r.q, r.dq, np.zeros(r.q.size), t))
+        except RCLError:
+            if self.context.ok():
+                raise
+            return                      # the context shut down (a signal) while this sample was published
         self.samples += 1
 
     def stats(self) -> dict:
