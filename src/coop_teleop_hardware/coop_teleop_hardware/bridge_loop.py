@@ -28,6 +28,63 @@ from .reference import ReferenceShaper
 from .rr_clients import CLIENTS, ServiceLost, WrenchSensorClient
 
 
+class Deadlines:
+    """Absolute deadlines every ``period`` s and the timing figures of the cycles run on them.
+
+    A late cycle does not shift the deadlines after it; deadlines already past when a cycle
+    ends are counted as missed and skipped, not caught up.
+    """
+
+    def __init__(self, period: float, keep: int = 200_000) -> None:
+        self.period = float(period)
+        self._periods = deque(maxlen=keep)
+        self.reset()
+        self._next = None
+
+    def reset(self) -> None:
+        """Start the figures afresh (the schedule goes on)."""
+        self._periods.clear()
+        self.cycles = 0
+        self.missed_cycles = 0
+        self._t0 = self._t_last = None
+
+    def begin(self) -> float:
+        """The start of a cycle: its time (monotonic, s)."""
+        now = time.monotonic()
+        if self._next is None:
+            self._next = now
+        if self._t_last is not None:
+            self._periods.append(now - self._t_last)
+        else:
+            self._t0 = now
+        self._t_last = now
+        self.cycles += 1
+        return now
+
+    def wait(self) -> None:
+        """Sleep until the next deadline."""
+        self._next += self.period
+        delay = self._next - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        else:
+            late = int(-delay // self.period)
+            if late:
+                self.missed_cycles += late
+                self._next += late * self.period
+
+    def figures(self) -> dict:
+        p = np.array(self._periods) if self._periods else np.zeros(1)
+        jitter = np.abs(p - self.period)
+        elapsed = (self._t_last - self._t0) if self._t0 is not None else 0.0
+        return {'rate_hz_nominal': 1.0 / self.period,
+                'rate_hz_achieved': (self.cycles - 1) / elapsed if elapsed > 0 else 0.0,
+                'cycles': self.cycles, 'missed_cycles': self.missed_cycles,
+                'period_ms_p50': float(np.percentile(p, 50) * 1e3), 'period_ms_p99': float(np.percentile(p, 99) * 1e3),
+                'jitter_ms_p50': float(np.percentile(jitter, 50) * 1e3),
+                'jitter_ms_p99': float(np.percentile(jitter, 99) * 1e3)}
+
+
 @dataclass
 class ArmReading:
     q: np.ndarray
@@ -104,13 +161,9 @@ class BridgeLoop:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._record = int(record_written)
-        self._periods = deque(maxlen=200_000)
-        self.cycles = 0
-        self.missed_cycles = 0
+        self.deadlines = Deadlines(self.period)
         self.loop_errors = 0
         self.held_on_stop: dict[str, list | None] = {}      # arm -> the hold reference written at the stop
-        self._t0 = None
-        self._t_last = None
 
     # ------------------------------------------------------------------ public
     def start(self) -> None:
@@ -120,6 +173,10 @@ class BridgeLoop:
 
     def request_stop(self) -> None:
         self._stop.set()
+
+    def reset_timing(self) -> None:
+        """Start the timing figures afresh (a benchmark's steady-state window)."""
+        self.deadlines.reset()
 
     def stop(self) -> None:
         """End the loop thread, hold every connected arm, disconnect."""
@@ -175,16 +232,8 @@ class BridgeLoop:
         return all(link.connected for link in self.links.values())
 
     def stats(self) -> dict:
-        p = np.array(self._periods) if self._periods else np.zeros(1)
-        jitter = np.abs(p - self.period)
-        elapsed = (self._t_last - self._t0) if self._t0 is not None and self._t_last is not None else 0.0
-        out = {'rate_hz_nominal': self.cfg.rate_hz,
-               'rate_hz_achieved': (self.cycles - 1) / elapsed if elapsed > 0 else 0.0,
-               'cycles': self.cycles, 'missed_cycles': self.missed_cycles, 'loop_errors': self.loop_errors,
-               'period_ms_p50': float(np.percentile(p, 50) * 1e3), 'period_ms_p99': float(np.percentile(p, 99) * 1e3),
-               'jitter_ms_p50': float(np.percentile(jitter, 50) * 1e3),
-               'jitter_ms_p99': float(np.percentile(jitter, 99) * 1e3), 'held_on_stop': dict(self.held_on_stop),
-               'arms': {}}
+        out = {**self.deadlines.figures(), 'rate_hz_nominal': self.cfg.rate_hz, 'loop_errors': self.loop_errors,
+               'held_on_stop': dict(self.held_on_stop), 'arms': {}}
         for a, link in self.links.items():
             c = link.client
             out['arms'][a] = {'connected': link.connected, 'connecting': link.connecting,
@@ -320,18 +369,9 @@ class BridgeLoop:
                 self._lost(link, str(exc))
 
     def run(self) -> None:
-        """The loop, in the calling thread, until :meth:`request_stop` (absolute deadlines: a late
-        cycle does not shift the ones after it; deadlines already past are counted and skipped)."""
-        period = self.period
-        next_t = time.monotonic()
+        """The loop, in the calling thread, until :meth:`request_stop` (on :class:`Deadlines`)."""
         while not self._stop.is_set():
-            now = time.monotonic()
-            if self._t_last is not None:
-                self._periods.append(now - self._t_last)
-            else:
-                self._t0 = now
-            self._t_last = now
-            self.cycles += 1
+            now = self.deadlines.begin()
             try:
                 self._cycle(now)
             except Exception as exc:                           # noqa: BLE001 - never let the loop die
@@ -342,12 +382,4 @@ class BridgeLoop:
                     pass
             if self.on_cycle is not None:
                 self.on_cycle(self)
-            next_t += period
-            delay = next_t - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
-            else:
-                late = int(-delay // period)
-                if late:
-                    self.missed_cycles += late                 # deadlines skipped, not caught up
-                    next_t += late * period
+            self.deadlines.wait()

@@ -128,6 +128,8 @@ class _LoopSide:
                 request = self.ctl.recv()
                 if request[0] == 'stats':
                     self.ctl.send((request[1], loop.stats()))
+                elif request[0] == 'reset_timing':
+                    loop.reset_timing()
                 elif request[0] == 'stop':
                     loop.request_stop()
         except (EOFError, OSError):                # the node's process is gone: hold and end
@@ -240,6 +242,11 @@ class RRBridge:
         if self._reader is not None:
             self._reader.join(timeout=1.0)
         self._ctl.close()
+
+    def reset_timing(self) -> None:
+        """Start the loop's timing figures afresh (a benchmark's steady-state window)."""
+        with self._ctl_lock:
+            self._ctl.send(('reset_timing', 0))
 
     def _terminate(self) -> None:
         self._proc.terminate()                 # SIGTERM: the loop still holds the arms
