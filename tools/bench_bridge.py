@@ -12,6 +12,7 @@ repeat measures, for ``--duration`` s after a warm-up second:
   EventsExecutor beside a commanding node (position commands at 100 Hz) and a load node
   whose 100 Hz timer burns ``--load-ms`` of pure Python per tick, standing in for the
   controllers and the tank that share the executor in the one-process graphs;
+  ``--priority N`` runs both the bare loop and the loop process under SCHED_FIFO;
 * ``thread``: the same with ``loop_process`` false (the loop a thread of the node's process,
   sharing the GIL with the executor).
 
@@ -20,7 +21,7 @@ rate to the bare loop's, with the CPU calibration (the time of a fixed 1e7-itera
 Python loop) and the load average. Other work on the machine moves every figure: compare
 kinds within one run, not across runs.
 
-    python tools/bench_bridge.py [--duration 10] [--repeats 3] [--load-ms 3] [--style hsc|robot]
+    python tools/bench_bridge.py [--duration 10] [--repeats 3] [--load-ms 3] [--style hsc|robot] [--priority N]
 """
 
 from __future__ import annotations
@@ -67,12 +68,16 @@ def url(port: int, arm: str, style: str) -> str:
     return f'rr+tcp://127.0.0.1:{port}?service={arm}' + ('_robot' if style == 'robot' else '')
 
 
-def bare_loop(port: int, style: str, duration: float, rate_hz: float) -> dict:
+def bare_loop(port: int, style: str, duration: float, rate_hz: float, priority: int) -> dict:
     import RobotRaconteur as RR
     from RobotRaconteurCompanion import RegisterStdRobDefServiceTypes
 
     from coop_teleop_hardware.bridge_loop import Deadlines
+    from coop_teleop_hardware.bridge_process import realtime_priority
     from coop_teleop_hardware.rr_clients import CLIENTS
+    note = realtime_priority(priority)          # like the loop process: before the node, its threads inherit it
+    if note.startswith('cannot'):
+        print('bare loop:', note, flush=True)
     node = RR.RobotRaconteurNode()
     node.Init()
     setup = RR.ClientNodeSetup(node=node, argv=[])  # noqa: F841 - the transports live as long as it
@@ -97,9 +102,14 @@ def bare_loop(port: int, style: str, duration: float, rate_hz: float) -> dict:
         for c in clients:
             c.close()
         node.Shutdown()
+        if priority > 0:
+            try:
+                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+            except OSError:
+                pass
 
 
-def bridge_run(port: int, style: str, duration: float, load_ms: float, loop_process: bool) -> dict:
+def bridge_run(port: int, style: str, duration: float, load_ms: float, loop_process: bool, priority: int) -> dict:
     import rclpy
     from rclpy.context import Context
     from rclpy.experimental.events_executor import EventsExecutor
@@ -117,7 +127,8 @@ def bridge_run(port: int, style: str, duration: float, load_ms: float, loop_proc
             Parameter('scenario_file', Parameter.Type.STRING, SCENARIO),
             Parameter('scenario_overrides', Parameter.Type.STRING_ARRAY, overrides),
             Parameter('stats_period_s', Parameter.Type.DOUBLE, 0.0),
-            Parameter('loop_process', Parameter.Type.BOOL, loop_process)])
+            Parameter('loop_process', Parameter.Type.BOOL, loop_process),
+            Parameter('loop_priority', Parameter.Type.INTEGER, priority if loop_process else 0)])
         other = rclpy.create_node('bench_bridge_graph', context=ctx)
         pubs = {a: other.create_publisher(Float64MultiArray, topics.arm_topic(a, 'position_command'),
                                           topics.PUBLISH_QOS) for a in Q0}
@@ -152,7 +163,7 @@ def bridge_run(port: int, style: str, duration: float, load_ms: float, loop_proc
         spin(duration)
         s = node.stats()
         out = {k: s[k] for k in ('rate_hz_nominal', 'rate_hz_achieved', 'cycles', 'missed_cycles', 'period_ms_p50',
-                                 'period_ms_p99', 'jitter_ms_p50', 'jitter_ms_p99')}
+                                 'period_ms_p99', 'jitter_ms_p50', 'jitter_ms_p99', 'process_cpu_ms_per_cycle')}
         out['writes'] = sum(arm['writes'] for arm in s['arms'].values())
         out['write_overruns'] = sum(arm['write_overruns'] for arm in s['arms'].values())
         out['samples_hz'] = (node.samples - samples0) / duration
@@ -172,6 +183,8 @@ def main(argv=None) -> int:
     ap.add_argument('--style', default='hsc', choices=('hsc', 'robot'))
     ap.add_argument('--port', type=int, default=62290)
     ap.add_argument('--kinds', default='bare,process,thread')
+    ap.add_argument('--priority', type=int, default=0,
+                    help='SCHED_FIFO priority of the bare loop and the loop process (default 0: normal)')
     ap.add_argument('--json', default='', help='also write every figure to this file')
     args = ap.parse_args(argv)
     os.environ.setdefault('ROS_DOMAIN_ID', str(90 + os.getpid() % 10))
@@ -179,7 +192,8 @@ def main(argv=None) -> int:
     kinds = args.kinds.split(',')
     cal0, la0 = calibration_s(), loadavg()
     print(f'calibration: 1e7-iteration pure-Python loop {cal0:.2f} s; load average {la0}; '
-          f'{os.cpu_count()} CPUs; style {args.style}, {args.duration:g} s per run, load {args.load_ms:g} ms/10 ms',
+          f'{os.cpu_count()} CPUs; style {args.style}, {args.duration:g} s per run, load {args.load_ms:g} ms/10 ms, '
+          f'priority {args.priority or "normal"}',
           flush=True)
     robot = start_robot(args.port)
     runs = {k: [] for k in kinds}
@@ -187,28 +201,31 @@ def main(argv=None) -> int:
         for rep in range(args.repeats):
             for kind in kinds:
                 if kind == 'bare':
-                    r = bare_loop(args.port, args.style, args.duration, 500.0)
+                    r = bare_loop(args.port, args.style, args.duration, 500.0, args.priority)
                 else:
-                    r = bridge_run(args.port, args.style, args.duration, args.load_ms, kind == 'process')
+                    r = bridge_run(args.port, args.style, args.duration, args.load_ms, kind == 'process',
+                                   args.priority)
                 r['loadavg'] = loadavg()
                 runs[kind].append(r)
                 print(f'{rep + 1}/{args.repeats} {kind:8s} {r["rate_hz_achieved"]:6.1f} Hz, missed '
                       f'{r["missed_cycles"]:5d} of {r["cycles"] + r["missed_cycles"]:5d} deadlines, period p50 '
                       f'{r["period_ms_p50"]:.3f} p99 {r["period_ms_p99"]:.3f} ms, jitter p50 {r["jitter_ms_p50"]:.3f} '
-                      f'p99 {r["jitter_ms_p99"]:.3f} ms, writes {r["writes"]} (+{r["write_overruns"]} skipped in flight)'
-                      f', load {r["loadavg"][0]}', flush=True)
+                      f'p99 {r["jitter_ms_p99"]:.3f} ms, CPU {r["process_cpu_ms_per_cycle"]:.3f} ms/cycle'
+                      f'{" (whole node process)" if kind == "thread" else ""}, writes {r["writes"]} '
+                      f'(+{r["write_overruns"]} skipped in flight), load {r["loadavg"][0]}', flush=True)
     finally:
         robot.terminate()
         robot.wait(timeout=10)
     med = {k: {f: statistics.median(r[f] for r in v) for f in ('rate_hz_achieved', 'missed_cycles', 'period_ms_p50',
-                                                                'period_ms_p99', 'jitter_ms_p50', 'jitter_ms_p99')}
+                                                                'period_ms_p99', 'jitter_ms_p50', 'jitter_ms_p99',
+                                                                'process_cpu_ms_per_cycle')}
            for k, v in runs.items() if v}
     print('medians:')
     for k, m in med.items():
         ratio = f', {m["rate_hz_achieved"] / med["bare"]["rate_hz_achieved"]:.1%} of bare' if 'bare' in med else ''
         print(f'  {k:8s} {m["rate_hz_achieved"]:6.1f} Hz{ratio}, missed {m["missed_cycles"]:.0f}, period p50 '
               f'{m["period_ms_p50"]:.3f} p99 {m["period_ms_p99"]:.3f} ms, jitter p50 {m["jitter_ms_p50"]:.3f} '
-              f'p99 {m["jitter_ms_p99"]:.3f} ms')
+              f'p99 {m["jitter_ms_p99"]:.3f} ms, CPU {m["process_cpu_ms_per_cycle"]:.3f} ms/cycle')
     cal1 = calibration_s()
     print(f'calibration after: {cal1:.2f} s; load average {loadavg()}')
     if args.json:

@@ -47,6 +47,7 @@ class Deadlines:
         self.cycles = 0
         self.missed_cycles = 0
         self._t0 = self._t_last = None
+        self._cpu0 = time.process_time()
 
     def begin(self) -> float:
         """The start of a cycle: its time (monotonic, s)."""
@@ -82,7 +83,9 @@ class Deadlines:
                 'cycles': self.cycles, 'missed_cycles': self.missed_cycles,
                 'period_ms_p50': float(np.percentile(p, 50) * 1e3), 'period_ms_p99': float(np.percentile(p, 99) * 1e3),
                 'jitter_ms_p50': float(np.percentile(jitter, 50) * 1e3),
-                'jitter_ms_p99': float(np.percentile(jitter, 99) * 1e3)}
+                'jitter_ms_p99': float(np.percentile(jitter, 99) * 1e3),
+                # CPU time of the whole process per cycle: the loop's cost where it has a process to itself
+                'process_cpu_ms_per_cycle': (time.process_time() - self._cpu0) / max(self.cycles, 1) * 1e3}
 
 
 @dataclass

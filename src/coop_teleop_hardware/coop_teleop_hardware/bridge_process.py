@@ -20,6 +20,10 @@ The exchange (newest value wins, nobody waits on anybody):
 * a pipe for requests (statistics, stop) and one for the loop's log lines, relayed to the
   ``log`` callback by a thread of the node's process.
 
+With ``priority`` > 0 the loop process runs under SCHED_FIFO at that priority (it needs
+CAP_SYS_NICE or an rtprio limit; refused, it says so and runs at normal priority): on a
+machine whose cores are busy with other work the loop then still gets its CPU on time.
+
 Stopping: :meth:`RRBridge.stop` asks the loop to end; it writes the measured joint angles
 as the hold reference of every connected arm, disconnects and sends its final statistics.
 The loop process ignores SIGINT (a Ctrl-C reaches the whole process group; the node
@@ -30,6 +34,7 @@ is gone (its request pipe closes), so the arms are held however the node ends.
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import signal
 import threading
 import time
@@ -136,7 +141,19 @@ class _LoopSide:
             loop.request_stop()
 
 
-def _loop_process_main(cfg: BridgeConfig, arms, cmd_raw, smp_raw, ctl, events) -> None:
+def realtime_priority(priority: int) -> str:
+    """Put the calling thread (and the threads it starts later) under SCHED_FIFO at ``priority``
+    (1-99; 0 leaves the normal scheduler). Returns what happened, for the log."""
+    if priority <= 0:
+        return ''
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError) as exc:       # no permission (CAP_SYS_NICE, rtprio limit) or not Linux
+        return f'cannot run the loop at SCHED_FIFO priority {priority} ({exc}); it runs at normal priority'
+    return f'the loop runs at SCHED_FIFO priority {priority}'
+
+
+def _loop_process_main(cfg: BridgeConfig, arms, cmd_raw, smp_raw, ctl, events, priority: int = 0) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     send_lock = threading.Lock()
 
@@ -147,7 +164,10 @@ def _loop_process_main(cfg: BridgeConfig, arms, cmd_raw, smp_raw, ctl, events) -
             except (OSError, EOFError, ValueError):        # nobody listens any more
                 pass
 
+    note = realtime_priority(priority)     # before the Robot Raconteur node: its threads inherit it
     loop = BridgeLoop(cfg, arms, log=lambda level, text: send(('log', level, text)))
+    if note:
+        loop.log('warn' if note.startswith('cannot') else 'info', note)
     signal.signal(signal.SIGTERM, lambda *_: loop.request_stop())
     loop.on_cycle = _LoopSide(arms, SeqlockRecords(cmd_raw, [1 + n for _, n in arms]),
                               SeqlockRecords(smp_raw, [_sample_size(n) for _, n in arms]), ctl)
@@ -164,7 +184,7 @@ class RRBridge:
     (start, stop, command, snapshot, all_connected, stats), callable from any thread."""
 
     def __init__(self, cfg: BridgeConfig, arms: list[tuple[str, int]], log=None,
-                 start_timeout_s: float = 60.0) -> None:
+                 start_timeout_s: float = 60.0, priority: int = 0) -> None:
         self.cfg = cfg
         self.arms = [(a, int(n)) for a, n in arms]
         self.index = {a: i for i, (a, _) in enumerate(self.arms)}
@@ -180,7 +200,7 @@ class RRBridge:
         events, child_events = ctx.Pipe(duplex=False)
         self._events = events
         self._proc = ctx.Process(target=_loop_process_main, name='rr_bridge_loop', daemon=True,
-                                 args=(cfg, self.arms, cmd_raw, smp_raw, child_ctl, child_events))
+                                 args=(cfg, self.arms, cmd_raw, smp_raw, child_ctl, child_events, int(priority)))
         self._child_ends = (child_ctl, child_events)
         self._ready = threading.Event()
         self._final: dict | None = None

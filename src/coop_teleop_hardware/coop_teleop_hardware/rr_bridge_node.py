@@ -38,7 +38,8 @@ Parameters: ``scenario_file``, ``scenario_overrides`` (e.g.
 node's process, where it shares the GIL with the executor; kept to measure the difference),
 ``gil_switch_interval_s`` (0.5 ms, only with ``loop_process`` false: Python's thread switch
 interval for this process, so the loop thread does not wait up to the default 5 ms behind
-executor callbacks; 0 keeps it), ``command_timeout_s`` (0.1: a sample without a command for
+executor callbacks; 0 keeps it), ``loop_priority`` (0: normal scheduling; 1-99: the loop
+process runs under SCHED_FIFO at that priority, if the system allows it), ``command_timeout_s`` (0.1: a sample without a command for
 this long counts as held).
 
 On shutdown (``destroy_node``) the loop writes the measured joint angles as every connected
@@ -88,8 +89,12 @@ class RRBridgeNode(Node):
         self.joint_names = {a: [f'{a}_{j}' for j in arm.joint_names] for a, arm in self.model.arms.items()}
         self.samples = 0
         self.skipped = 0
-        self.bridge = (BridgeLoop if in_process else RRBridge)(
-            self.cfg, [(a, arm.n) for a, arm in self.model.arms.items()], log=self._log)
+        priority = int(self.declare_parameter('loop_priority', 0).value)
+        if not 0 <= priority <= 99:
+            raise SystemExit(f'rr_bridge: loop_priority must be in 0..99, got {priority}')
+        arms = [(a, arm.n) for a, arm in self.model.arms.items()]
+        self.bridge = (BridgeLoop(self.cfg, arms, log=self._log) if in_process
+                       else RRBridge(self.cfg, arms, log=self._log, priority=priority))
         self.command_timeout_s = float(self.declare_parameter('command_timeout_s', 0.1).value)
         if not self.command_timeout_s > 0:
             raise SystemExit(f'rr_bridge: command_timeout_s must be > 0, got {self.command_timeout_s}')
