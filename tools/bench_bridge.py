@@ -32,6 +32,7 @@ import os
 import statistics
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -57,11 +58,14 @@ def start_robot(port: int) -> subprocess.Popen:
     args = [sys.executable, '-m', 'coop_teleop_hardware.rr_test_robot', '--port', str(port)]
     args += [f'{a}=planar3:' + ','.join(str(x) for x in q) for a, q in Q0.items()]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    line = proc.stdout.readline()
-    if 'listening' not in line:
-        proc.kill()
-        raise SystemExit(f'bench_bridge: the test robot did not start: {line!r}')
-    return proc
+    lines = []
+    for line in proc.stdout:             # it retries a port still held by an earlier run for up to 20 s
+        lines.append(line)
+        if 'listening' in line:             # drain what it says later, so it never blocks on a full pipe
+            threading.Thread(target=proc.stdout.read, daemon=True).start()
+            return proc
+    proc.kill()
+    raise SystemExit(f'bench_bridge: the test robot did not start: {"".join(lines)[-500:]!r}')
 
 
 def url(port: int, arm: str, style: str) -> str:
@@ -88,6 +92,8 @@ def bare_loop(port: int, style: str, duration: float, rate_hz: float, priority: 
     try:
         for window in (1.0, duration):                 # a warm-up second, then the measured window
             deadlines.reset()
+            for c in clients:
+                c.writes = c.write_overruns = 0
             end = time.monotonic() + window
             while deadlines.begin() < end:
                 for c, ref in zip(clients, refs):
@@ -159,13 +165,13 @@ def bridge_run(port: int, style: str, duration: float, load_ms: float, loop_proc
             spin(0.05)
         spin(1.0)
         node.bridge.reset_timing()
-        samples0 = node.samples
+        samples0, s0 = node.samples, node.stats()
         spin(duration)
         s = node.stats()
         out = {k: s[k] for k in ('rate_hz_nominal', 'rate_hz_achieved', 'cycles', 'missed_cycles', 'period_ms_p50',
                                  'period_ms_p99', 'jitter_ms_p50', 'jitter_ms_p99', 'process_cpu_ms_per_cycle')}
-        out['writes'] = sum(arm['writes'] for arm in s['arms'].values())
-        out['write_overruns'] = sum(arm['write_overruns'] for arm in s['arms'].values())
+        for k in ('writes', 'write_overruns'):                # in the measured window
+            out[k] = sum(s['arms'][a][k] - s0['arms'][a][k] for a in Q0)
         out['samples_hz'] = (node.samples - samples0) / duration
         other.destroy_node()
         node.destroy_node()

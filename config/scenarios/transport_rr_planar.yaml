@@ -3,7 +3,7 @@
 # real time (wall clock, no /clock).
 #
 # The arms are the two planar 3R arms of transport_base, served here by the test
-# robot (rr_test_robot of coop_teleop_hardware: a first-order servo at 500 Hz, Motoman HSC-style
+# robot (python -m coop_teleop_hardware.rr_test_robot: a first-order servo at 500 Hz, Motoman HSC-style
 # properties on 127.0.0.1:62222). On a real robot only hardware.arms.<arm>.url
 # (and style) change, e.g.
 #   --set hardware.arms.right.url='rr+tcp://192.168.1.10:52511?service=robot'

@@ -16,6 +16,6 @@ setup(
     maintainer_email='maintainers@coop-teleop.org',
     description='Robot Raconteur hardware bridge (500 Hz loop in its own process) and a loopback test robot.',
     license='Apache-2.0',
-    entry_points={'console_scripts': ['rr_bridge_node = coop_teleop_hardware.rr_bridge_node:main',
-                                      'rr_test_robot = coop_teleop_hardware.rr_test_robot:main']},
+    # the test robot is not a node of the graph: python -m coop_teleop_hardware.rr_test_robot
+    entry_points={'console_scripts': ['rr_bridge_node = coop_teleop_hardware.rr_bridge_node:main']},
 )

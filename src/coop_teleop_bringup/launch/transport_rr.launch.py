@@ -9,8 +9,8 @@ arms' sensors on wall time; relay_node polls its links every ``poll_period_s``, 
 samples on a wall timer of the scenario's ``dt_s`` (``real_time``), slave_tank_node and one
 arm_controller_node per arm run on the bridge's samples. No node uses /clock
 (use_sim_time false). The scenario must be a position-mode one (``controller.mode:
-velocity``, e.g. transport_rr_planar); start the robots' services (or rr_test_robot)
-first. The launch shuts down when the bridge exits.
+velocity``, e.g. transport_rr_planar); start the robots' services (or
+``python -m coop_teleop_hardware.rr_test_robot``) first. The launch shuts down when the bridge exits.
 """
 
 from launch import LaunchDescription

@@ -39,8 +39,8 @@ node's process, where it shares the GIL with the executor; kept to measure the d
 ``gil_switch_interval_s`` (0.5 ms, only with ``loop_process`` false: Python's thread switch
 interval for this process, so the loop thread does not wait up to the default 5 ms behind
 executor callbacks; 0 keeps it), ``loop_priority`` (0: normal scheduling; 1-99: the loop
-process runs under SCHED_FIFO at that priority, if the system allows it), ``command_timeout_s`` (0.1: a sample without a command for
-this long counts as held).
+process runs under SCHED_FIFO at that priority, if the system allows it),
+``command_timeout_s`` (0.1: a sample without a command for this long counts as held).
 
 On shutdown (``destroy_node``) the loop writes the measured joint angles as every connected
 arm's hold reference before it disconnects; the loop process does the same on SIGTERM and when

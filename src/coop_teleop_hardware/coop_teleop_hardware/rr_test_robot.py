@@ -2,8 +2,9 @@
 """A Robot Raconteur test robot: position-controlled arms with a first-order servo at 500 Hz.
 
 Stands in for the real robot behind the hardware bridge (coop_teleop_hardware.rr_bridge_node)
-in tests, the bridge benchmark and the documentation's example. It listens on the loopback interface only
-(127.0.0.1, TCP; no discovery announcements, no local transport) and emulates, per arm:
+in tests, the bridge benchmark and the documentation's example. It listens on the loopback
+interface only (127.0.0.1, TCP; no discovery announcements, no local transport) and
+emulates, per arm:
 
 * the robot's own position loop, a first-order servo q' = (q_ref - q) / T run at
   ``--rate`` Hz (500 Hz like the Motoman HSC of thesis appendix D.2) in a thread;
@@ -30,7 +31,7 @@ the bridge resumes without a jump.
 
 Example::
 
-    rr_test_robot --port 62222 \
+    python -m coop_teleop_hardware.rr_test_robot --port 62222 \
         right=planar3:1.155536,1.537379,0.448678 left=planar3:1.986057,-1.537379,-0.448678
     # url of the right arm (Motoman style): rr+tcp://127.0.0.1:62222?service=right
     # the same arm as a standard robot:      rr+tcp://127.0.0.1:62222?service=right_robot
