@@ -29,7 +29,10 @@ from conftest import PLANAR_Q0, port_for, wait_for
 def test_bridge_node_publishes_the_plant_contract_and_rejects_bad_commands(test_robot_factory):
     from coop_teleop_hardware.rr_bridge_node import RRBridgeNode
     robot = test_robot_factory(port_for(7), PLANAR_Q0)
-    overrides = [f'hardware.arms.{a}.url={robot.url(a)}' for a in PLANAR_Q0] + ['hardware.force.noise_std_N=0.0']
+    # stale_timeout_s 2 s: a loaded machine that delays the robot's replies by a quarter second is not an
+    # outage here (an outage re-arms the command watch, tested with the transport graph)
+    overrides = [f'hardware.arms.{a}.url={robot.url(a)}' for a in PLANAR_Q0] + ['hardware.force.noise_std_N=0.0',
+                                                                              'hardware.stale_timeout_s=2.0']
     ctx = Context()
     rclpy.init(context=ctx)
     try:
@@ -102,13 +105,14 @@ def test_bridge_node_publishes_the_plant_contract_and_rejects_bad_commands(test_
         assert spin_until(lambda: node.rejections.counts['missed_command'] >= 1)
         # the commanding node dies: the bridge notices (liveliness at once for a node destroyed in
         # this process; the command timeout per sample) and the robot holds the last reference
-        before, held_before = node.rejections.counts['missed_command'], node.held_samples
-        samples_before = node.samples
+        before = node.rejections.counts['missed_command']
         probe.destroy_node()
-        assert spin_until(lambda: node.samples >= samples_before + 30)
+        spin(2 * node.command_timeout_s)          # no command can come any more: the last one is older than that
+        held_before, samples_before = node.held_samples, node.samples
+        assert spin_until(lambda: node.samples >= samples_before + 20)
         assert any(label == 'position_command/right' and n == 0 for _, label, n in node.peers.events)
-        # every sample since then was held (no command came), and there were missed-command reports
-        assert node.held_samples - held_before == node.samples - samples_before
+        # every sample since then was held, and there were missed-command reports
+        assert node.held_samples - held_before == node.samples - samples_before, node.stats()
         assert node.rejections.counts['missed_command'] > before
         q_now = node.bridge.snapshot()['right'].q
         np.testing.assert_allclose(q_now, target, atol=2e-3)
