@@ -29,7 +29,10 @@ SCENARIO = 'transport_rr_planar'
 
 def run_rr_graph(duration_s: float, restart_at_s: float | None = None, outage_s: float = 1.5,
                  style: str | None = None, port: int | None = None, state_dir: str | None = None,
-                 scenario_name: str = SCENARIO) -> dict:
+                 scenario_name: str = SCENARIO, after_reconnect_s: float = 4.0, max_extra_s: float = 60.0) -> dict:
+    """The graph for ``duration_s`` s; with a restart, at least ``after_reconnect_s`` s more once the
+    bridge is connected again (a slow machine starts the service and reconnects later), at most
+    ``max_extra_s`` s beyond ``duration_s``."""
     import rclpy
     from rclpy.context import Context
     from rclpy.experimental.events_executor import EventsExecutor
@@ -99,9 +102,15 @@ def run_rr_graph(duration_s: float, restart_at_s: float | None = None, outage_s:
         t0 = time.time()
         events = {}
         stopped = False
-        while time.time() - t0 < duration_s:
+        end_s = duration_s
+        while time.time() - t0 < end_s:
             executor.spin_once(timeout_sec=0.01)
             now = time.time() - t0
+            if stopped:                             # run on until the bridge is back, then after_reconnect_s more
+                if 'reconnected_at' not in events and 'restarted_at' in events and bridge.bridge.all_connected:
+                    events['reconnected_at'] = time.time()
+                end_s = (min(max(duration_s, events['reconnected_at'] - t0 + after_reconnect_s),
+                             duration_s + max_extra_s) if 'reconnected_at' in events else duration_s + max_extra_s)
             if restart_at_s is not None and not stopped and now >= restart_at_s:
                 robot.stop()
                 events['stopped_at'] = time.time()

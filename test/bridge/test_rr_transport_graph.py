@@ -85,9 +85,11 @@ def test_service_stop_and_restart_is_survived_without_a_jump(rr_run):
         gap = np.diff(t)
         assert gap.max() > OUTAGE                                           # no joint states while it was away
         steps = np.abs(np.diff(q, axis=0)).max(axis=1)
-        # q continuous, across the outage too: never faster than the reference rate limit (1 rad/s; samples
-        # may come late on a loaded machine, so per elapsed time), plus 2 mrad of slack
-        assert np.all(steps <= 1.0 * gap + 0.002), (steps.max(), gap[np.argmax(steps)])
+        # q continuous, across the outage too: never faster than the reference rate limit (1 rad/s) over the
+        # time between the readings, which is the time between the samples (they may come late on a loaded
+        # machine) give or take how old a reading was when it was published; plus 2 mrad of slack
+        age = r['stats']['max_reading_age_s']
+        assert np.all(steps <= 1.0 * (gap + age) + 0.002), (steps.max(), gap[np.argmax(steps)], age)
         cmd = r['command'][arm]
         assert np.all(np.isfinite(cmd))
         after = cmd[cmd[:, 0] > restarted]

@@ -101,6 +101,7 @@ class RRBridgeNode(Node):
         self.peers = PeerWatch(self)
         self._commanded_at: dict[str, float] = {}     # arm -> wall time of its last good command
         self.held_samples = 0
+        self.max_reading_age_s = 0.0                  # the oldest joint angles a published sample carried
         pq, q = topics.PUBLISH_QOS, topics.CONTROL_QOS
         self.pub = {}
         for a, arm in self.model.arms.items():
@@ -159,6 +160,7 @@ class RRBridgeNode(Node):
             self.rejections.reject('missed_command', f'no position command from {stale} for '
                                    f'{self.command_timeout_s:g} s: holding the last reference')
         t = self.get_clock().now().nanoseconds
+        self.max_reading_age_s = max(self.max_reading_age_s, now - min(r.time for r in snap.values()))
         q = {a: r.q for a, r in snap.items()}
         positions = self.model.ee_positions(q)
         forces = self.model.forces(positions, {a: r.force for a, r in snap.items()})
@@ -178,6 +180,7 @@ class RRBridgeNode(Node):
     def stats(self) -> dict:
         out = self.bridge.stats()
         out.update(samples_published=self.samples, samples_skipped=self.skipped, held_samples=self.held_samples,
+                   max_reading_age_s=self.max_reading_age_s,
                    liveliness=[(round(t, 4), label, n) for t, label, n in self.peers.events],
                    rejections=self.rejections.as_dict())
         return out
