@@ -121,13 +121,16 @@ def test_service_stop_and_restart_is_reported_held_and_resumed_without_a_jump(te
         t0 = time.monotonic()
         q_start = {a: np.asarray(q) for a, q in PLANAR_Q0.items()}
 
-        def sweep(duration):
+        def sweep(duration, until=None):
             end = time.monotonic() + duration
             while time.monotonic() < end:
                 t = time.monotonic() - t0
                 for a in PLANAR_Q0:
                     bridge.command(a, q_start[a] + 0.1 * np.sin(t))
+                if until is not None and until(t):
+                    return True
                 time.sleep(0.01)
+            return False
         sweep(0.8)
         t_stop = time.monotonic()
         robot.stop()
@@ -157,10 +160,9 @@ def test_service_stop_and_restart_is_reported_held_and_resumed_without_a_jump(te
             # again (back-off 0.4 s, plus an attempt that may have to time out against the service shutting
             # down or starting, on a loaded machine) is the wait_for above
             assert 0.9 < max(arm['outages_s']) < (t_up - t_stop) + 5.0
-        # and it tracks the sweep again
-        t = time.monotonic() - t0
-        for a in PLANAR_Q0:
-            assert np.abs(bridge.snapshot()[a].q - (q_start[a] + 0.1 * np.sin(t))).max() < 0.02
+        # and it tracks the sweep again (the reference catches up at the rate limit, per cycle the loop ran)
+        assert sweep(30.0, until=lambda t: all(np.abs(bridge.snapshot()[a].q - (q_start[a] + 0.1 * np.sin(t))).max()
+                                               < 0.02 for a in PLANAR_Q0))
         lost_logs = sum(1 for level, t in logs if level == 'error' and 'lost' in t)
         assert lost_logs == sum(s['arms'][a]['disconnects'] for a in PLANAR_Q0)        # once per outage, not per cycle
     finally:
