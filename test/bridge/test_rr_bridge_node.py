@@ -166,6 +166,7 @@ def test_the_loop_process_holds_the_arms_and_ends_with_the_node(test_robot_facto
         if node.poll() is None:
             node.kill()
             node.wait()
+        log.close()
     rr = RR.RobotRaconteurNode()
     rr.Init()
     setup = RR.ClientNodeSetup(node=rr, argv=[])  # noqa: F841 - the transports live as long as it
