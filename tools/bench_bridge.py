@@ -78,7 +78,7 @@ def bare_loop(port: int, style: str, duration: float, rate_hz: float, priority: 
 
     from coop_teleop_hardware.bridge_loop import Deadlines
     from coop_teleop_hardware.bridge_process import realtime_priority
-    from coop_teleop_hardware.rr_clients import CLIENTS
+    from coop_teleop_hardware.rr_clients import CLIENTS, ServiceLost
     note = realtime_priority(priority)          # like the loop process: before the node, its threads inherit it
     if note.startswith('cannot'):
         print('bare loop:', note, flush=True)
@@ -89,6 +89,7 @@ def bare_loop(port: int, style: str, duration: float, rate_hz: float, priority: 
     clients = [CLIENTS[style](node, url(port, a, style), 2.0) for a in Q0]
     refs = [np.asarray(c.q, dtype=float) for c in clients]
     deadlines = Deadlines(1.0 / rate_hz)
+    errors = 0
     try:
         for window in (1.0, duration):                 # a warm-up second, then the measured window
             deadlines.reset()
@@ -97,12 +98,17 @@ def bare_loop(port: int, style: str, duration: float, rate_hz: float, priority: 
             end = time.monotonic() + window
             while deadlines.begin() < end:
                 for c, ref in zip(clients, refs):
-                    c.poll()
-                    c.write(ref)
+                    try:
+                        c.poll()
+                        c.write(ref)
+                    except ServiceLost:        # a reply later than its timeout on a loaded machine: go on
+                        errors += 1
+                        c.error = None
                 deadlines.wait()
         out = deadlines.figures()
         out['writes'] = sum(c.writes for c in clients)
         out['write_overruns'] = sum(c.write_overruns for c in clients)
+        out['request_errors'] = errors
         return out
     finally:
         for c in clients:
