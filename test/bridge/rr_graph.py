@@ -4,9 +4,10 @@ Used by test_rr_transport_graph.py, and runnable on its own to print the figures
 
     python test/bridge/rr_graph.py --duration 20 [--restart-at 12] [--style hsc|robot]
 
-Builds the real nodes in one process (one rclpy context, EventsExecutor), like the
-runner does in lockstep, but on wall-clock time: the bridge instead of the plant,
-the relay polling every 2 ms, the master on a 100 Hz wall timer; no /clock anywhere.
+Builds the real nodes of the hardware graph (coop_teleop_bringup.graph.graph_specs with
+``hardware``) in one process (one rclpy context, EventsExecutor), like the runner does in
+lockstep, but on wall-clock time: the bridge instead of the plant, the relay polling every
+2 ms, the master on a 100 Hz wall timer; no /clock anywhere.
 """
 
 from __future__ import annotations
@@ -30,20 +31,17 @@ SCENARIO = 'transport_rr_planar'
 def run_rr_graph(duration_s: float, restart_at_s: float | None = None, outage_s: float = 1.5,
                  style: str | None = None, port: int | None = None, state_dir: str | None = None,
                  scenario_name: str = SCENARIO) -> dict:
+    import dataclasses
+
     import rclpy
     from rclpy.context import Context
     from rclpy.experimental.events_executor import EventsExecutor
-    from rclpy.parameter import Parameter
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from coop_teleop_channel.relay_node import RelayNode
+    from coop_teleop_bringup.graph import graph_specs
     from coop_teleop_description.scenario import load_scenario
-    from coop_teleop_master.master_node import MasterNode
     from coop_teleop_msgs import topics
-    from coop_teleop_sim.rr_bridge_node import RRBridgeNode
-    from coop_teleop_slave.arm_controller_node import ArmControllerNode
-    from coop_teleop_slave.slave_tank_node import SlaveTankNode
 
     port = port or port_for(5)
     state_dir = state_dir or tempfile.mkdtemp(prefix='rr_graph_')
@@ -64,20 +62,10 @@ def run_rr_graph(duration_s: float, restart_at_s: float | None = None, outage_s:
     rclpy.init(context=ctx)
     nodes = []
     try:
-        def params(*extra):
-            return [Parameter('scenario_file', Parameter.Type.STRING, scenario_name),
-                    Parameter('scenario_overrides', Parameter.Type.STRING_ARRAY, overrides), *extra]
-        bridge = RRBridgeNode(context=ctx, parameter_overrides=params(
-            Parameter('stats_period_s', Parameter.Type.DOUBLE, 0.0)))
-        nodes = [bridge,
-                 RelayNode(context=ctx, parameter_overrides=params(Parameter('poll_period_s', Parameter.Type.DOUBLE,
-                                                                             0.002))),
-                 MasterNode(context=ctx, parameter_overrides=params(Parameter('real_time', Parameter.Type.BOOL,
-                                                                              True))),
-                 SlaveTankNode(context=ctx, parameter_overrides=params())]
-        for a in arms:
-            nodes.append(ArmControllerNode(arm=a, context=ctx, parameter_overrides=params(
-                Parameter('arm', Parameter.Type.STRING, a))))
+        graph = graph_specs(scenario, hardware=True)
+        quiet = dataclasses.replace(graph['bridge'], parameters={**graph['bridge'].parameters, 'stats_period_s': 0.0})
+        nodes = [(quiet if spec.key == 'bridge' else spec).build(ctx, scenario_name, overrides) for spec in graph]
+        bridge = nodes[graph.keys().index('bridge')]
         rec = {'diag': {a: [] for a in arms}, 'joints': {a: [] for a in arms},
                'command': {a: [] for a in arms}, 'tank_slave': [], 'tank_master': []}
         listener = rclpy.create_node('rr_graph_listener', context=ctx)

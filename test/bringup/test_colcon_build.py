@@ -303,34 +303,17 @@ def test_launch_file_compiles(name, tmp_path):
     py_compile.compile(str(_launch_path(name)), cfile=str(tmp_path / 'launch.pyc'), doraise=True)
 
 
-def _node_calls(path: Path) -> list[dict]:
-    tree = ast.parse(path.read_text(), str(path))
-    calls = []
-    for n in ast.walk(tree):
-        if isinstance(n, ast.Call) and getattr(n.func, 'id', getattr(n.func, 'attr', None)) == 'Node':
-            kw = {k.arg: k.value for k in n.keywords if k.arg}
-            calls.append({k: ast.literal_eval(kw[k]) for k in ('package', 'executable')
-                          if k in kw and isinstance(kw[k], ast.Constant)})
-    return calls
-
-
 @pytest.mark.parametrize('name', LAUNCH_FILES)
-def test_launch_file_starts_declared_executables(name):
-    path = _launch_path(name)
-    text = path.read_text()
-    declared = node_executables()
-    for pkg, exes in declared.items():
-        for exe in exes - NOT_STARTED[name]:
-            assert f"'{exe}'" in text or f'"{exe}"' in text, \
-                f'{name} does not start {pkg}/{exe} (declared in src/{pkg}/setup.py)'
-        for exe in exes & NOT_STARTED[name]:
-            assert f"'{exe}'" not in text and f'"{exe}"' not in text, f'{name} starts {exe}'
-    calls = _node_calls(path)
-    assert calls, f'{name}: no Node(...) actions found'
-    for call in calls:
-        assert 'package' in call and 'executable' in call, f'{name}: Node() without literal package/executable'
-        assert call['executable'] in console_scripts(call['package']), \
-            f'{name}: {call["package"]}/{call["executable"]} is not a console script of {call["package"]}'
+def test_launch_file_starts_declared_executables(name, monkeypatch):
+    """What the launch file starts (graph.graph_specs): every node executable a setup.py declares,
+    but the one it replaces, each a console script of the package it is started from."""
+    _, nodes = _evaluate_with_fakes(monkeypatch, _launch_path(name))
+    started = {n['executable'] for n in nodes}
+    declared = {exe for exes in node_executables().values() for exe in exes}
+    assert started == declared - NOT_STARTED[name]
+    for n in nodes:
+        assert n['executable'] in console_scripts(n['package']), \
+            f'{name}: {n["package"]}/{n["executable"]} is not a console script of {n["package"]}'
 
 
 # stand-ins for launch / launch_ros: record what the launch file builds
@@ -378,12 +361,13 @@ def _fake_launch_modules() -> dict[str, types.ModuleType]:
     actions = _fake_module('launch.actions', DeclareLaunchArgument=_FakeDeclareLaunchArgument,
                            OpaqueFunction=_FakeOpaqueFunction)
     substitutions = _fake_module('launch.substitutions', LaunchConfiguration=_FakeLaunchConfiguration)
-    launch.actions, launch.substitutions = actions, substitutions
+    handlers = _fake_module('launch.event_handlers')
+    launch.actions, launch.substitutions, launch.event_handlers = actions, substitutions, handlers
     launch_ros = _fake_module('launch_ros')
     ros_actions = _fake_module('launch_ros.actions', Node=_FakeNode)
     launch_ros.actions = ros_actions
     return {'launch': launch, 'launch.actions': actions, 'launch.substitutions': substitutions,
-            'launch_ros': launch_ros, 'launch_ros.actions': ros_actions}
+            'launch.event_handlers': handlers, 'launch_ros': launch_ros, 'launch_ros.actions': ros_actions}
 
 
 def _load_launch_module(path: Path) -> types.ModuleType:
@@ -462,36 +446,34 @@ def _check_graph(nodes: list[dict], scenario: str, arms: list[str]) -> None:
 
 def test_transport_launch_graph(monkeypatch):
     path = _launch_path('transport.launch.py')
-    if _real_launch_available():
-        from launch import LaunchDescription
-        ld = _load_launch_module(path).generate_launch_description()
-        assert isinstance(ld, LaunchDescription)
-        assert {'scenario', 'arms'} <= {a.name for a in ld.get_launch_arguments()}
-        return
     declared, nodes = _evaluate_with_fakes(monkeypatch, path)
     assert declared['scenario'] == 'transport_base'
-    assert declared['arms'] == 'right,left'
     _check_graph(nodes, 'transport_base', ['right', 'left'])
     assert all('scenario_overrides' not in n['params'] for n in nodes)
 
-    _, nodes = _evaluate_with_fakes(monkeypatch, path, scenario='mine.yaml', arms=' a, b ,c',
+    # the arms are the scenario's
+    _, nodes = _evaluate_with_fakes(monkeypatch, path, scenario='transport_3arms',
                                     overrides='tanks.enabled=false; seed=3')
-    _check_graph(nodes, 'mine.yaml', ['a', 'b', 'c'])
+    from coop_teleop_description.scenario import load_scenario
+    _check_graph(nodes, 'transport_3arms', [a['name'] for a in load_scenario('transport_3arms')['arms']])
     assert all(n['params']['scenario_overrides'] == ['tanks.enabled=false', 'seed=3'] for n in nodes)
 
-    for bad in ('', 'a,a', 'a/b'):
-        with pytest.raises(ValueError):
-            _evaluate_with_fakes(monkeypatch, path, arms=bad)
+
+def test_launch_files_refuse_a_bad_scenario_before_any_node(monkeypatch):
+    """A scenario that does not load, fails its check, or is of another kind: the launch
+    description's function raises with the reason (a launch failure), no node is built."""
+    from coop_teleop_description.scenario import ScenarioError
+    cases = [('transport.launch.py', dict(scenario='no_such_scenario'), 'no_such_scenario'),
+             ('transport.launch.py', dict(overrides='controller.no_such_key=1'), 'no_such_key'),
+             ('onedof.launch.py', dict(scenario='transport_base'), 'transport scenario'),
+             ('transport_rr.launch.py', dict(scenario='onedof_case4'), 'onedof scenario')]
+    for name, args, reason in cases:
+        with pytest.raises((ScenarioError, FileNotFoundError), match=reason):
+            _evaluate_with_fakes(monkeypatch, _launch_path(name), **args)
 
 
 def test_onedof_launch_graph(monkeypatch):
     path = _launch_path('onedof.launch.py')
-    if _real_launch_available():
-        from launch import LaunchDescription
-        ld = _load_launch_module(path).generate_launch_description()
-        assert isinstance(ld, LaunchDescription)
-        assert 'scenario' in {a.name for a in ld.get_launch_arguments()}
-        return
     declared, nodes = _evaluate_with_fakes(monkeypatch, path)
     assert declared['scenario'] == 'onedof_case4'
     _check_graph(nodes, 'onedof_case4', ['slave'])    # coop_teleop_slave.reflection.slave_arms of a 1-DOF scenario
@@ -503,11 +485,6 @@ def test_onedof_launch_graph(monkeypatch):
 def test_hardware_launch_graph(monkeypatch):
     """transport_rr.launch.py: the bridge in place of the plant, everything on wall time."""
     path = _launch_path('transport_rr.launch.py')
-    if _real_launch_available():
-        from launch import LaunchDescription
-        ld = _load_launch_module(path).generate_launch_description()
-        assert isinstance(ld, LaunchDescription)
-        return
     declared, nodes = _evaluate_with_fakes(monkeypatch, path)
     assert declared['scenario'] == 'transport_rr_planar'
     by_exe = {}
@@ -519,9 +496,17 @@ def test_hardware_launch_graph(monkeypatch):
     assert not any(n['params'].get('use_sim_time') for n in nodes)          # real time: no /clock
     assert by_exe['master_node'][0]['params']['real_time'] is True
     assert by_exe['relay_node'][0]['params']['poll_period_s'] > 0.0
-    assert [n['params']['arm'] for n in by_exe['arm_controller_node']] == ['right', 'left']
-    # the default arms are the scenario's
     from coop_teleop_description.scenario import load_scenario
-    assert [a['name'] for a in load_scenario('transport_rr_planar')['arms']] == ['right', 'left']
-    with pytest.raises(ValueError, match='distinct'):
-        _evaluate_with_fakes(monkeypatch, path, arms='a,a')
+    assert [n['params']['arm'] for n in by_exe['arm_controller_node']] == [
+        a['name'] for a in load_scenario('transport_rr_planar')['arms']]
+
+
+@pytest.mark.parametrize('name', LAUNCH_FILES)
+def test_launch_file_with_real_launch(name):
+    """With ROS's own launch/launch_ros installed: the description loads and declares its arguments."""
+    if not _real_launch_available():
+        pytest.skip("ROS's launch/launch_ros are not installed (they are not on PyPI)")
+    from launch import LaunchDescription
+    ld = _load_launch_module(_launch_path(name)).generate_launch_description()
+    assert isinstance(ld, LaunchDescription)
+    assert {'scenario', 'overrides'} <= {a.name for a in ld.get_launch_arguments()}

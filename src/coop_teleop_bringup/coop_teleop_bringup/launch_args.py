@@ -1,4 +1,10 @@
-"""Parsing of the launch files' text arguments (shared by every launch file in launch/)."""
+"""What every launch file in launch/ shares: its arguments, and the graph they describe.
+
+The nodes are those of :func:`coop_teleop_bringup.graph.graph_specs` for the scenario named
+by the ``scenario`` argument (so the arms are the scenario's ``arms``), each in a process of
+its own; the scenario is loaded and checked before any node starts, and a node that exits
+before the run ends shuts the launch down with the reason (:func:`graph.launch_nodes`).
+"""
 
 from __future__ import annotations
 
@@ -8,28 +14,34 @@ def split_list(text: str, sep: str) -> list[str]:
     return [s.strip() for s in text.split(sep) if s.strip()]
 
 
-def arm_names(text: str) -> list[str]:
-    """The slave arm names of an ``arms:=right,left`` argument; ValueError on a bad list."""
-    arms = split_list(text, ',')
-    if not arms:
-        raise ValueError('launch argument arms must name at least one arm (e.g. arms:=right,left)')
-    if len(set(arms)) != len(arms):
-        raise ValueError(f'launch argument arms must name distinct arms, got duplicate names: {arms}')
-    bad = [a for a in arms if not (a[0].isalpha() and all(c.isalnum() or c == '_' for c in a))]
-    if bad:
-        raise ValueError(f'arm names must be valid ROS name parts (letters, digits, _): {bad}')
-    return arms
-
-
-def declare_arguments(default_scenario: str, what: str, default_arms: str | None = None) -> list:
+def declare_arguments(default_scenario: str, what: str) -> list:
     """The launch arguments every launch file declares: ``scenario`` (``what``: which kind of
-    scenario YAML), ``arms`` (only with ``default_arms``) and ``overrides``."""
+    scenario YAML) and ``overrides``."""
     from launch.actions import DeclareLaunchArgument
-    out = [DeclareLaunchArgument('scenario', default_value=default_scenario,
-                                 description=f'{what}: a name under config/scenarios or a path')]
-    if default_arms is not None:
-        out.append(DeclareLaunchArgument('arms', default_value=default_arms,
-                                         description="comma-separated slave arm names, as in the scenario's arms[].name"))
-    out.append(DeclareLaunchArgument('overrides', default_value='',
-                                     description="';'-separated key.sub=value scenario overrides (optional)"))
-    return out
+    return [DeclareLaunchArgument('scenario', default_value=default_scenario,
+                                  description=f'{what}: a name under config/scenarios or a path'),
+            DeclareLaunchArgument('overrides', default_value='',
+                                  description="';'-separated key.sub=value scenario overrides (optional)")]
+
+
+def graph_actions(context, kind: str, hardware: bool = False) -> list:
+    """The launch actions of the graph the arguments name (an OpaqueFunction's function).
+
+    ``kind``: the scenario kind the launch file is for ('onedof' or 'transport'); any other
+    scenario, or one that does not load or check, raises with the reason before any node
+    starts. ``hardware``: the bridge in place of the plant, everything on wall time.
+    """
+    from launch.substitutions import LaunchConfiguration
+
+    from coop_teleop_description.scenario import ScenarioError, load_scenario
+
+    from .graph import graph_specs, launch_nodes
+    from .runner import check_scenario
+    name = LaunchConfiguration('scenario').perform(context)
+    overrides = split_list(LaunchConfiguration('overrides').perform(context), ';')
+    scenario = load_scenario(name, overrides)
+    if scenario['kind'] != kind:
+        raise ScenarioError(f'{name}: a {scenario["kind"]} scenario; this launch file starts {kind} graphs')
+    check_scenario(scenario)
+    graph = graph_specs(scenario, separate_processes=True, hardware=hardware)
+    return launch_nodes(graph, name, overrides, 'ended the run' if not hardware else 'exited')

@@ -1,10 +1,13 @@
 """Scenario runner: brings up the graph, runs it in lockstep, writes the results.
 
-In one process (default) every node is created in one rclpy context and spun
-by rclpy's EventsExecutor (measured several times faster than the
-SingleThreadedExecutor for this graph; see DESIGN.md). With ``processes=True``
-every node runs as its own process, started through its console script, and
-this process only records.
+The graph's nodes are those of :func:`coop_teleop_bringup.graph.graph_specs`. In one
+process (default, :class:`InProcessGraph`) every node is created in one rclpy context
+and spun by rclpy's EventsExecutor (measured several times faster than the
+SingleThreadedExecutor for this graph); that context discovers nothing outside itself.
+With ``processes=True`` (:class:`ProcessGraph`) every node runs as its own process,
+started through its console script, on a DDS domain nobody else uses, and this
+process only records. Both are driven through one small interface by :func:`run`.
+SIGINT and SIGTERM end a run early and keep what ran (``"interrupted": true``).
 
 Results go to ``out_dir``: ``summary.json``, ``bag/`` (rosbag2: metadata.yaml
 + MCAP), ``timeseries/*.csv``, ``*.png`` figures and, for a transport, the
@@ -14,13 +17,16 @@ plant's rendered ``snapshot_{start,middle,end}.png`` (the plant node's
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
+from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 
@@ -34,29 +40,9 @@ from coop_teleop_msgs import topics
 from coop_teleop_slave.reflection import slave_arms
 
 from . import analysis
+from .graph import RECORDER_WINDOW_TICKS, graph_specs  # noqa: F401  (RECORDER_WINDOW_TICKS: tests read it here)
+from .isolation import DomainClaim, claim_domain, discovery_off, environment, run_key_override
 from .recorder import Recorder
-
-
-class Progress:
-    """A one-line progress bar on stderr (silent when disabled)."""
-
-    def __init__(self, total: int, label: str, enabled: bool = True) -> None:
-        self.total, self.label, self.enabled = max(total, 1), label, enabled
-        self._last = -1
-
-    def update(self, done: int) -> None:
-        if not self.enabled:
-            return
-        pct = int(100 * done / self.total)
-        if pct != self._last:
-            self._last = pct
-            bar = '#' * (pct // 4) + '.' * (25 - pct // 4)
-            sys.stderr.write(f'\r{self.label} [{bar}] {pct:3d}%')
-            sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write('\n')
 
 
 def default_out_dir(scenario: dict) -> Path:
@@ -65,6 +51,7 @@ def default_out_dir(scenario: dict) -> Path:
 
 
 def node_parameters(scenario_path: str, overrides: list[str], sim_time: bool = True) -> list[Parameter]:
+    """The scenario parameters of a node built by hand beside :func:`create_graph`'s."""
     params = [Parameter('scenario_file', Parameter.Type.STRING, scenario_path),
               Parameter('scenario_overrides', Parameter.Type.STRING_ARRAY, list(overrides) or [''])]
     if sim_time:
@@ -74,32 +61,9 @@ def node_parameters(scenario_path: str, overrides: list[str], sim_time: bool = T
 
 def create_graph(scenario_path: str, overrides: list[str], scenario: dict, context: Context,
                  snapshot_dir: str | Path | None = None) -> dict:
-    """Every node of the scenario's graph, in one context (not yet spinning)."""
-    from coop_teleop_channel.relay_node import RelayNode
-    from coop_teleop_master.master_node import MasterNode
-    from coop_teleop_sim.plant_node import PlantNode
-    from coop_teleop_slave.arm_controller_node import ArmControllerNode
-    from coop_teleop_slave.slave_tank_node import SlaveTankNode
-
-    params = node_parameters(scenario_path, overrides)
-    nodes = {
-        'plant': PlantNode(context=context, parameter_overrides=node_parameters(scenario_path, overrides, False)
-                           + [Parameter('snapshot_dir', Parameter.Type.STRING, str(snapshot_dir or ''))]),
-        'relay': RelayNode(context=context, parameter_overrides=params),
-        'master': MasterNode(context=context, parameter_overrides=params),
-        'slave_tank': SlaveTankNode(context=context, parameter_overrides=params),
-    }
-    for arm, _ in slave_arms(scenario):
-        nodes[f'arm_{arm}'] = ArmControllerNode(arm=arm, context=context, parameter_overrides=params
-                                                + [Parameter('arm', Parameter.Type.STRING, arm)])
-    return nodes
-
-
-# In processes mode the plant waits for the recorder (in the runner's process) when it is more
-# than this many ticks behind (topics.RECORDER_AT), well inside the 1000-sample DDS histories.
-RECORDER_WINDOW_TICKS = 200
-PROCESS_EXECUTABLES = [('plant', 'plant_node'), ('relay', 'relay_node'), ('master', 'master_node'),
-                       ('slave_tank', 'slave_tank_node')]
+    """Every node of the scenario's graph (:func:`graph.graph_specs`), in one context (not yet spinning)."""
+    return {spec.key: spec.build(context, scenario_path, overrides)
+            for spec in graph_specs(scenario, snapshot_dir=snapshot_dir)}
 
 
 def _executable(name: str) -> str:
@@ -110,48 +74,36 @@ def _executable(name: str) -> str:
 
 
 def private_domain_id() -> int:
-    """A DDS domain for one run: derived from the process id, in the range ROS allows (1-101)."""
+    """A DDS domain derived from the process id, in the range ROS allows (1-101); for graphs in
+    one process, which the runner also keeps from discovering anything (isolation.discovery_off)."""
     return 1 + os.getpid() % 101
 
 
 def start_processes(scenario_path: str, overrides: list[str], scenario: dict, log_dir: Path,
-                    domain_id: int, snapshot_dir: str | Path | None = None, node_prefix: dict | None = None) -> dict:
-    """Every node as its own process via its console script, all on ``domain_id``.
+                    domain_id: int, snapshot_dir: str | Path | None = None, node_prefix: dict | None = None,
+                    env: dict | None = None) -> dict:
+    """Every node as its own process via its console script, all on ``domain_id``, with a
+    recorder in this process (:func:`graph.graph_specs` with ``recorder``).
 
     ``node_prefix`` maps a node key ('plant', 'relay', 'master', 'slave_tank', 'arm_<name>')
     to a command its process is started under, e.g. ``['ip', 'netns', 'exec', 'master_host']``
     to put the master on another (network-namespace) host, or ``['taskset', '-c', '1']``.
+    ``env``: more environment variables for the node processes.
     """
     node_prefix = dict(node_prefix or {})
-    log_dir.mkdir(parents=True, exist_ok=True)
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
-    base = ['--ros-args', '-p', f'scenario_file:={scenario_path}']
-    if overrides:
-        base += ['-p', 'scenario_overrides:=[' + ','.join(f'"{o}"' for o in overrides) + ']']
-    procs = {}
-    specs = [(key, exe, []) for key, exe in PROCESS_EXECUTABLES]
-    specs += [(f'arm_{arm}', 'arm_controller_node', ['-p', f'arm:={arm}', '-r', f'__node:=arm_controller_{arm}'])
-              for arm, _ in slave_arms(scenario)]
-    # the plant starts once every sim-time node and the recorder subscribe to /clock:
-    # one time source per node, plus the relay's and the recorder's own subscriptions
-    n_clock = (len(specs) - 1) + 1 + 2
-    unknown = sorted(set(node_prefix) - {key for key, _, _ in specs})
+    graph = graph_specs(scenario, separate_processes=True, recorder=True, snapshot_dir=snapshot_dir)
+    unknown = sorted(set(node_prefix) - set(graph.keys()))
     if unknown:
-        raise ValueError(f'node_prefix: no node(s) {unknown}; nodes: {[key for key, _, _ in specs]}')
-    for key, exe, extra in specs:
-        args = list(node_prefix.get(key, [])) + [_executable(exe)] + base + extra
-        if key == 'plant':
-            # and a moment more, for discovery of every other topic to settle
-            # and does not run further ahead of the recorder than RECORDER_WINDOW_TICKS
-            args += ['-p', f'expected_clock_subscribers:={n_clock}', '-p', 'extra_sensor_subscribers:=1',
-                     '-p', 'start_delay_s:=1.5', '-p', f'recorder_window_ticks:={RECORDER_WINDOW_TICKS}']
-            if snapshot_dir:
-                args += ['-p', f'snapshot_dir:={Path(snapshot_dir).resolve()}']
-        if key != 'plant':
-            args += ['-p', 'use_sim_time:=true']
-        log = open(log_dir / f'{key}.log', 'w')
-        procs[key] = (subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
-                                       env=env), log)
+        raise ValueError(f'node_prefix: no node(s) {unknown}; nodes: {graph.keys()}')
+    log_dir.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ, **(env or {}), ROS_DOMAIN_ID=str(domain_id))
+    procs = {}
+    for spec in graph:
+        args = list(node_prefix.get(spec.key, [])) + spec.command(_executable(spec.executable), scenario_path,
+                                                                  overrides)
+        log = open(log_dir / f'{spec.key}.log', 'w')
+        procs[spec.key] = (subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+                                            env=env), log)
     return procs
 
 
@@ -194,23 +146,209 @@ def check_scenario(scenario: dict) -> None:
         raise ScenarioError(f'{scenario.get("scenario", "scenario")}: {exc}') from exc
 
 
-def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[str] | tuple = (),
-        processes: bool = False, progress: bool = True, plots: bool = True, bag: bool = True,
-        extra_nodes=None, domain_id: int | None = None, snapshots: bool = True,
-        gui: bool = False, node_prefix: dict | None = None) -> dict:
-    """Run one scenario to the end and write its results; returns the summary.
+class Session:
+    """The runner's own rclpy context: its executor and the recorder, on ``domain_id``.
 
-    ``node_prefix``: with ``processes``, a command to start some nodes under
-    (:func:`start_processes`).
-
-    ``extra_nodes(context)`` may return more nodes to spin with the graph
-    (tests use it to inject faults and bad input). The graph talks on
-    ``domain_id`` (default: a private domain, so that two runs on one machine
-    never hear each other; pass the ROS_DOMAIN_ID of a shell to watch a run).
-    ``snapshots``: the plant renders start/middle/end pictures into ``out_dir``
-    (transport scenarios). ``gui``: open PyBullet's GUI (override ``plant.gui=true``;
-    without a display the plant warns and stays headless).
+    ``isolated``: the context discovers nothing and is discovered by nobody
+    (isolation.discovery_off): for a graph whose every node is in this context. Signals
+    are left to the runner (:class:`StopRequest`), not to rclpy.
     """
+
+    def __init__(self, domain_id: int, arms: list[str], isolated: bool) -> None:
+        from rclpy.experimental.events_executor import EventsExecutor
+        from rclpy.signals import SignalHandlerOptions
+        self.domain_id = domain_id
+        self.context = Context()
+        with discovery_off() if isolated else contextlib.nullcontext():
+            rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+        self.executor = EventsExecutor(context=self.context)
+        self.recorder = Recorder(topics.graph_topics(arms), context=self.context,
+                                 parameter_overrides=[Parameter('use_sim_time', Parameter.Type.BOOL, True)])
+        self.executor.add_node(self.recorder)
+
+    def add(self, nodes) -> None:
+        for node in nodes:
+            self.executor.add_node(node)
+
+    def spin(self, seconds: float) -> None:
+        t_end = time.monotonic() + seconds
+        while time.monotonic() < t_end:
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def close(self) -> None:
+        rclpy.try_shutdown(context=self.context)
+
+
+class InProcessGraph:
+    """Every node in the runner's context, spun by its executor.
+
+    The interface the runner drives (shared with :class:`ProcessGraph`): ``start()``,
+    ``ended()`` (raises when the graph broke), ``progress()`` (ticks done), ``stats()``
+    (summary entries) and ``stop()`` (summary entries)."""
+
+    mode = 'in_process'
+    settle_s = (0.1, 0.1)     # after the last tick: spin at least, and at most, this long (wall)
+
+    def __init__(self, session: Session, run: RunSetup, extra_nodes=None) -> None:
+        self.session, self.run, self.extra_nodes = session, run, extra_nodes
+        self.nodes: dict = {}
+
+    def start(self) -> None:
+        with environment(self.run.env):      # the nodes read the run's key while they are built
+            self.nodes = create_graph(self.run.scenario_path, self.run.node_overrides, self.run.scenario,
+                                      self.session.context, snapshot_dir=self.run.snapshot_dir)
+        self.session.add(self.nodes.values())
+        self.session.add(list(self.extra_nodes(self.session.context)) if self.extra_nodes else [])
+
+    def ended(self) -> bool:
+        return self.nodes['plant'].done
+
+    def progress(self) -> int:
+        return self.nodes['plant'].k
+
+    def stats(self) -> dict:
+        plant = self.nodes['plant'].stats()
+        return {'wall_time_s': plant['wall_time_s'], 'plant': plant,
+                'rejections': {name: node.rejections.as_dict() for name, node in self.nodes.items()
+                               if hasattr(node, 'rejections')}}
+
+    def stop(self) -> dict:
+        return {}
+
+
+class ProcessGraph:
+    """Every node a process of its own (:func:`start_processes`); this process records.
+    The same interface as :class:`InProcessGraph`."""
+
+    mode = 'processes'
+    settle_s = (0.5, 5.0)     # late samples of a loaded machine: wait until every tick's are in
+
+    def __init__(self, session: Session, run: RunSetup, node_prefix: dict | None = None) -> None:
+        self.session, self.run, self.node_prefix = session, run, node_prefix
+        self.procs: dict = {}
+
+    def start(self) -> None:
+        self.procs = start_processes(self.run.scenario_path, self.run.node_overrides, self.run.scenario,
+                                     self.run.out / 'logs', self.session.domain_id,
+                                     snapshot_dir=self.run.snapshot_dir, node_prefix=self.node_prefix,
+                                     env=self.run.env)
+
+    def ended(self) -> bool:
+        if self.procs['plant'][0].poll() is not None:
+            return True
+        dead = [k for k, (p, _) in self.procs.items() if k != 'plant' and p.poll() is not None]
+        if dead:
+            raise RuntimeError(f'node process(es) {dead} exited early; see {self.run.out / "logs"}')
+        return False
+
+    def progress(self) -> int:
+        return len(self.session.recorder.data[topics.CLOCK])
+
+    def stats(self) -> dict:
+        recorder, wall = self.session.recorder, 0.0
+        if recorder.clock_wall[0] is not None:
+            # from the first to the last tick the recorder heard (start-up excluded)
+            first, last = recorder.clock_wall
+            wall = (last - first) * self.progress() / max(self.progress() - 1, 1)
+        return {'wall_time_s': wall, 'rejections': {}}
+
+    def stop(self) -> dict:
+        procs, self.procs = self.procs, {}
+        return {'process_exit_codes': stop_processes(procs)} if procs else {}
+
+
+@dataclass
+class RunSetup:
+    """What one run is: its scenario, where its results go, how its nodes are configured."""
+
+    scenario: dict
+    scenario_path: str
+    overrides: list            # the user's (kept in summary.json, so 'coop-teleop plot' rebuilds the scenario)
+    node_overrides: list       # the user's and the run's own (the run's energy key)
+    env: dict                  # environment the nodes need (the run's key)
+    out: Path
+    snapshot_dir: Path | None
+
+    @property
+    def n_ticks(self) -> int:
+        return int(round(self.scenario['duration_s'] / self.scenario['dt_s']))
+
+    @property
+    def arms(self) -> list[str]:
+        return [a for a, _ in slave_arms(self.scenario)]
+
+
+class StopRequest:
+    """SIGINT and SIGTERM, while installed, ask the run to stop (``self.signal``) instead of
+    raising: the runner then ends the graph and keeps what ran."""
+
+    def __init__(self) -> None:
+        self.signal: int | None = None
+        self._old: dict = {}
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._old[sig] = signal.signal(sig, self._on_signal)
+        return self
+
+    def _on_signal(self, signum, frame) -> None:
+        self.signal = signum
+
+    def __exit__(self, *exc) -> None:
+        for sig, handler in self._old.items():
+            signal.signal(sig, handler)
+
+
+class ProgressBar:
+    """Sim time, real-time factor and ETA on stderr (tqdm); silent when disabled."""
+
+    def __init__(self, label: str, sim_total_s: float, dt_s: float, enabled: bool) -> None:
+        from tqdm import tqdm
+        self.dt_s = dt_s
+        self.bar = tqdm(total=round(sim_total_s, 6), desc=label, disable=not enabled, leave=True,
+                        bar_format='{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} s sim, '
+                                   '{postfix} [{elapsed}<{remaining}]')
+        self.wall0 = time.monotonic()
+
+    def update(self, ticks: int) -> None:
+        sim = ticks * self.dt_s
+        wall = time.monotonic() - self.wall0
+        self.bar.set_postfix_str(f'{sim / wall:.2f}x real time' if wall > 0 else '', refresh=False)
+        self.bar.update(round(sim - self.bar.n, 6))
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def _drive(graph, session: Session, bar: ProgressBar, stop: StopRequest) -> bool:
+    """Spin until the graph's run ends or a stop is asked for; True when it ended."""
+    next_check = 0.0
+    while stop.signal is None:
+        session.executor.spin_once(timeout_sec=0.1)
+        now = time.monotonic()
+        if now >= next_check:              # wall-clock checks: progress, end of the run, dead nodes
+            next_check = now + 0.1
+            if graph.ended():
+                return True
+            bar.update(graph.progress())
+    return False
+
+
+def _settle(graph, session: Session, run: RunSetup) -> None:
+    """Let the last tick's telemetry reach the recorder: spin at least ``settle_s[0]`` and, until
+    every tick's joint states are in, at most ``settle_s[1]``."""
+    data = session.recorder.data
+    t0 = time.monotonic()
+    t_min, t_end = t0 + graph.settle_s[0], t0 + graph.settle_s[1]
+    while time.monotonic() < t_min or (
+            time.monotonic() < t_end
+            and not all(len(data[topics.arm_topic(a, 'joint_states')]) >= run.n_ticks for a in run.arms)):
+        session.executor.spin_once(timeout_sec=0.02)
+
+
+def _setup(scenario_name: str, out_dir, overrides, gui: bool, snapshots: bool) -> RunSetup:
+    """Load and check the scenario (ScenarioError before anything starts) and name the run."""
     overrides = list(overrides)
     scenario = load_scenario(scenario_name, overrides)
     if gui:
@@ -221,106 +359,71 @@ def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[s
             print(f'coop-teleop: --gui: the {scenario["kind"]} world has no PyBullet window; ignored',
                   file=sys.stderr)
     check_scenario(scenario)
-    scenario_path = scenario['_source']
     out = Path(out_dir) if out_dir else default_out_dir(scenario)
     out.mkdir(parents=True, exist_ok=True)
-    arms = [a for a, _ in slave_arms(scenario)]
-    n_ticks = int(round(scenario['duration_s'] / scenario['dt_s']))
+    key_overrides, env = run_key_override(scenario)
+    return RunSetup(scenario, scenario['_source'], overrides, overrides + key_overrides, env, out,
+                    out if snapshots else None)
 
-    domain = private_domain_id() if domain_id is None else int(domain_id)
-    context = Context()
-    rclpy.init(context=context, domain_id=domain)
-    procs = {}
-    try:
-        from rclpy.experimental.events_executor import EventsExecutor
-        executor = EventsExecutor(context=context)
-        recorder = Recorder(topics.graph_topics(arms), context=context,
-                            parameter_overrides=[Parameter('use_sim_time', Parameter.Type.BOOL, True)])
-        executor.add_node(recorder)
-        if processes:
-            nodes = {}
-            procs = start_processes(scenario_path, overrides, scenario, out / 'logs', domain,
-                                    snapshot_dir=out if snapshots else None, node_prefix=node_prefix)
-        else:
-            nodes = create_graph(scenario_path, overrides, scenario, context,
-                                 snapshot_dir=out if snapshots else None)
-            for node in nodes.values():
-                executor.add_node(node)
-        extras = list(extra_nodes(context)) if extra_nodes else []
-        for node in extras:
-            executor.add_node(node)
-        bar = Progress(n_ticks, scenario['scenario'], progress)
-        finished = []                    # set by the watcher: [True] done, [False] failed
-        failure = []
 
-        def watch() -> None:
-            # wall-clock watcher: progress, end of the run, dead node processes
-            if processes:
-                if procs['plant'][0].poll() is not None:
-                    finished.append(True)
-                    return
-                dead = [k for k, (p, _) in procs.items() if k != 'plant' and p.poll() is not None]
-                if dead:
-                    failure.append(f'node process(es) {dead} exited early; see {out / "logs"}')
-                    finished.append(False)
-                    return
-                bar.update(len(recorder.data[topics.CLOCK]))
-            elif nodes['plant'].done:
-                finished.append(True)
-            else:
-                bar.update(nodes['plant'].k)
+def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[str] | tuple = (),
+        processes: bool = False, progress: bool = True, plots: bool = True, bag: bool = True,
+        extra_nodes=None, domain_id: int | None = None, snapshots: bool = True,
+        gui: bool = False, node_prefix: dict | None = None) -> dict:
+    """Run one scenario to the end (or until SIGINT/SIGTERM) and write its results; returns the summary.
 
-        monitor = rclpy.create_node('runner_monitor', context=context)
-        monitor.create_timer(0.1, watch)
-        executor.add_node(monitor)
-        wall0 = time.monotonic()
-        while not finished:
-            executor.spin_once(timeout_sec=0.1)
-        wall = time.monotonic() - wall0
-        if failure:
-            raise RuntimeError(failure[0])
-        # let the last tick's telemetry reach the recorder; with processes on a loaded machine the
-        # last samples may come late: wait (up to 5 s) until every tick's joint states are in
-        def caught_up() -> bool:
-            return all(len(recorder.data[topics.arm_topic(a, 'joint_states')]) >= n_ticks for a in arms)
-        now = time.monotonic()
-        t_min, t_end = now + (0.5 if processes else 0.1), now + (5.0 if processes else 0.1)
-        while time.monotonic() < t_min or (not caught_up() and time.monotonic() < t_end):
-            executor.spin_once(timeout_sec=0.02)
-        bar.update(n_ticks)
-        bar.close()
-        plant_stats = nodes['plant'].stats() if not processes else None
-        if plant_stats:
-            wall = plant_stats['wall_time_s']
-        elif recorder.clock_wall[0] is not None:
-            # processes: from the first to the last tick the recorder heard (start-up excluded)
-            first, last = recorder.clock_wall
-            wall = (last - first) * n_ticks / max(len(recorder.data[topics.CLOCK]) - 1, 1)
-        counters = {name: node.rejections.as_dict() for name, node in nodes.items()
-                    if hasattr(node, 'rejections')}
-        summary = summarize(recorder, scenario, wall, arms)
-        summary['process_mode'] = 'processes' if processes else 'in_process'
-        summary['out_dir'] = str(out)
-        summary['domain_id'] = domain
-        summary['scenario_overrides'] = overrides     # so 'coop-teleop plot' rebuilds the same scenario
-        summary['rejections'] = counters
-        if plant_stats:
-            summary['plant'] = plant_stats
-        if processes:
-            summary['process_exit_codes'] = stop_processes(procs)
-            procs = {}
-        write_results(out, recorder, summary, scenario, arms, bag=bag, plots=plots)
-    finally:
-        if procs:
-            stop_processes(procs)
-        rclpy.try_shutdown(context=context)
+    ``processes``: one process per node (``node_prefix``: a command to start some of them
+    under, :func:`start_processes`); else every node in this process, with ``extra_nodes(context)``
+    returning more nodes to spin with them (tests inject faults and bad input so).
+    ``domain_id``: the DDS domain (default: with processes, one nobody else uses
+    (isolation.claim_domain); in one process, a graph that discovers nothing; pass the
+    ROS_DOMAIN_ID of a shell to watch a run). ``snapshots``: the plant renders
+    start/middle/end pictures into the results folder (transport). ``gui``: open PyBullet's
+    GUI (``plant.gui=true``; without a display the plant warns and stays headless).
+    An interrupted run keeps what ran: ``summary.json`` with ``"interrupted": true``.
+    """
+    setup = _setup(scenario_name, out_dir, overrides, gui, snapshots)
+    claim = claim_domain(domain_id) if processes else DomainClaim(
+        private_domain_id() if domain_id is None else int(domain_id), None)
+    with claim, StopRequest() as stop:
+        session = Session(claim.domain_id, setup.arms, isolated=not processes and domain_id is None)
+        graph = (ProcessGraph(session, setup, node_prefix) if processes
+                 else InProcessGraph(session, setup, extra_nodes))
+        try:
+            graph.start()
+            bar = ProgressBar(setup.scenario['scenario'], setup.scenario['duration_s'], setup.scenario['dt_s'],
+                              progress)
+            ended = _drive(graph, session, bar, stop)
+            if ended:
+                _settle(graph, session, setup)
+            bar.update(graph.progress())
+            bar.close()
+            summary = _summary(graph, session, setup, ended, stop.signal)
+            summary.update(graph.stop())
+            write_results(setup.out, session.recorder, summary, setup.scenario, setup.arms, bag=bag, plots=plots)
+        finally:
+            graph.stop()
+            session.close()
     return summary
 
 
-def summarize(recorder: Recorder, scenario: dict, wall_time_s: float, arms: list[str]) -> dict:
+def _summary(graph, session: Session, setup: RunSetup, ended: bool, signum: int | None) -> dict:
+    stats = graph.stats()
+    ran = None if ended else min(graph.progress(), setup.n_ticks) * float(setup.scenario['dt_s'])
+    summary = summarize(session.recorder, setup.scenario, stats.pop('wall_time_s'), setup.arms, sim_time_s=ran)
+    summary.update(process_mode=graph.mode, out_dir=str(setup.out), domain_id=session.domain_id,
+                   scenario_overrides=setup.overrides, interrupted=not ended, **stats)
+    if signum is not None:
+        summary['stopped_by'] = signal.Signals(signum).name
+    return summary
+
+
+def summarize(recorder: Recorder, scenario: dict, wall_time_s: float, arms: list[str],
+              sim_time_s: float | None = None) -> dict:
+    """Figures of what the recorder holds; ``sim_time_s``: how much of the scenario ran (default all)."""
     tm = analysis.array_series(recorder.messages(topics.tank_topic('master')))
     ts = analysis.array_series(recorder.messages(topics.tank_topic('slave')))
-    sim_time = scenario['duration_s']
+    sim_time = scenario['duration_s'] if sim_time_s is None else sim_time_s
     summary = {
         'scenario': scenario['scenario'],
         'description': scenario.get('description', ''),
