@@ -307,7 +307,7 @@ class ProgressBar:
         from tqdm import tqdm
         self.dt_s = dt_s
         self.bar = tqdm(total=round(sim_total_s, 6), desc=label, disable=not enabled, leave=True,
-                        bar_format='{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} s sim, '
+                        bar_format='{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} s sim'
                                    '{postfix} [{elapsed}<{remaining}]')
         self.wall0 = time.monotonic()
 
@@ -436,14 +436,22 @@ def summarize(recorder: Recorder, scenario: dict, wall_time_s: float, arms: list
         'passivity': analysis.passivity(tm, ts),
         'messages_recorded': recorder.count(),
     }
+    try:
+        summary['metrics'] = _metrics(recorder, scenario, arms)
+    except ValueError as exc:
+        if sim_time_s is None:
+            raise
+        summary['metrics'] = None              # a run stopped before its first samples
+        summary['metrics_missing'] = str(exc)
+    return summary
+
+
+def _metrics(recorder: Recorder, scenario: dict, arms: list[str]) -> dict:
     if scenario['kind'] == 'onedof':
         series = {'slave_joints': analysis.joint_series(recorder.messages(topics.arm_topic('slave', 'joint_states'))),
                   'master_state': analysis.array_series(recorder.messages(topics.MASTER_STATE))}
-        summary['metrics'] = analysis.onedof_metrics(series, scenario)
-    else:
-        summary['metrics'] = analysis.transport_metrics(
-            analysis.transport_series(recorder.messages, scenario, arms), scenario)
-    return summary
+        return analysis.onedof_metrics(series, scenario)
+    return analysis.transport_metrics(analysis.transport_series(recorder.messages, scenario, arms), scenario)
 
 
 def write_results(out: Path, recorder: Recorder, summary: dict, scenario: dict, arms: list[str],
