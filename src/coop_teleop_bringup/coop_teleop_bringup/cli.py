@@ -25,7 +25,8 @@ def main(argv: list[str] | None = None) -> int:
     p_run.add_argument('--gui', action='store_true',
                        help='open the PyBullet GUI (transport; needs a display, else a warning and headless)')
     p_run.add_argument('--domain-id', type=int, default=None,
-                       help='DDS domain of the run (default: a private one, so runs never hear each other)')
+                       help='DDS domain of the run, e.g. to watch it from a shell (default: with --processes a '
+                            'domain nobody else on this host uses; in one process the graph discovers nothing)')
 
     p_plot = sub.add_parser('plot', help="redraw a run's figures from its rosbag2 folder")
     p_plot.add_argument('bag', help='bag folder of a run (runs/<name>/bag)')
@@ -57,6 +58,12 @@ def main(argv: list[str] | None = None) -> int:
         except ScenarioError as exc:
             print(f'coop-teleop: {exc}', file=sys.stderr)
             return 2
+        except RuntimeError as exc:            # a node process died, no free DDS domain
+            print(f'coop-teleop: {exc}', file=sys.stderr)
+            return 1
+        if summary.get('interrupted'):
+            print(f'coop-teleop: stopped by {summary.get("stopped_by", "a signal")} at '
+                  f'{summary["sim_time_s"]:.3f} s of {args.scenario}; what ran is kept', file=sys.stderr)
         print(f'results: {summary["out_dir"]}')
         print(json.dumps({k: summary[k] for k in ('scenario', 'sim_time_s', 'wall_time_s', 'real_time_factor',
                                                   'passivity', 'metrics') if k in summary}, indent=2))

@@ -26,8 +26,9 @@ from pathlib import Path
 # (0 is everybody's default).
 DOMAIN_RANGE = range(1, 102)
 # How long the look at a candidate domain listens for other participants, s (Fast DDS
-# announces a new participant within a few tens of ms on the local host).
-PROBE_S = 0.6
+# announces a new participant within a few tens of ms on the local host; margin for a
+# loaded machine).
+PROBE_S = 1.0
 # The environment variable through which a runner-started graph's nodes read the run's key
 # (security.hmac_key_env).
 RUN_KEY_ENV = 'COOP_TELEOP_RUN_HMAC_KEY'
@@ -88,8 +89,10 @@ def domain_is_quiet(domain_id: int, listen_s: float = PROBE_S) -> bool:
         node = rclpy.create_node('coop_teleop_domain_probe', context=context)
         t_end = time.monotonic() + listen_s
         while time.monotonic() < t_end:
+            # every ROS node publishes /rosout: a second publisher is someone else's (endpoint
+            # discovery; node names come later, through the ROS graph topic)
             others = [n for n, _ in node.get_node_names_and_namespaces() if n != node.get_name()]
-            if others or len(node.get_topic_names_and_types()) > 2:   # beyond its own /rosout, /parameter_events
+            if others or node.count_publishers('/rosout') > 1 or len(node.get_topic_names_and_types()) > 2:
                 return False
             time.sleep(0.05)
         return True
@@ -97,23 +100,26 @@ def domain_is_quiet(domain_id: int, listen_s: float = PROBE_S) -> bool:
         rclpy.try_shutdown(context=context)
 
 
-def claim_domain(domain_id: int | None = None) -> DomainClaim:
+def claim_domain(domain_id: int | None = None, candidates=None) -> DomainClaim:
     """A domain for a multi-process run: ``domain_id`` as given (not probed: the caller
-    chose it, e.g. to watch the run), else the first domain from a per-process start that
-    no other run of this user holds and where nothing else is talking."""
+    chose it, e.g. to watch the run), else the first of ``candidates`` (default: the whole
+    range, from a per-process start) that no other run of this user holds and where nothing
+    else is talking."""
     if domain_id is not None:
         return DomainClaim(int(domain_id), None)
-    ids = list(DOMAIN_RANGE)
-    first = os.getpid() % len(ids)
-    for d in ids[first:] + ids[:first]:
+    if candidates is None:
+        ids = list(DOMAIN_RANGE)
+        first = os.getpid() % len(ids)
+        candidates = ids[first:] + ids[:first]
+    for d in candidates:
         fd = _lock(d)
         if fd is None:
             continue
         if domain_is_quiet(d):
             return DomainClaim(d, fd)
         os.close(fd)
-    raise RuntimeError(f'no free DDS domain in {DOMAIN_RANGE.start}-{DOMAIN_RANGE.stop - 1}: '
-                       'every one is locked or in use; pass --domain-id')
+    raise RuntimeError(f'no free DDS domain among {list(candidates)}: every one is locked or in use; '
+                       'pass --domain-id')
 
 
 def run_key_override(scenario: dict) -> tuple[list[str], dict[str, str]]:
