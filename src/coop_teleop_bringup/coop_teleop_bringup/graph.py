@@ -204,10 +204,9 @@ def graph_specs(scenario: dict, *, separate_processes: bool = False, recorder: b
 
 
 def launch_nodes(graph: GraphSpec, scenario_file: str, overrides: list[str], end_reason: str) -> list:
-    """launch_ros ``Node`` actions of ``graph``, and the events that make a launch fail loudly:
-    the run ends when the graph's source (plant or bridge) exits, with ``end_reason``; any
-    other node that exits before it shuts the launch down with that node's exit code."""
-    from launch.actions import RegisterEventHandler, Shutdown
+    """launch_ros ``Node`` actions of ``graph``, with the exit handlers that make a launch end
+    when its run ends and fail loudly when a node dies (:func:`on_node_exit`)."""
+    from launch.actions import RegisterEventHandler
     from launch.event_handlers import OnProcessExit
     from launch_ros.actions import Node
 
@@ -216,20 +215,35 @@ def launch_nodes(graph: GraphSpec, scenario_file: str, overrides: list[str], end
         node = Node(package=spec.package, executable=spec.executable, name=spec.name, output='screen',
                     parameters=spec.launch_parameters(scenario_file, overrides),
                     remappings=list(spec.remappings))
-        actions.append(node)
-        actions.append(RegisterEventHandler(OnProcessExit(
-            target_action=node, on_exit=_on_exit(spec, spec is source, end_reason, Shutdown))))
+        actions += [node, RegisterEventHandler(OnProcessExit(
+            target_action=node, on_exit=on_node_exit(spec.executable, spec is source, end_reason)))]
     return actions
 
 
-def _on_exit(spec: NodeSpec, is_source: bool, end_reason: str, shutdown):
+def on_node_exit(what: str, is_source: bool, end_reason: str):
+    """An ``OnProcessExit`` handler. Once the launch is shutting down, nodes exiting is
+    expected. Before: the graph's source (plant or bridge) exiting with 0 ends the run
+    (Shutdown, ``end_reason``); any other exit shuts the launch down with the reason and
+    makes it fail (``ros2 launch`` exits 1: a Shutdown alone would give 0)."""
+    from launch.actions import OpaqueFunction, Shutdown
+
     def handler(event, context):
-        code = event.returncode
-        if is_source and code == 0:
-            return [shutdown(reason=f'{spec.executable} {end_reason}')]
-        return [shutdown(reason=f'{spec.executable} ({spec.name}) exited with code {code} '
-                                'before the run ended: see its log above')]
+        if context.is_shutdown:
+            return None
+        if is_source and event.returncode == 0:
+            return [Shutdown(reason=f'{what} {end_reason}')]
+        reason = f'{what} exited with code {event.returncode} before the run ended (see its output above)'
+        return [Shutdown(reason=reason), OpaqueFunction(function=_fail, args=[reason])]
     return handler
 
 
-__all__ = ['NodeSpec', 'GraphSpec', 'graph_specs', 'launch_nodes', 'BRIDGE', 'RECORDER_WINDOW_TICKS']
+class LaunchFailure(RuntimeError):
+    """Raised inside a launch so that it ends with a non-zero exit code."""
+
+
+def _fail(context, reason: str):
+    raise LaunchFailure(reason)
+
+
+__all__ = ['NodeSpec', 'GraphSpec', 'graph_specs', 'launch_nodes', 'on_node_exit', 'LaunchFailure', 'BRIDGE',
+           'RECORDER_WINDOW_TICKS']
