@@ -75,20 +75,13 @@ def _check_run_folder(out: Path, processes: bool) -> dict:
     return summary
 
 
+@pytest.mark.parametrize('processes', [False, True], ids=['in_process', 'processes'])
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
-def test_in_process_run_stops_cleanly(tmp_path, sig):
-    code, stderr, out = _run_and_signal(tmp_path, sig, processes=False)
+def test_a_stopped_run_exits_cleanly_and_keeps_what_ran(tmp_path, sig, processes):
+    code, stderr, out = _run_and_signal(tmp_path, sig, processes)
     assert code == 0, stderr
     assert 'Traceback' not in stderr, stderr
-    summary = _check_run_folder(out, processes=False)
+    summary = _check_run_folder(out, processes)
     assert summary['stopped_by'] == signal.Signals(sig).name
-
-
-@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
-def test_process_run_stops_cleanly(tmp_path, sig):
-    code, stderr, out = _run_and_signal(tmp_path, sig, processes=True)
-    assert code == 0, stderr
-    assert 'Traceback' not in stderr, stderr
-    summary = _check_run_folder(out, processes=True)
-    assert summary['stopped_by'] == signal.Signals(sig).name
-    assert set(summary['process_exit_codes']) >= {'plant', 'relay', 'master', 'slave_tank'}
+    if processes:
+        assert set(summary['process_exit_codes']) == {'plant', 'relay', 'master', 'slave_tank', 'arm_right', 'arm_left'}
