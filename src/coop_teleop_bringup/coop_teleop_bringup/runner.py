@@ -170,11 +170,6 @@ class Session:
         for node in nodes:
             self.executor.add_node(node)
 
-    def spin(self, seconds: float) -> None:
-        t_end = time.monotonic() + seconds
-        while time.monotonic() < t_end:
-            self.executor.spin_once(timeout_sec=0.02)
-
     def close(self) -> None:
         rclpy.try_shutdown(context=self.context)
 
