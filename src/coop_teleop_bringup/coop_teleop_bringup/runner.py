@@ -395,7 +395,8 @@ def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[s
             bar.close()
             summary = _summary(graph, session, setup, ended, stop.signal)
             summary.update(graph.stop())
-            write_results(setup.out, session.recorder, summary, setup.scenario, setup.arms, bag=bag, plots=plots)
+            write_results(setup.out, session.recorder, summary, setup.scenario, setup.arms, bag=bag,
+                          plots=plots and 'missing' not in summary)
         finally:
             graph.stop()
             session.close()
@@ -415,9 +416,9 @@ def _summary(graph, session: Session, setup: RunSetup, ended: bool, signum: int 
 
 def summarize(recorder: Recorder, scenario: dict, wall_time_s: float, arms: list[str],
               sim_time_s: float | None = None) -> dict:
-    """Figures of what the recorder holds; ``sim_time_s``: how much of the scenario ran (default all)."""
-    tm = analysis.array_series(recorder.messages(topics.tank_topic('master')))
-    ts = analysis.array_series(recorder.messages(topics.tank_topic('slave')))
+    """Figures of what the recorder holds; ``sim_time_s``: how much of the scenario ran (default
+    all). Of a run stopped before its first samples, the figures that need them are None, with
+    the reason in ``missing``."""
     sim_time = scenario['duration_s'] if sim_time_s is None else sim_time_s
     summary = {
         'scenario': scenario['scenario'],
@@ -428,16 +429,20 @@ def summarize(recorder: Recorder, scenario: dict, wall_time_s: float, arms: list
         'wall_time_s': float(wall_time_s),
         'real_time_factor': float(sim_time / wall_time_s) if wall_time_s > 0 else None,
         'tanks_enabled': bool((scenario.get('tanks') or {}).get('enabled', True)),
-        'passivity': analysis.passivity(tm, ts),
-        'messages_recorded': recorder.count(),
     }
-    try:
-        summary['metrics'] = _metrics(recorder, scenario, arms)
-    except ValueError as exc:
-        if sim_time_s is None:
-            raise
-        summary['metrics'] = None              # a run stopped before its first samples
-        summary['metrics_missing'] = str(exc)
+    figures = {'passivity': lambda: analysis.passivity(
+                   analysis.array_series(recorder.messages(topics.tank_topic('master'))),
+                   analysis.array_series(recorder.messages(topics.tank_topic('slave')))),
+               'messages_recorded': recorder.count,
+               'metrics': lambda: _metrics(recorder, scenario, arms)}
+    for key, compute in figures.items():
+        try:
+            summary[key] = compute()
+        except ValueError as exc:
+            if sim_time_s is None:
+                raise
+            summary[key] = None
+            summary.setdefault('missing', {})[key] = str(exc)
     return summary
 
 
