@@ -29,7 +29,7 @@ Lockstep roles (README, "lockstep"):
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from coop_teleop_msgs import topics
@@ -200,7 +200,7 @@ def graph_specs(scenario: dict, *, separate_processes: bool = False, recorder: b
         if recorder:
             plant.update(extra_sensor_subscribers=graph.extra_sensor_readers,
                          recorder_window_ticks=RECORDER_WINDOW_TICKS)
-    return GraphSpec((NodeSpec(**{**source.__dict__, 'parameters': plant}), *nodes), arms, recorder)
+    return GraphSpec((replace(source, parameters=plant), *nodes), arms, recorder)
 
 
 def launch_nodes(graph: GraphSpec, scenario_file: str, overrides: list[str], end_reason: str) -> list:
