@@ -63,12 +63,13 @@ def test_a_one_process_run_is_neither_heard_nor_hears(tmp_path, monkeypatch):
 
 
 def test_a_claimed_domain_is_held_until_released():
-    candidates = [97, 98, 99]
-    first = isolation.claim_domain(candidates=candidates)
+    first = isolation.claim_domain()
     try:
-        second = isolation.claim_domain(candidates=candidates)
+        second = isolation.claim_domain(candidates=[first.domain_id] + list(isolation.DOMAIN_RANGE))
         assert second.domain_id != first.domain_id
         second.release()
+        with pytest.raises(RuntimeError, match='no free DDS domain'):
+            isolation.claim_domain(candidates=[first.domain_id])
     finally:
         first.release()
     again = isolation.claim_domain(candidates=[first.domain_id])
@@ -77,20 +78,17 @@ def test_a_claimed_domain_is_held_until_released():
 
 
 def test_a_domain_where_someone_talks_is_skipped():
-    busy = 96
+    with isolation.claim_domain() as quiet:
+        busy = quiet.domain_id                     # nobody talks there (now): the outsider will
     outsider = _outsider(busy)
     try:
         t_end = time.monotonic() + 60.0            # until discovery has seen the outsider at all
         while isolation.domain_is_quiet(busy) and time.monotonic() < t_end:
             pass
-        claim = isolation.claim_domain(candidates=[busy, 95])
-        assert claim.domain_id == 95
-        claim.release()
+        with isolation.claim_domain(candidates=[busy] + list(isolation.DOMAIN_RANGE)) as claim:
+            assert claim.domain_id != busy
     finally:
         outsider.communicate(input='\n', timeout=60)
-    with pytest.raises(RuntimeError, match='no free DDS domain'):
-        with isolation.claim_domain(candidates=[95]):
-            isolation.claim_domain(candidates=[95])
 
 
 def test_runner_graphs_sign_energy_packets_with_a_key_of_their_own():

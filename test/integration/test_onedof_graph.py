@@ -20,7 +20,7 @@ from coop_teleop_bringup.runner import run
 from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import time_ns
-from coop_teleop_msgs.energy_codec import PACKET_SIZE, EnergyPacket, encode
+from coop_teleop_msgs.energy_codec import PACKET_SIZE, PACKET_SIZE_HMAC, EnergyPacket, encode
 
 CASES = ['onedof_case1', 'onedof_case2', 'onedof_case3', 'onedof_case4']
 
@@ -117,7 +117,8 @@ class Attacker(Node):
         self.k = 0
 
     def on_packet(self, msg):
-        if len(msg.data) == PACKET_SIZE and msg.data[8] != 99:   # a genuine packet (sender 1): replay it later
+        # a genuine packet (sender 1, signed with the run's key): replay it later
+        if len(msg.data) in (PACKET_SIZE, PACKET_SIZE_HMAC) and msg.data[8] != 99:
             self.seen.append(bytes(msg.data))
 
     def on_clock(self, msg):
@@ -151,7 +152,7 @@ def test_bad_input_is_rejected_counted_and_never_reaches_a_command(tmp_path):
     rej = summary['rejections']
     tank = rej['slave_tank']
     assert tank.get('energy_BAD_MAGIC', 0) > 0 or tank.get('energy_TRUNCATED', 0) > 0
-    assert tank.get('energy_UNEXPECTED_SENDER', 0) > 0
+    assert tank.get('energy_MISSING_HMAC', 0) > 0            # the forged one: the run's packets are signed
     assert tank.get('energy_REPLAYED', 0) + tank.get('energy_STALE', 0) > 0
     assert tank.get('bad_joint_state', 0) > 0 and tank.get('bad_wrench', 0) > 0
     assert rej['arm_slave'].get('bad_joint_state', 0) > 0

@@ -434,7 +434,7 @@ def summarize(recorder: Recorder, scenario: dict, wall_time_s: float, arms: list
                    analysis.array_series(recorder.messages(topics.tank_topic('master'))),
                    analysis.array_series(recorder.messages(topics.tank_topic('slave')))),
                'messages_recorded': recorder.count,
-               'metrics': lambda: _metrics(recorder, scenario, arms)}
+               'metrics': lambda: _metrics(recorder, scenario, arms, partial=sim_time_s is not None)}
     for key, compute in figures.items():
         try:
             summary[key] = compute()
@@ -446,12 +446,21 @@ def summarize(recorder: Recorder, scenario: dict, wall_time_s: float, arms: list
     return summary
 
 
-def _metrics(recorder: Recorder, scenario: dict, arms: list[str]) -> dict:
+def _metrics(recorder: Recorder, scenario: dict, arms: list[str], partial: bool = False) -> dict:
     if scenario['kind'] == 'onedof':
         series = {'slave_joints': analysis.joint_series(recorder.messages(topics.arm_topic('slave', 'joint_states'))),
                   'master_state': analysis.array_series(recorder.messages(topics.MASTER_STATE))}
         return analysis.onedof_metrics(series, scenario)
-    return analysis.transport_metrics(analysis.transport_series(recorder.messages, scenario, arms), scenario)
+    messages = recorder.messages
+    if partial:
+        # a stopped run may end with the last tick's diagnostics in for some arms only:
+        # the figures are over the ticks every arm reached
+        diag = {topics.arm_topic(a, 'diagnostics') for a in arms}
+        n = min(len(recorder.data[t]) for t in diag)
+
+        def messages(topic):
+            return recorder.messages(topic)[:n] if topic in diag else recorder.messages(topic)
+    return analysis.transport_metrics(analysis.transport_series(messages, scenario, arms), scenario)
 
 
 def write_results(out: Path, recorder: Recorder, summary: dict, scenario: dict, arms: list[str],
