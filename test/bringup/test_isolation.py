@@ -85,7 +85,8 @@ def test_a_domain_where_someone_talks_is_skipped():
         t_end = time.monotonic() + 60.0            # until discovery has seen the outsider at all
         while isolation.domain_is_quiet(busy) and time.monotonic() < t_end:
             pass
-        with isolation.claim_domain(candidates=[busy] + list(isolation.DOMAIN_RANGE)) as claim:
+        # a generous look: the subject is the skipping, not how fast a loaded machine discovers
+        with isolation.claim_domain(candidates=[busy] + list(isolation.DOMAIN_RANGE), listen_s=10.0) as claim:
             assert claim.domain_id != busy
     finally:
         outsider.communicate(input='\n', timeout=60)
@@ -117,8 +118,7 @@ def test_two_runs_at_once_do_not_cross(tmp_path):
         np.testing.assert_array_equal(csv(tmp_path / 'both', name), csv(tmp_path / 'solo', name), err_msg=name)
     assert both['passivity'] == solo['passivity']
     assert max(n for _, _, n in both['plant']['liveliness']) == 1      # its own arm controllers only
-    # the multi-process run recorded one plant: each tick at most once, in order
-    p = json.loads((tmp_path / 'processes' / 'summary.json').read_text())
+    # the multi-process run recorded one graph: each tick's tank sample at most once, in order
+    # (two graphs on its domain would interleave two series of the same stamps)
     t = csv(tmp_path / 'processes', 'tank_master')[:, 0]
-    assert 0 < p['messages_recorded']['/clock'] <= 500
-    assert t.size > 0 and np.all(np.diff(t) > 0)
+    assert 0 < t.size <= 500 and np.all(np.diff(t) > 0)

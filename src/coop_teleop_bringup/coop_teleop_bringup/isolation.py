@@ -26,9 +26,9 @@ from pathlib import Path
 # (0 is everybody's default).
 DOMAIN_RANGE = range(1, 102)
 # How long the look at a candidate domain listens for other participants, s (Fast DDS
-# announces a new participant within a few tens of ms on the local host; margin for a
-# loaded machine).
-PROBE_S = 1.0
+# announces a new participant within a few tens of ms on an idle host; a heavily loaded one
+# took more than 1 s at times). The lock files, not the look, keep this user's runs apart.
+PROBE_S = 2.0
 # The environment variable through which a runner-started graph's nodes read the run's key
 # (security.hmac_key_env).
 RUN_KEY_ENV = 'COOP_TELEOP_RUN_HMAC_KEY'
@@ -100,11 +100,11 @@ def domain_is_quiet(domain_id: int, listen_s: float = PROBE_S) -> bool:
         rclpy.try_shutdown(context=context)
 
 
-def claim_domain(domain_id: int | None = None, candidates=None) -> DomainClaim:
+def claim_domain(domain_id: int | None = None, candidates=None, listen_s: float = PROBE_S) -> DomainClaim:
     """A domain for a multi-process run: ``domain_id`` as given (not probed: the caller
     chose it, e.g. to watch the run), else the first of ``candidates`` (default: the whole
     range, from a per-process start) that no other run of this user holds and where nothing
-    else is talking."""
+    else is seen talking within ``listen_s``."""
     if domain_id is not None:
         return DomainClaim(int(domain_id), None)
     if candidates is None:
@@ -115,7 +115,7 @@ def claim_domain(domain_id: int | None = None, candidates=None) -> DomainClaim:
         fd = _lock(d)
         if fd is None:
             continue
-        if domain_is_quiet(d):
+        if domain_is_quiet(d, listen_s):
             return DomainClaim(d, fd)
         os.close(fd)
     raise RuntimeError(f'no free DDS domain among {list(candidates)}: every one is locked or in use; '
