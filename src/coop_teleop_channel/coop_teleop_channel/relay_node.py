@@ -6,23 +6,31 @@ force and energy the other), so a burst of loss or an outage hits all of them
 together, as on a real network. Messages are relayed as serialized bytes
 (``raw=True``): the relay never decodes, changes or invents a payload.
 
-Time: in lockstep mode each ``/clock`` tick t_k delivers every message whose
-delay has elapsed by t_k and then publishes ``lockstep/relay_done`` = t_k.
-A message received after the relay handled tick t_k is first eligible at
-t_{k+1}, so the effective delay is the configured delay rounded up to whole
-samples with a minimum of one sample. With ``poll_period_s`` > 0 the relay
-instead polls on a timer of the node's clock (real-time mode).
+Time: in lockstep mode a message the master or the slave tank sent at its sample of
+tick t_k is booked into the link at t_k, in the order the ROS-free loop sends
+(``topics.SEND_ORDER``), once the relay holds everything the sender's manifest of
+that tick lists (:mod:`coop_teleop_msgs.lockstep`). ``/clock`` t_{k+1} is handled once
+tick t_k of every live sender is booked: the relay then delivers every message whose
+delay has elapsed by t_{k+1}, publishes what it delivered (``lockstep/relay_delivered``)
+and then ``lockstep/relay_done`` = t_{k+1}. So the effective delay is the configured
+delay rounded up to whole samples with a minimum of one sample, whatever the load.
+With ``poll_period_s`` > 0 the relay instead books messages as they come and polls on
+a timer of the node's clock (real-time mode).
 """
 
 from __future__ import annotations
 
+import time
+
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64MultiArray
 
 from coop_teleop_description.scenario import ScenarioError, load_scenario, section
 from coop_teleop_msgs import topics
-from coop_teleop_msgs.convert import clock_msg, time_ns
-from coop_teleop_msgs.node_support import declare_scenario_parameters, run_node
+from coop_teleop_msgs.convert import BadMessage, clock_msg, time_ns
+from coop_teleop_msgs.lockstep import TIMEOUT_S, Liveliness, digest, manifest_from_msg, manifest_msg
+from coop_teleop_msgs.node_support import RejectionCounter, declare_scenario_parameters, run_node
 
 from .link import Link, LinkConfig
 
@@ -43,6 +51,31 @@ def links_from_scenario(scenario: dict) -> dict[str, Link]:
     return links
 
 
+class SenderBook:
+    """One sender's messages of the current tick and its manifests, until they are booked."""
+
+    def __init__(self, direction: str) -> None:
+        self.names = [t.rsplit('/', 1)[1] for t in topics.MANIFEST_TOPICS[direction]]
+        self.pending: list[tuple[str, int, bytes]] = []      # (payload name, digest, raw), as received
+        self.manifests: dict[int, list[list[int]]] = {}
+        self.booked_through = -1                               # newest tick booked
+        self.peer = Liveliness()
+
+    def complete(self, t: int) -> list[tuple[str, bytes]] | None:
+        """The messages of tick t in send order, taken from pending, if all are in; else None."""
+        wanted = [(name, d) for name, digests in zip(self.names, self.manifests[t]) for d in digests]
+        rest, out = list(self.pending), []
+        for name, d in wanted:
+            i = next((i for i, (n, dd, _) in enumerate(rest) if n == name and dd == d), None)
+            if i is None:
+                return None
+            out.append((name, rest.pop(i)[2]))
+        self.pending = rest
+        del self.manifests[t]
+        self.booked_through = t
+        return out
+
+
 class RelayNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__('relay', **kwargs)
@@ -58,27 +91,102 @@ class RelayNode(Node):
             self.create_subscription(msg_type, src, lambda raw, d=direction, n=name: self._on_message(d, n, raw),
                                      topics.CONTROL_QOS, raw=True)
         self.done_pub = self.create_publisher(Clock, topics.RELAY_DONE, topics.PUBLISH_QOS)
+        self.rejections = RejectionCounter(self)
+        self.books = {d: SenderBook(d) for d in DIRECTIONS}
+        self._due: tuple[int, float] | None = None     # a /clock waiting for the senders: (t, wall since)
+        self._handled = False                          # a /clock was handled
+        self._delivered = None                         # manifest of the newest tick handled
         if self.poll_period_s > 0.0:
             self.create_timer(self.poll_period_s, self._on_timer)
         else:
+            self.delivered_pub = self.create_publisher(Float64MultiArray, topics.RELAY_DELIVERED, topics.PUBLISH_QOS)
+            for d, book in self.books.items():
+                self.create_subscription(Float64MultiArray, topics.SENT_MANIFEST[d],
+                                         lambda m, d=d: self._on_sent(d, m), topics.CONTROL_QOS,
+                                         event_callbacks=book.peer.callbacks())
             self.create_subscription(Clock, topics.CLOCK, self._on_clock, topics.CONTROL_QOS)
+            self.create_timer(0.05, self._try_clock)
 
     def _on_message(self, direction: str, name: str, raw: bytes) -> None:
         if self.poll_period_s > 0.0:
             self.now_ns = self.get_clock().now().nanoseconds
-        self.links[direction].send(self.now_ns, (name, raw))
+            self.links[direction].send(self.now_ns, (name, raw))
+            return
+        self.books[direction].pending.append((name, digest(raw), raw))
+        self._book(direction)
 
-    def _deliver(self, now_ns: int) -> None:
+    def _on_sent(self, direction: str, msg: Float64MultiArray) -> None:
+        book = self.books[direction]
+        try:
+            t, lists = manifest_from_msg(msg, len(book.names))
+        except BadMessage as exc:
+            self.rejections.reject('bad_manifest', str(exc))
+            return
+        if t > book.booked_through:
+            book.manifests[t] = lists
+            self._book(direction)
+
+    def _book(self, direction: str) -> None:
+        """Book every tick of this sender whose messages are all in, oldest first."""
+        book = self.books[direction]
+        while book.manifests:
+            t = min(book.manifests)
+            messages = book.complete(t)
+            if messages is None:
+                break
+            for item in messages:
+                self.links[direction].send(max(t, self.now_ns), item)
+        self._try_clock()
+
+    def _flush(self, direction: str) -> None:
+        """Book what a sender's manifests do not account for (a foreign publisher, a timed-out
+        tick) at the newest tick handled, as it came."""
+        book = self.books[direction]
+        for name, _, raw in book.pending:
+            self.links[direction].send(self.now_ns, (name, raw))
+        book.pending = []
+        for old in [s for s in book.manifests if s <= self.now_ns]:
+            del book.manifests[old]
+
+    def _deliver(self, now_ns: int) -> list[list[int]]:
+        delivered = {dst: [] for dst in topics.MANIFEST_TOPICS['delivered']}
         for direction, link in self.links.items():
             for name, raw in link.poll(now_ns):
                 self.pubs[(direction, name)].publish(raw)
+                delivered[topics.channel_topic(topics.SLAVE_RX if direction == 'master_to_slave'
+                                               else topics.MASTER_RX, name)].append(digest(raw))
+        return list(delivered.values())
 
     def _on_clock(self, msg: Clock) -> None:
         t = time_ns(msg.clock)
-        if t < self.now_ns:
-            return  # a repeated tick
+        if t < self.now_ns or (self._due is not None and t <= self._due[0]):
+            return  # a repeated tick, or one already waiting
+        if self._handled and t == self.now_ns:
+            self.delivered_pub.publish(self._delivered)   # the plant repeats a tick: say it again
+            self.done_pub.publish(clock_msg(t))
+            return
+        self._due = (t, time.monotonic())
+        self._try_clock()
+
+    def _try_clock(self) -> None:
+        """Handle the waiting /clock once every live sender's previous tick is booked."""
+        if self._due is None:
+            return
+        t, since = self._due
+        late = [d for d, book in self.books.items()
+                if self._handled and book.peer.alive and book.booked_through < self.now_ns]
+        if late and time.monotonic() - since < TIMEOUT_S:
+            return
+        for d in late:
+            self.rejections.reject('lockstep_timeout', f'{d}: tick {self.now_ns * 1e-9:.3f} s not complete '
+                                   f'after {TIMEOUT_S:.1f} s: booked as it came')
+        for d in self.books:
+            self._flush(d)
+        self._due = None
+        self._handled = True
         self.now_ns = t
-        self._deliver(t)
+        self._delivered = manifest_msg(t, self._deliver(t))
+        self.delivered_pub.publish(self._delivered)
         self.done_pub.publish(clock_msg(t))
 
     def _on_timer(self) -> None:

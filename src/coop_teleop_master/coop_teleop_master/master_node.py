@@ -14,7 +14,9 @@ Clutch: the std_srvs/SetBool service ``master/clutch`` (false = disengage).
 
 Trigger: in lockstep with a relay the node runs on ``lockstep/relay_done``
 (after the relay delivered everything due now); without a relay, set
-``trigger_topic`` to ``/clock``. Real-time mode (hardware bridge): ``real_time:=true``
+``trigger_topic`` to ``/clock``. With the relay's trigger the sample of tick k also waits
+until the reflected force and energy packets the relay delivered at k are in, and the node
+then says what it sent (``lockstep/master_sent``): see :mod:`coop_teleop_msgs.lockstep`. Real-time mode (hardware bridge): ``real_time:=true``
 runs the sample on a wall-clock timer of the node instead (use_sim_time false) with
 the scenario's period ``dt_s`` (the one the master model integrates with), stamped
 with the node's clock.
@@ -34,6 +36,7 @@ from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, bytes_msg, force_from_msg,
                                       pose_msg, time_ns, twist_msg, wrench_msg)
+from coop_teleop_msgs.lockstep import DeliveryGate, manifest_msg, publish_counted
 from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_runtime_parameters,
                                            declare_scenario_parameters, guard_untrusted, guarded_subscription,
                                            run_node)
@@ -62,14 +65,22 @@ class MasterNode(Node):
         self.pub_state = self.create_publisher(Float64MultiArray, topics.MASTER_STATE, pq)
         # guarded when security.allowed_publishers names their topic (issue 5)
         self._reflected_topic = topics.channel_topic(topics.MASTER_RX, 'reflected_force')
-        guarded_subscription(self, self.scenario, WrenchStamped, self._reflected_topic, self._on_reflected, q)
-        guarded_subscription(self, self.scenario, UInt8MultiArray, topics.channel_topic(topics.MASTER_RX, 'energy'),
-                             self._on_energy, q)
+        energy_topic = topics.channel_topic(topics.MASTER_RX, 'energy')
+        real_time = bool(self.declare_parameter('real_time', False).value)
+        lockstep = not real_time and trigger == topics.RELAY_DONE and bool(self.get_parameter('use_sim_time').value)
+        self._due = None          # the relay's tick waiting for what it delivered
+        self.gate = DeliveryGate(self, [self._reflected_topic, energy_topic], self._try_run, lockstep,
+                                 self.rejections)
+        self.pub_sent = self.create_publisher(Float64MultiArray, topics.MASTER_SENT, pq) if lockstep else None
+        guarded_subscription(self, self.scenario, WrenchStamped, self._reflected_topic,
+                             lambda raw: self._on_reflected(self.gate.take(self._reflected_topic, raw)), q, raw=True)
+        guarded_subscription(self, self.scenario, UInt8MultiArray, energy_topic,
+                             lambda raw: self._on_energy(self.gate.take(energy_topic, raw)), q, raw=True)
         # the slave tank's own energy stream (not the relay's copy): only to notice that the slave side
         # is gone; the operator then feels no stale reflected force (SETP pauses by its peer timeout)
         self.peers = PeerWatch(self, on_change=self._on_peer)
         self.peers.probe('slave_tank', topics.channel_topic(topics.SLAVE_TX, 'energy'), UInt8MultiArray)
-        if self.declare_parameter('real_time', False).value:
+        if real_time:
             self.create_timer(float(self.scenario['dt_s']), self._on_timer)
         else:
             self.create_subscription(Clock, trigger, self._on_tick, topics.CONTROL_QOS)
@@ -102,11 +113,21 @@ class MasterNode(Node):
             self.rejections.reject(f'energy_{exc.reason}', str(exc))
 
     def _on_tick(self, msg: Clock) -> None:
-        self._run(time_ns(msg.clock))
+        t = time_ns(msg.clock)
+        if t > self._last_t:
+            self._due = t
+            self._try_run()
+
+    def _try_run(self) -> None:
+        t = self._due
+        if t is not None and self.gate.ready(t, skip=lambda topic: guard_untrusted(self, topic)):
+            self._due = None
+            self._run(t)
 
     def _run(self, t: int) -> None:
         if t <= self._last_t:
             return  # repeated tick
+        self.gate.ran(t)
         if self._last_t < 0 and t > topics.JOIN_AFTER_NS and self.get_parameter('use_sim_time').value:
             # joining a lockstep loop already running (a restart): bring no energy in
             self.side.port.start_empty()
@@ -117,11 +138,13 @@ class MasterNode(Node):
             # operator feels no stale force either (as when the slave tank is gone)
             self.side.f_env = np.zeros_like(np.asarray(self.side.f_env, dtype=float))
         out = self.side.tick(t)
-        if out.packet is not None:
-            self.pub_energy.publish(bytes_msg(out.packet))
-        self.pub_pose.publish(pose_msg(out.position, t))
-        self.pub_twist.publish(twist_msg(out.velocity, t))
-        self.pub_grasp.publish(wrench_msg([out.grasp_force, 0.0, 0.0], t))
+        # in the order of topics.SEND_ORDER, the order of the sent manifest
+        sent = [[publish_counted(self.pub_energy, bytes_msg(out.packet))] if out.packet is not None else [],
+                [publish_counted(self.pub_pose, pose_msg(out.position, t))],
+                [publish_counted(self.pub_twist, twist_msg(out.velocity, t))],
+                [publish_counted(self.pub_grasp, wrench_msg([out.grasp_force, 0.0, 0.0], t))]]
+        if self.pub_sent is not None:
+            self.pub_sent.publish(manifest_msg(t, sent))
         self.pub_tank.publish(array_msg(out.telemetry))
         self.pub_state.publish(array_msg(np.concatenate([[t * 1e-9], out.state])))
         self.side.advance()

@@ -30,6 +30,8 @@ arms/<arm>/position_command        std_msgs/Float64MultiArray     n: approved jo
 object/pose, object/twist          PoseStamped / TwistStamped     object state (ground truth from the plant)
 tanks/<side>                       std_msgs/Float64MultiArray     tank telemetry, labels in TANK_FIELDS
 lockstep/relay_done                rosgraph_msgs/Clock            relay has delivered everything due at that time
+lockstep/relay_delivered           std_msgs/Float64MultiArray     what the relay delivered at a tick (lockstep.py)
+lockstep/{master,slave}_sent       std_msgs/Float64MultiArray     what the master / slave tank sent at a tick
 lockstep/recorder_at               rosgraph_msgs/Clock            newest /clock a recorder has taken (lockstep window)
 =================================  =============================  ==========================
 """
@@ -61,6 +63,11 @@ PAYLOAD_TYPES = {'pose': PoseStamped, 'twist': TwistStamped, 'grasp_force': Wren
                  'energy': UInt8MultiArray, 'reflected_force': WrenchStamped}
 
 RELAY_DONE = f'{PREFIX}/lockstep/relay_done'
+# Tick manifests (coop_teleop_msgs.lockstep): what the relay delivered at a tick, and what
+# the master and the slave tank sent at one, so that each tick waits for exactly that.
+RELAY_DELIVERED = f'{PREFIX}/lockstep/relay_delivered'
+MASTER_SENT = f'{PREFIX}/lockstep/master_sent'
+SLAVE_SENT = f'{PREFIX}/lockstep/slave_sent'
 # A recorder in another process reports the newest /clock it has taken every RECORDER_EVERY
 # ticks; the plant (recorder_window_ticks) does not run further ahead of it than that window,
 # so a recorder starved of CPU slows the run instead of losing samples (the DDS histories
@@ -94,6 +101,24 @@ def relay_routes() -> list[tuple[str, str, str, str]]:
     routes += [('slave_to_master', n, channel_topic(SLAVE_TX, n), channel_topic(MASTER_RX, n))
                for n in SLAVE_TO_MASTER]
     return routes
+
+
+# The order in which the master and the slave tank send within a tick, which is the order
+# the relay books them into the seeded link model (as the ROS-free loop, floor.py, does).
+SEND_ORDER = {'master_to_slave': ('energy', 'pose', 'twist', 'grasp_force'),
+              'slave_to_master': ('energy', 'reflected_force')}
+# The topics of each manifest, in the manifest's order.
+MANIFEST_TOPICS = {
+    'delivered': [dst for _, _, _, dst in relay_routes()],
+    'master_to_slave': [channel_topic(MASTER_TX, n) for n in SEND_ORDER['master_to_slave']],
+    'slave_to_master': [channel_topic(SLAVE_TX, n) for n in SEND_ORDER['slave_to_master']],
+}
+SENT_MANIFEST = {'master_to_slave': MASTER_SENT, 'slave_to_master': SLAVE_SENT}
+
+
+def type_of(channel: str) -> type:
+    """Message type of a channel topic (any side), e.g. ``type_of(channel_topic(SLAVE_RX, 'twist'))``."""
+    return PAYLOAD_TYPES[channel.rsplit('/', 1)[1]]
 
 
 ARM_TOPICS = {'joint_states': JointState, 'wrench': WrenchStamped, 'ee_position': PointStamped,

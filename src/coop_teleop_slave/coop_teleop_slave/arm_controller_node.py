@@ -32,8 +32,10 @@ from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_msg, effort_request_msg, force_from_msg, joints_from_msg,
                                       linear_from_twist, position_from_point, position_from_pose,
                                       position_request_msg, time_ns)
+from coop_teleop_msgs.lockstep import DeliveryGate
 from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_runtime_parameters,
-                                           declare_scenario_parameters, guarded_subscription, run_node)
+                                           declare_scenario_parameters, guard_untrusted, guarded_subscription,
+                                           run_node)
 
 from .arm_control import MasterCommand, build_arm_controller
 
@@ -68,16 +70,16 @@ class ArmControllerNode(Node):
         self.create_subscription(WrenchStamped, topics.arm_topic(a, 'wrench'), self._on_wrench, q)
         self.create_subscription(PointStamped, topics.arm_topic(a, 'ee_position'), self._on_ee, q)
         # master commands: guarded when security.allowed_publishers names their topic (issue 5)
-        guarded_subscription(self, self.scenario, PoseStamped, topics.channel_topic(topics.SLAVE_RX, 'pose'),
-                             self._on_pose, q)
-        guarded_subscription(self, self.scenario, TwistStamped, topics.channel_topic(topics.SLAVE_RX, 'twist'),
-                             self._on_twist, q)
+        commands = {name: topics.channel_topic(topics.SLAVE_RX, name) for name in ('pose', 'twist', 'grasp_force')}
+        self.gate = DeliveryGate(self, list(commands.values()), self._maybe_step,
+                                 bool(self.get_parameter('use_sim_time').value), self.rejections)
+        for name, handler in (('pose', self._on_pose), ('twist', self._on_twist), ('grasp_force', self._on_grasp)):
+            guarded_subscription(self, self.scenario, topics.type_of(commands[name]), commands[name],
+                                 lambda raw, c=commands[name], h=handler: h(self.gate.take(c, raw)), q, raw=True)
         # the master's own energy stream (not the relay's copy, and only ~100 Hz): only to notice
         # that the master is gone
         self.peers = PeerWatch(self, on_change=self._on_peer)
         self.peers.probe('master', topics.channel_topic(topics.MASTER_TX, 'energy'), UInt8MultiArray)
-        guarded_subscription(self, self.scenario, WrenchStamped, topics.channel_topic(topics.SLAVE_RX, 'grasp_force'),
-                             self._on_grasp, q)
         self.create_subscription(JointState, topics.arm_topic(a, 'joint_states'), self._on_joints, q)
 
     def _on_peer(self, label: str, alive: bool) -> None:
@@ -131,7 +133,8 @@ class ArmControllerNode(Node):
     def _maybe_step(self) -> None:
         """Run once per tick, when the joint state, force and position of that tick are all in."""
         t = self._joints[0]
-        if t <= self._last_t or self._force[0] != t or self._ee[0] != t:
+        if t <= self._last_t or self._force[0] != t or self._ee[0] != t \
+                or not self.gate.ready(t, skip=lambda topic: guard_untrusted(self, topic)):
             return
         if self._last_t < 0 and t > topics.JOIN_AFTER_NS and hasattr(self.controller, 'join_running') \
                 and self.get_parameter('use_sim_time').value:
@@ -139,6 +142,7 @@ class ArmControllerNode(Node):
             self.controller.join_running()
             self.get_logger().warning(f'joined a running loop at t = {t * 1e-9:.3f} s: blending the control in')
         self._last_t = t
+        self.gate.ran(t)
         _, q, dq = self._joints
         try:
             metered, gravity, diag = self.controller.step(t, q, dq, self._force[1], self._ee[1], self.command)

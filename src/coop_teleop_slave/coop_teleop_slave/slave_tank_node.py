@@ -29,9 +29,11 @@ already running (restarted: its first tick is not t = 0) starts empty, so a rest
 brings no energy in; it brakes every arm until SETP has filled it to its desired level,
 then blends the approved commands in (SlaveTankSide.rejoin).
 
-Order of publication within a tick: energy packet and reflected force first,
-approved commands last, so that in lockstep the relay has the slave side's
-messages of tick k before the plant moves on to k + 1.
+Lockstep (:mod:`coop_teleop_msgs.lockstep`): tick k is served only once the energy packets
+the relay delivered at k are in too, and the node then says what it sent towards the
+master (``lockstep/slave_sent``), so the relay books them at k whatever the load. Order of
+publication within a tick: energy packet, reflected force and their manifest, the tank
+telemetry, approved commands last.
 """
 
 from __future__ import annotations
@@ -50,6 +52,7 @@ from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, bytes_msg, effort_request_from_msg,
                                       force_from_msg, joints_from_msg, position_request_from_msg, time_ns,
                                       wrench_msg)
+from coop_teleop_msgs.lockstep import DeliveryGate, manifest_msg, publish_counted
 from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_runtime_parameters,
                                            declare_scenario_parameters, guard_untrusted, guarded_subscription,
                                            run_node)
@@ -96,8 +99,12 @@ class SlaveTankNode(Node):
         self.pub_reflected = self.create_publisher(
             WrenchStamped, topics.channel_topic(topics.SLAVE_TX, 'reflected_force'), topics.PUBLISH_QOS)
         self.pub_tank = self.create_publisher(Float64MultiArray, topics.tank_topic('slave'), topics.PUBLISH_QOS)
-        guarded_subscription(self, self.scenario, UInt8MultiArray, topics.channel_topic(topics.SLAVE_RX, 'energy'),
-                             self._on_energy, q)
+        energy_topic = topics.channel_topic(topics.SLAVE_RX, 'energy')
+        lockstep = bool(self.get_parameter('use_sim_time').value)
+        self.gate = DeliveryGate(self, [energy_topic], self._retry, lockstep, self.rejections)
+        self.pub_sent = self.create_publisher(Float64MultiArray, topics.SLAVE_SENT, pq) if lockstep else None
+        guarded_subscription(self, self.scenario, UInt8MultiArray, energy_topic,
+                             lambda raw: self._on_energy(self.gate.take(energy_topic, raw)), q, raw=True)
         # the master's own energy stream (not the relay's copy): only to notice that the master is gone
         self.peers.probe('master', topics.channel_topic(topics.MASTER_TX, 'energy'), UInt8MultiArray)
         self.create_timer(0.005, self._on_hold_check)
@@ -163,12 +170,20 @@ class SlaveTankNode(Node):
             self.held_ticks += 1
             self._maybe_serve(t)
 
+    def _retry(self) -> None:
+        """Try the ticks that wait (for what the relay delivered), oldest first."""
+        for t in sorted(self._states):
+            if t > self._last_t:
+                self._maybe_serve(t)
+
     def _maybe_serve(self, t: int) -> None:
-        """Serve tick t once every arm's joint state and request of that tick are in (any order)."""
+        """Serve tick t once every arm's joint state and request of that tick, and what the
+        relay delivered at it, are in (any order)."""
         states, requests = self._states.get(t, {}), self._requests.get(t, {})
         if len(states) == len(self.arms) and t not in self._complete_at:
             self._complete_at[t] = time.monotonic()
-        if len(states) < len(self.arms) or len(requests) < len(self.arms):
+        if len(states) < len(self.arms) or len(requests) < len(self.arms) \
+                or not self.gate.ready(t, skip=lambda topic: guard_untrusted(self, topic)):
             return
         if self._last_t < 0 and t > topics.JOIN_AFTER_NS and self.get_parameter('use_sim_time').value:
             # joining a lockstep loop that is already running (a restart): bring no energy in
@@ -176,6 +191,7 @@ class SlaveTankNode(Node):
             self.get_logger().warning(f'joined a running loop at t = {t * 1e-9:.3f} s: the slave tank starts empty '
                                       'and brakes the arms until it is filled')
         self._last_t = t
+        self.gate.ran(t)
         q = {a: states[a][0] for a, _ in self.arms}
         dq = {a: states[a][1] for a, _ in self.arms}
         was = (self.side.rejoining, self.side.braking)
@@ -191,12 +207,14 @@ class SlaveTankNode(Node):
         for book in (self._states, self._requests, self._complete_at):   # forget this tick and anything older
             for old in [s for s in book if s <= t]:
                 del book[old]
-        if out.packet is not None:
-            self.pub_energy.publish(bytes_msg(out.packet))
-        self.pub_reflected.publish(wrench_msg(out.reflected_force, t))
+        # in the order of topics.SEND_ORDER, the order of the sent manifest
+        sent = [[publish_counted(self.pub_energy, bytes_msg(out.packet))] if out.packet is not None else [],
+                [publish_counted(self.pub_reflected, wrench_msg(out.reflected_force, t))]]
+        if self.pub_sent is not None:
+            self.pub_sent.publish(manifest_msg(t, sent))
+        self.pub_tank.publish(array_msg(out.telemetry))
         for a, cmd in out.commands.items():
             self.pub_cmd[a].publish(array_msg(cmd))
-        self.pub_tank.publish(array_msg(out.telemetry))
 
 
 def main(args=None) -> None:
