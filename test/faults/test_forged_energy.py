@@ -5,11 +5,15 @@ clean and once with an attacker node that publishes, every tick, 50 J packets on
 channel energy topics as the tanks receive them (``slave_rx/energy``, ``master_rx/energy``):
 unsigned ones, ones signed with a wrong key, and copies of the real master's sender id.
 Every forged packet must be rejected and counted, and because a rejected packet changes
-nothing, the attacked run must be the clean run, sample for sample.
+nothing, the attacked run must be the clean run, sample for sample. Both runs go with two
+CPU burners: the lockstep makes that hold whatever the load (the forged packets on the
+topics the tanks wait on do not count for the relayed ones).
 """
 
 import numpy as np
 import pytest
+
+from cpu_burners import burning
 
 from coop_teleop_bringup import runner
 
@@ -62,10 +66,11 @@ def runs(tmp_path_factory):
     try:
         clean = tmp_path_factory.mktemp('clean')
         attacked = tmp_path_factory.mktemp('attacked')
-        s_clean = runner.run('transport_base', clean, SETTINGS, progress=False, plots=False, bag=False)
         store = []
-        s_att = runner.run('transport_base', attacked, SETTINGS, progress=False, plots=False, bag=False,
-                           extra_nodes=attacker(store))
+        with burning(900):           # a bound only: the burners stop when the runs are over
+            s_clean = runner.run('transport_base', clean, SETTINGS, progress=False, plots=False, bag=False)
+            s_att = runner.run('transport_base', attacked, SETTINGS, progress=False, plots=False, bag=False,
+                               extra_nodes=attacker(store))
     finally:
         mp.undo()
     return clean, s_clean, attacked, s_att, store[0].sent

@@ -114,9 +114,16 @@ class MasterNode(Node):
 
     def _on_tick(self, msg: Clock) -> None:
         t = time_ns(msg.clock)
-        if t > self._last_t:
-            self._due = t
-            self._try_run()
+        if t <= self._last_t or (self._due is not None and t <= self._due):
+            return
+        if self._due is not None:
+            # the relay went on without this node's tick (it timed out, or took this node for
+            # dead): run it with what is in, so that no tick is left out
+            self.rejections.reject('lockstep_overtaken', f'tick {self._due * 1e-9:.3f} s ran when '
+                                   f'{t * 1e-9:.3f} s came')
+            self._run(self._due)
+        self._due = t
+        self._try_run()
 
     def _try_run(self) -> None:
         t = self._due
