@@ -16,10 +16,10 @@ Trigger: in lockstep with a relay the node runs on ``lockstep/relay_done``
 (after the relay delivered everything due now); without a relay, set
 ``trigger_topic`` to ``/clock``. With the relay's trigger the sample of tick k also waits
 until the reflected force and energy packets the relay delivered at k are in, and the node
-then says what it sent (``lockstep/master_sent``): see :mod:`coop_teleop_msgs.lockstep`. Real-time mode (hardware bridge): ``real_time:=true``
-runs the sample on a wall-clock timer of the node instead (use_sim_time false) with
-the scenario's period ``dt_s`` (the one the master model integrates with), stamped
-with the node's clock.
+then says what it sent (``lockstep/master_sent``): see :mod:`coop_teleop_msgs.lockstep`.
+Real-time mode (hardware bridge): ``real_time:=true`` runs the sample on a wall-clock
+timer of the node instead (use_sim_time false) with the scenario's period ``dt_s`` (the
+one the master model integrates with), stamped with the node's clock.
 """
 
 from __future__ import annotations
