@@ -34,6 +34,10 @@ def lockstep_rejections(out, summary):
 
 
 def assert_equals_the_loop(out, summary, scenario, overrides):
+    plant = summary.get('plant') or {}
+    # the plant's wall-clock safety (hold_timeout_s) brakes an arm whose command is late; a tick
+    # held that way is not the loop's (the machine was loaded beyond that timeout)
+    assert plant.get('missed_ticks', 0) == 0 and plant.get('held_ticks', 0) == 0, plant
     floor = run_floor(load_scenario(scenario, overrides))
     for side in ('master', 'slave'):
         np.testing.assert_array_equal(csv(out / f'timeseries/tank_{side}.csv'), floor[f'tank_{side}'], err_msg=side)
