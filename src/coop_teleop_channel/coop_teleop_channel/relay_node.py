@@ -20,8 +20,6 @@ a timer of the node's clock (real-time mode).
 
 from __future__ import annotations
 
-import time
-
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
@@ -29,7 +27,7 @@ from std_msgs.msg import Float64MultiArray
 from coop_teleop_description.scenario import ScenarioError, load_scenario, section
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import BadMessage, clock_msg, time_ns
-from coop_teleop_msgs.lockstep import TIMEOUT_S, Liveliness, digest, manifest_from_msg, manifest_msg
+from coop_teleop_msgs.lockstep import TIMEOUT_S, Liveliness, RunningTime, digest, manifest_from_msg, manifest_msg
 from coop_teleop_msgs.node_support import RejectionCounter, declare_scenario_parameters, run_node
 
 from .link import Link, LinkConfig
@@ -93,7 +91,8 @@ class RelayNode(Node):
         self.done_pub = self.create_publisher(Clock, topics.RELAY_DONE, topics.PUBLISH_QOS)
         self.rejections = RejectionCounter(self)
         self.books = {d: SenderBook(d) for d in DIRECTIONS}
-        self._due: tuple[int, float] | None = None     # a /clock waiting for the senders: (t, wall since)
+        self._due: tuple[int, float] | None = None     # a /clock waiting for the senders: (t, since)
+        self._clock = RunningTime()
         self._handled = False                          # a /clock was handled
         self._delivered = None                         # manifest of the newest tick handled
         if self.poll_period_s > 0.0:
@@ -165,17 +164,18 @@ class RelayNode(Node):
             self.delivered_pub.publish(self._delivered)   # the plant repeats a tick: say it again
             self.done_pub.publish(clock_msg(t))
             return
-        self._due = (t, time.monotonic())
+        self._due = (t, self._clock.now())
         self._try_clock()
 
     def _try_clock(self) -> None:
         """Handle the waiting /clock once every live sender's previous tick is booked."""
+        now = self._clock.now()         # read on every timer call, waiting or not (see RunningTime)
         if self._due is None:
             return
         t, since = self._due
         late = [d for d, book in self.books.items()
                 if self._handled and book.peer.alive and book.booked_through < self.now_ns]
-        if late and time.monotonic() - since < TIMEOUT_S:
+        if late and now - since < TIMEOUT_S:
             return
         for d in late:
             self.rejections.reject('lockstep_timeout', f'{d}: tick {self.now_ns * 1e-9:.3f} s not complete '

@@ -26,7 +26,8 @@ sample of tick k.
 A manifest is a ``std_msgs/Float64MultiArray``: ``[stamp_s, n_1, crc_1 ..., n_2, crc_2 ...]``,
 one count and that many CRCs (exact in float64) per topic, in the manifest's topic order
 (``topics.MANIFEST_TOPICS``). Waiting is bounded: a peer whose liveliness is lost (or that
-never appeared) is not waited for, and after ``timeout_s`` of wall time the tick goes on
+never appeared) is not waited for, and after ``timeout_s`` of wall time (:class:`RunningTime`:
+a stall of the whole machine does not count) the tick goes on
 without what is missing, counted as a ``lockstep_timeout`` rejection (the graph then
 degrades to the timing of DDS, it never freezes).
 """
@@ -44,6 +45,26 @@ from .convert import BadMessage
 
 # wall time a tick waits for what a manifest lists (or for a live sender's manifest)
 TIMEOUT_S = 1.0
+# a gap longer than this between two readings of a RunningTime counts as this much
+STALL_CAP_S = 0.25
+
+
+class RunningTime:
+    """Wall time [s] this process was able to run, for timeouts that must not fire because the
+    machine stalled: read often (a node's periodic timer), a gap longer than ``cap_s`` between
+    two readings counts as ``cap_s``. A peer that is really gone still times out (the reader
+    keeps running); a machine that froze every process for seconds times nobody out."""
+
+    def __init__(self, cap_s: float = STALL_CAP_S) -> None:
+        self.cap_s = cap_s
+        self._last = time.monotonic()
+        self._total = 0.0
+
+    def now(self) -> float:
+        t = time.monotonic()
+        self._total += min(t - self._last, self.cap_s)
+        self._last = t
+        return self._total
 
 
 def digest(raw: bytes) -> int:
@@ -133,6 +154,7 @@ class DeliveryGate:
         self._node = node
         self.relay = Liveliness()
         self.timeouts = 0
+        self._clock = RunningTime()
         if enabled:
             node.create_subscription(Float64MultiArray, topics.RELAY_DELIVERED, self._on_manifest,
                                      topics.CONTROL_QOS, event_callbacks=self.relay.callbacks())
@@ -154,7 +176,8 @@ class DeliveryGate:
         self._retry()
 
     def _on_timer(self) -> None:
-        if self._waiting is not None and time.monotonic() - self._waiting[1] >= self._timeout_s:
+        now = self._clock.now()         # read on every timer call, waiting or not (see RunningTime)
+        if self._waiting is not None and now - self._waiting[1] >= self._timeout_s:
             self._retry()
 
     def ready(self, t: int, skip=lambda topic: False) -> bool:
@@ -166,9 +189,10 @@ class DeliveryGate:
             need = Counter(item for item in listed if not skip(item[0]))
             if all(self._held[item] >= n for item, n in need.items()):
                 return True
+        now = self._clock.now()
         if self._waiting is None or self._waiting[0] != t:
-            self._waiting = (t, time.monotonic())
-        if time.monotonic() - self._waiting[1] < self._timeout_s:
+            self._waiting = (t, now)
+        if now - self._waiting[1] < self._timeout_s:
             return False
         self.timeouts += 1
         self._rejections.reject('lockstep_timeout', f'tick {t * 1e-9:.3f} s: ran without '

@@ -12,9 +12,10 @@ Lockstep tick k (t_k = k dt):
 
 So every node sees the same inputs at the same tick whatever the CPU speed,
 and a run is reproducible from its seed. If an arm's command does not come
-within ``command_timeout_s`` (wall time) the tick's messages are published
-again (nodes ignore repeats); after ``hold_timeout_s`` the plant applies the
-hold command to that arm (the robot's brake: gravity compensation and a passive joint
+within ``command_timeout_s`` (wall time this process was able to run: a stall of
+the whole machine, every process frozen, does not count; ``lockstep.RunningTime``)
+the tick's messages are published again (nodes ignore repeats); after
+``hold_timeout_s`` the plant applies the hold command to that arm (the robot's brake: gravity compensation and a passive joint
 spring and damper around where the arm was, with the torque it had) and goes
 on, counting the missed ticks, so a dead slave node cannot freeze the world.
 
@@ -59,6 +60,7 @@ from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_from_msg, clock_msg, joint_state_msg,
                                       point_msg, pose_msg, time_ns, twist_msg, wrench_msg)
+from coop_teleop_msgs.lockstep import RunningTime
 from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_scenario_parameters,
                                            guard_untrusted, guarded_subscription, run_node)
 
@@ -112,6 +114,7 @@ class PlantNode(Node):
         # still come): wait this long (wall) for the tick's command before holding the arm
         self.lost_grace_s = float(self.declare_parameter('lost_grace_s', 0.02).value)
         self._sensors_at = None
+        self._running = RunningTime()     # the command waits: a stalled machine is not a late command
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.PUBLISH_QOS)
         self.pubs = {}
         self.commands: dict[str, np.ndarray] = {}
@@ -192,7 +195,7 @@ class PlantNode(Node):
                 self._stop_waiting_for_recorder('no progress', 'going on')
                 self._resume_after_recorder()
             return
-        waited = now - self._tick_published_at
+        waited = self._running.now() - self._tick_published_at
         if waited >= self.hold_timeout_s:
             missing = [a for a in self.world.arm_names if a not in self.commands]
             self.rejections.reject('missed_command', f'no command from {missing} for {waited:.2f} s: holding')
@@ -206,7 +209,7 @@ class PlantNode(Node):
             self._publish_tick()
 
     def _publish_tick(self) -> None:
-        self._tick_published_at = time.monotonic()
+        self._tick_published_at = self._running.now()
         self.clock_pub.publish(clock_msg(self.t_ns))
         if self.wait_for_relay:
             self._awaiting_relay = True
@@ -251,12 +254,13 @@ class PlantNode(Node):
             wr.publish(wrench_msg(reading.force, t))
             ee.publish(point_msg(reading.ee_position, t))
             js.publish(joint_state_msg(self.world.joint_names[arm], reading.q, reading.dq, reading.effort, t))
-        self._sensors_at = time.monotonic()
+        self._sensors_at = self._running.now()
 
     def _on_hold_check(self) -> None:
         """Arms whose command publisher is gone (liveliness), or whose guarded command topic has a
         foreign publisher (its commands are ignored, PublisherGuard), and whose command is not in
         after ``lost_grace_s``: hold them and step, instead of waiting for hold_timeout_s."""
+        now = self._running.now()        # read on every call (see RunningTime)
         if not self.started or self.done or self._awaiting_relay or self._sensors_at is None \
                 or self._waiting_recorder_since is not None:
             return
@@ -264,7 +268,7 @@ class PlantNode(Node):
         if not missing or not all(self.peers.lost(f'effort_command/{a}')
                                   or guard_untrusted(self, topics.arm_topic(a, 'effort_command')) for a in missing):
             return
-        if time.monotonic() - self._sensors_at < self.lost_grace_s:
+        if now - self._sensors_at < self.lost_grace_s:
             return
         for a in missing:
             self.commands[a] = self.world.hold_command(a)
