@@ -92,7 +92,7 @@ class RelayNode(Node):
         self.rejections = RejectionCounter(self)
         self.books = {d: SenderBook(d) for d in DIRECTIONS}
         self._due: tuple[int, float] | None = None     # a /clock waiting for the senders: (t, since)
-        self._clock = RunningTime()
+        self._running = RunningTime()
         self._handled = False                          # a /clock was handled
         self._delivered = None                         # manifest of the newest tick handled
         if self.poll_period_s > 0.0:
@@ -164,12 +164,12 @@ class RelayNode(Node):
             self.delivered_pub.publish(self._delivered)   # the plant repeats a tick: say it again
             self.done_pub.publish(clock_msg(t))
             return
-        self._due = (t, self._clock.now())
+        self._due = (t, self._running.now())
         self._try_clock()
 
     def _try_clock(self) -> None:
         """Handle the waiting /clock once every live sender's previous tick is booked."""
-        now = self._clock.now()         # read on every timer call, waiting or not (see RunningTime)
+        now = self._running.now()         # read on every timer call, waiting or not (see RunningTime)
         if self._due is None:
             return
         t, since = self._due

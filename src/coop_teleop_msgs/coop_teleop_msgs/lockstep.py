@@ -154,7 +154,7 @@ class DeliveryGate:
         self._node = node
         self.relay = Liveliness()
         self.timeouts = 0
-        self._clock = RunningTime()
+        self._running = RunningTime()
         if enabled:
             node.create_subscription(Float64MultiArray, topics.RELAY_DELIVERED, self._on_manifest,
                                      topics.CONTROL_QOS, event_callbacks=self.relay.callbacks())
@@ -176,7 +176,7 @@ class DeliveryGate:
         self._retry()
 
     def _on_timer(self) -> None:
-        now = self._clock.now()         # read on every timer call, waiting or not (see RunningTime)
+        now = self._running.now()         # read on every timer call, waiting or not (see RunningTime)
         if self._waiting is not None and now - self._waiting[1] >= self._timeout_s:
             self._retry()
 
@@ -189,7 +189,7 @@ class DeliveryGate:
             need = Counter(item for item in listed if not skip(item[0]))
             if all(self._held[item] >= n for item, n in need.items()):
                 return True
-        now = self._clock.now()
+        now = self._running.now()
         if self._waiting is None or self._waiting[0] != t:
             self._waiting = (t, now)
         if now - self._waiting[1] < self._timeout_s:
