@@ -27,7 +27,8 @@ from std_msgs.msg import Float64MultiArray
 from coop_teleop_description.scenario import ScenarioError, load_scenario, section
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import BadMessage, clock_msg, time_ns
-from coop_teleop_msgs.lockstep import TIMEOUT_S, Liveliness, RunningTime, digest, manifest_from_msg, manifest_msg
+from coop_teleop_msgs.lockstep import (TIMEOUT_S, Liveliness, RunningTime, digest, manifest_from_msg, manifest_msg,
+                                       wall_timer)
 from coop_teleop_msgs.node_support import RejectionCounter, declare_scenario_parameters, run_node
 
 from .link import Link, LinkConfig
@@ -104,7 +105,7 @@ class RelayNode(Node):
                                          lambda m, d=d: self._on_sent(d, m), topics.CONTROL_QOS,
                                          event_callbacks=book.peer.callbacks())
             self.create_subscription(Clock, topics.CLOCK, self._on_clock, topics.CONTROL_QOS)
-            self.create_timer(0.05, self._try_clock)
+            wall_timer(self, 0.05, self._try_clock)
 
     def _on_message(self, direction: str, name: str, raw: bytes) -> None:
         if self.poll_period_s > 0.0:
@@ -164,7 +165,8 @@ class RelayNode(Node):
             self.delivered_pub.publish(self._delivered)   # the plant repeats a tick: say it again
             self.done_pub.publish(clock_msg(t))
             return
-        self._due = (t, self._running.now())
+        # a newer tick while one waits (the plant held it): the wait goes on from when it began
+        self._due = (t, self._running.now() if self._due is None else self._due[1])
         self._try_clock()
 
     def _try_clock(self) -> None:

@@ -102,6 +102,13 @@ def manifest_from_msg(msg: Float64MultiArray, n_topics: int) -> tuple[int, list[
     return t_ns, lists
 
 
+def wall_timer(node, period_s: float, callback):
+    """A timer on the steady (wall) clock: a node on sim time would otherwise fire its timers
+    only while sim time advances, and sim time stands still while a tick waits."""
+    from rclpy.clock import Clock, ClockType
+    return node.create_timer(period_s, callback, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+
 def publish_counted(pub, msg) -> int:
     """Publish ``msg`` serialized and return its digest, for the sender's manifest."""
     raw = serialize_message(msg)
@@ -158,7 +165,7 @@ class DeliveryGate:
         if enabled:
             node.create_subscription(Float64MultiArray, topics.RELAY_DELIVERED, self._on_manifest,
                                      topics.CONTROL_QOS, event_callbacks=self.relay.callbacks())
-            node.create_timer(0.05, self._on_timer)
+            wall_timer(node, 0.05, self._on_timer)
 
     def take(self, topic: str, raw: bytes):
         """Count a raw message of ``topic`` as arrived; return it deserialized."""
