@@ -2,10 +2,10 @@
 takes effect at tick k whatever the machine's load.
 
 DDS keeps the order of one writer's messages on one topic, not across topics, and a
-loaded machine reorders freely: a relay that took ``/clock`` t_{k+1} before the slave
-tank's reflected force of tick k booked that force one tick late, and a master that took
-``relay_done`` before the energy packet delivered with it ran its sample without it.
-So each side says what it published:
+loaded machine reorders freely: a relay that booked messages as they came would book the
+slave tank's reflected force of tick k at k + 1 whenever ``/clock`` t_{k+1} overtook it,
+and a master that ran on ``relay_done`` alone would miss an energy packet delivered with
+it. So each side says what it published:
 
 * the master and the slave tank, after their sample of tick k, publish a *sent manifest*
   (``lockstep/master_sent``, ``lockstep/slave_sent``) of what they sent towards the relay;
@@ -27,9 +27,10 @@ A manifest is a ``std_msgs/Float64MultiArray``: ``[stamp_s, n_1, crc_1 ..., n_2,
 one count and that many CRCs (exact in float64) per topic, in the manifest's topic order
 (``topics.MANIFEST_TOPICS``). Waiting is bounded: a peer whose liveliness is lost (or that
 never appeared) is not waited for, and after ``timeout_s`` of wall time (:class:`RunningTime`:
-a stall of the whole machine does not count) the tick goes on
-without what is missing, counted as a ``lockstep_timeout`` rejection (the graph then
-degrades to the timing of DDS, it never freezes).
+a stall of the whole machine does not count; on timers of the steady clock, since sim time
+stands still while a tick waits) the tick goes on without what is missing, counted as a
+``lockstep_timeout`` rejection (the graph then degrades to the timing of DDS, it never
+freezes).
 """
 
 from __future__ import annotations
