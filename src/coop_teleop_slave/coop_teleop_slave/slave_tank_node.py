@@ -52,7 +52,7 @@ from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, bytes_msg, effort_request_from_msg,
                                       force_from_msg, joints_from_msg, position_request_from_msg, time_ns,
                                       wrench_msg)
-from coop_teleop_msgs.lockstep import DeliveryGate, manifest_msg, publish_counted
+from coop_teleop_msgs.lockstep import DeliveryGate, manifest_msg, publish_counted, wall_timer
 from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_runtime_parameters,
                                            declare_scenario_parameters, guard_untrusted, guarded_subscription,
                                            run_node)
@@ -107,7 +107,7 @@ class SlaveTankNode(Node):
                              lambda raw: self._on_energy(self.gate.take(energy_topic, raw)), q, raw=True)
         # the master's own energy stream (not the relay's copy): only to notice that the master is gone
         self.peers.probe('master', topics.channel_topic(topics.MASTER_TX, 'energy'), UInt8MultiArray)
-        self.create_timer(0.005, self._on_hold_check)
+        wall_timer(self, 0.005, self._on_hold_check)   # sim time stands still while a tick waits
 
     # ------------------------------------------------------------------ inputs
     def _on_joints(self, arm: str, n: int, msg: JointState) -> None:
