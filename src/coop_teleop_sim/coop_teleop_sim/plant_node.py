@@ -8,7 +8,8 @@ Lockstep tick k (t_k = k dt):
 3. publish each arm's sensors (contact wrench, end-effector position, then the
    joint state, on which the controllers run);
 4. wait for one approved ``effort_command`` per arm, apply them for one sample
-   and go to k + 1.
+   and go to k + 1 (a command that comes before the tick's sensors went out is a
+   late one of a tick the plant already held: ignored, counted as ``late_command``).
 
 So every node sees the same inputs at the same tick whatever the CPU speed,
 and a run is reproducible from its seed. If an arm's command does not come
@@ -114,6 +115,7 @@ class PlantNode(Node):
         # still come): wait this long (wall) for the tick's command before holding the arm
         self.lost_grace_s = float(self.declare_parameter('lost_grace_s', 0.02).value)
         self._sensors_at = None
+        self._sensors_k = -1              # the tick whose sensors went out last
         self._running = RunningTime()     # the command waits: a stalled machine is not a late command
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.PUBLISH_QOS)
         self.pubs = {}
@@ -255,6 +257,7 @@ class PlantNode(Node):
             ee.publish(point_msg(reading.ee_position, t))
             js.publish(joint_state_msg(self.world.joint_names[arm], reading.q, reading.dq, reading.effort, t))
         self._sensors_at = self._running.now()
+        self._sensors_k = self.k          # commands from now on are this tick's
 
     def _on_hold_check(self) -> None:
         """Arms whose command publisher is gone (liveliness), or whose guarded command topic has a
@@ -283,6 +286,10 @@ class PlantNode(Node):
             cmd = array_from_msg(msg, (self._n_joints[arm],))
         except BadMessage as exc:
             self.rejections.reject('bad_command', f'{arm}: {exc}')
+            return
+        if self._sensors_k != self.k:
+            # this tick's sensors are not out yet: the command is a late one of a tick already held
+            self.rejections.reject('late_command', f'{arm}: a command before tick {self.k}\'s sensors: ignored')
             return
         if arm in self.commands:
             return  # a repeat for this tick
