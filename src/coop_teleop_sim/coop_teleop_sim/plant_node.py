@@ -201,6 +201,10 @@ class PlantNode(Node):
         if waited >= self.hold_timeout_s:
             missing = [a for a in self.world.arm_names if a not in self.commands]
             self.rejections.reject('missed_command', f'no command from {missing} for {waited:.2f} s: holding')
+            if self._awaiting_relay:
+                # the relay is late too: the tick's sensors still go out (every tick has its readings)
+                self._awaiting_relay = False
+                self._publish_sensors()
             for a in missing:
                 self.commands[a] = self.world.hold_command(a)
             self.missed_ticks += 1
