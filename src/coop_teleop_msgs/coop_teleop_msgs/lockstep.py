@@ -158,10 +158,8 @@ class DeliveryGate:
         self._timeout_s = timeout_s
         self._held: Counter = Counter()                 # (topic, digest) arrived, not yet accounted
         self._manifests: dict[int, list[tuple[str, int]]] = {}
-        self._waiting: tuple[int, float] | None = None  # (tick, wall time it began to wait)
-        self._node = node
+        self._waiting: tuple[int, float] | None = None  # (tick, running time it began to wait)
         self.relay = Liveliness()
-        self.timeouts = 0
         self._running = RunningTime()
         if enabled:
             node.create_subscription(Float64MultiArray, topics.RELAY_DELIVERED, self._on_manifest,
@@ -202,7 +200,6 @@ class DeliveryGate:
             self._waiting = (t, now)
         if now - self._waiting[1] < self._timeout_s:
             return False
-        self.timeouts += 1
         self._rejections.reject('lockstep_timeout', f'tick {t * 1e-9:.3f} s: ran without '
                                 + ('the relay\'s manifest' if listed is None else 'every delivered message'))
         return True
