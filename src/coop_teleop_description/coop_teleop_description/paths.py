@@ -32,7 +32,7 @@ def _ament_index_config() -> Path | None:
         return None
     try:
         return Path(get_package_share_directory(PACKAGE)) / 'config'
-    except (PackageNotFoundError, ValueError):
+    except (PackageNotFoundError, ValueError, OSError):     # OSError: AMENT_PREFIX_PATH not set
         return None
 
 

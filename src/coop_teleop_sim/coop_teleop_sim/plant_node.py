@@ -8,13 +8,15 @@ Lockstep tick k (t_k = k dt):
 3. publish each arm's sensors (contact wrench, end-effector position, then the
    joint state, on which the controllers run);
 4. wait for one approved ``effort_command`` per arm, apply them for one sample
-   and go to k + 1.
+   and go to k + 1 (a command that comes before the tick's sensors went out is a
+   late one of a tick the plant already held: ignored, counted as ``late_command``).
 
 So every node sees the same inputs at the same tick whatever the CPU speed,
 and a run is reproducible from its seed. If an arm's command does not come
-within ``command_timeout_s`` (wall time) the tick's messages are published
-again (nodes ignore repeats); after ``hold_timeout_s`` the plant applies the
-hold command to that arm (the robot's brake: gravity compensation and a passive joint
+within ``command_timeout_s`` (wall time this process was able to run: a stall of
+the whole machine, every process frozen, does not count; ``lockstep.RunningTime``)
+the tick's messages are published again (nodes ignore repeats); after
+``hold_timeout_s`` the plant applies the hold command to that arm (the robot's brake: gravity compensation and a passive joint
 spring and damper around where the arm was, with the torque it had) and goes
 on, counting the missed ticks, so a dead slave node cannot freeze the world.
 
@@ -63,6 +65,7 @@ from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_from_msg, clock_msg, joint_state_msg,
                                       point_msg, pose_msg, time_ns, twist_msg, wrench_msg)
+from coop_teleop_msgs.lockstep import RunningTime
 from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_scenario_parameters,
                                            guard_untrusted, guarded_subscription, run_node)
 
@@ -117,6 +120,8 @@ class PlantNode(Node):
         # still come): wait this long (wall) for the tick's command before holding the arm
         self.lost_grace_s = float(self.declare_parameter('lost_grace_s', 0.02).value)
         self._sensors_at = None
+        self._sensors_k = -1              # the tick whose sensors went out last
+        self._running = RunningTime()     # the command waits: a stalled machine is not a late command
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.PUBLISH_QOS)
         self.pubs = {}
         self.commands: dict[str, np.ndarray] = {}
@@ -197,10 +202,14 @@ class PlantNode(Node):
                 self._stop_waiting_for_recorder('no progress', 'going on')
                 self._resume_after_recorder()
             return
-        waited = now - self._tick_published_at
+        waited = self._running.now() - self._tick_published_at
         if waited >= self.hold_timeout_s:
             missing = [a for a in self.world.arm_names if a not in self.commands]
             self.rejections.reject('missed_command', f'no command from {missing} for {waited:.2f} s: holding')
+            if self._awaiting_relay:
+                # the relay is late too: the tick's sensors still go out (every tick has its readings)
+                self._awaiting_relay = False
+                self._publish_sensors()
             for a in missing:
                 self.commands[a] = self.world.hold_command(a)
             self.missed_ticks += 1
@@ -211,7 +220,7 @@ class PlantNode(Node):
             self._publish_tick()
 
     def _publish_tick(self) -> None:
-        self._tick_published_at = time.monotonic()
+        self._tick_published_at = self._running.now()
         self.clock_pub.publish(clock_msg(self.t_ns))
         if self.wait_for_relay:
             self._awaiting_relay = True
@@ -256,12 +265,14 @@ class PlantNode(Node):
             wr.publish(wrench_msg(reading.force, t))
             ee.publish(point_msg(reading.ee_position, t))
             js.publish(joint_state_msg(self.world.joint_names[arm], reading.q, reading.dq, reading.effort, t))
-        self._sensors_at = time.monotonic()
+        self._sensors_at = self._running.now()
+        self._sensors_k = self.k          # commands from now on are this tick's
 
     def _on_hold_check(self) -> None:
         """Arms whose command publisher is gone (liveliness), or whose guarded command topic has a
         foreign publisher (its commands are ignored, PublisherGuard), and whose command is not in
         after ``lost_grace_s``: hold them and step, instead of waiting for hold_timeout_s."""
+        now = self._running.now()        # read on every call (see RunningTime)
         if not self.started or self.done or self._awaiting_relay or self._sensors_at is None \
                 or self._waiting_recorder_since is not None:
             return
@@ -269,7 +280,7 @@ class PlantNode(Node):
         if not missing or not all(self.peers.lost(f'effort_command/{a}')
                                   or guard_untrusted(self, topics.arm_topic(a, 'effort_command')) for a in missing):
             return
-        if time.monotonic() - self._sensors_at < self.lost_grace_s:
+        if now - self._sensors_at < self.lost_grace_s:
             return
         for a in missing:
             self.commands[a] = self.world.hold_command(a)
@@ -284,6 +295,10 @@ class PlantNode(Node):
             cmd = array_from_msg(msg, (self._n_joints[arm],))
         except BadMessage as exc:
             self.rejections.reject('bad_command', f'{arm}: {exc}')
+            return
+        if self._sensors_k != self.k:
+            # this tick's sensors are not out yet: the command is a late one of a tick already held
+            self.rejections.reject('late_command', f'{arm}: a command before tick {self.k}\'s sensors: ignored')
             return
         if arm in self.commands:
             return  # a repeat for this tick
