@@ -134,7 +134,8 @@ def test_clutch_holds_the_slaves_and_re_engages_without_a_jump_and_parameters_ar
 
 def test_every_safe_state_change_is_on_diagnostics_and_in_the_bag(short_run):
     """Each arm controller waits for the first master command, blends its velocity in over
-    resume_ramp_s (2 s) and then runs: both transitions are published once each on /diagnostics
+    resume_ramp_s (2 s) and then runs, and the plant's arms go from waiting to running at the
+    first tick: each transition is published once on /diagnostics
     (diagnostic_msgs/DiagnosticArray) and recorded, readable by rosbags alone."""
     from rosbags.rosbag2 import Reader
     from rosbags.typesys import Stores, get_typestore
@@ -155,4 +156,6 @@ def test_every_safe_state_change_is_on_diagnostics_and_in_the_bag(short_run):
         (_, _, t_blend, warn), (_, _, t_run, ok) = tr
         assert warn == 1 and ok == 0                                    # WARN while blending, OK running
         assert 2.0 - 0.01 <= t_run - t_blend <= 2.0 + 0.01              # resume_ramp_s, to a few ticks
-    assert 'slave_tank' not in seen                                     # it never left RUNNING
+    for arm in ('right', 'left'):                                        # the plant commanded every tick
+        assert [(a, b, t) for a, b, t, _ in seen[f'plant/{arm}']] == [('waiting', 'running', 0.0)]
+    assert 'slave_tank' not in seen and 'master' not in seen            # they never left RUNNING

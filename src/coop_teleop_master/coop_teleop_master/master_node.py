@@ -40,7 +40,7 @@ from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, byt
 from coop_teleop_msgs.lockstep import DeliveryGate, manifest_msg, publish_counted
 from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_runtime_parameters,
                                            declare_scenario_parameters, guard_untrusted, guarded_subscription,
-                                           run_node)
+                                           report_safe_states, run_node)
 
 from .master_side import MasterSide
 
@@ -52,6 +52,7 @@ class MasterNode(Node):
         self.scenario = load_scenario(path, overrides)
         trigger = self.declare_parameter('trigger_topic', topics.RELAY_DONE).value
         self.side = MasterSide(self.scenario)
+        report_safe_states(self, self.side.state)
         self.rejections = RejectionCounter(self)
         self._last_t = -1
         declare_runtime_parameters(self, self.side.runtime_parameters(), self.side.set_parameter)

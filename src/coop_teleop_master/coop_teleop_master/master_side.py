@@ -13,6 +13,7 @@ import numpy as np
 
 from coop_teleop_channel.tank_port import TankPort
 from coop_teleop_description.scenario_model import typed_scenario
+from coop_teleop_msgs.safe_state import Ramp, SafeState, SafeStateMachine, linear
 
 
 def build_master_model(scenario):
@@ -54,8 +55,9 @@ class MasterSide:
         self.model = build_master_model(sc)
         self.port = TankPort.for_side(sc, 'master')
         self.engaged = True
-        self.clutch_ramp_s = float(clutch_ramp_s)
-        self._blend = 1.0                   # 0 -> 1 after re-engaging
+        # RUNNING, HOLDING while the clutch is open, BLENDING (linear, clutch_ramp_s) once it closes
+        self.state = SafeStateMachine('master')
+        self._clutch_ramp = Ramp(clutch_ramp_s, self.dt, shape=linear)
         self._held_grasp = None             # grasp force sent when the clutch opened
         self._sent_grasp = 0.0
         n = self.model.position.size
@@ -76,29 +78,38 @@ class MasterSide:
         f_cmd = model.reflect(self.f_env) if self.engaged else np.zeros_like(v)   # e.g. (2.6)/(4.19a)
         self._f_star = tank.saturate(f_cmd, v, self.dt)     # (2.15)-(2.17)
         self._f_lc = tank.level_controller(v)               # (2.14)
-        position, velocity, grasp = self._clutched(*model.outputs())
+        position, velocity, grasp = self._clutched(t_ns, *model.outputs())
         state = np.concatenate([p, v, f_cmd, self._f_star, self._f_lc])
         return MasterOutput(packet, position, velocity, grasp, state, self.port.telemetry(t_ns))
 
-    def _clutched(self, position, velocity, grasp):
+    def _clutched(self, t_ns, position, velocity, grasp):
         if not self.engaged:
+            self.state.to(SafeState.HOLDING, t_ns, 'clutch open: the slaves hold')
             return position, np.zeros_like(velocity), self._held_grasp
-        if self._blend < 1.0:
-            self._blend = min(1.0, self._blend + self.dt / max(self.clutch_ramp_s, self.dt))
-            velocity = self._blend * velocity
-            grasp = self._held_grasp + self._blend * (grasp - self._held_grasp)
+        if not self._clutch_ramp.done:
+            self.state.to(SafeState.BLENDING, t_ns, 'clutch closed: blending the live commands in')
+            blend = self._clutch_ramp.advance()
+            velocity = blend * velocity
+            grasp = self._held_grasp + blend * (grasp - self._held_grasp)
+            if self._clutch_ramp.done:
+                self.state.to(SafeState.RUNNING, t_ns, 'the live commands are in')
         self._sent_grasp = grasp
         return position, velocity, grasp
 
+    @property
+    def clutch_ramp_s(self) -> float:
+        return self._clutch_ramp.duration_s
+
     def set_clutch(self, engaged: bool) -> None:
-        """Open (False) or close (True) the clutch; see the class docstring."""
+        """Open (False) or close (True) the clutch; see the class docstring. The change takes
+        effect (and is reported through :attr:`state`) at the next sample."""
         engaged = bool(engaged)
         if engaged == self.engaged:
             return
         if not engaged:
             self._held_grasp = self._sent_grasp
         else:
-            self._blend = 0.0
+            self._clutch_ramp.restart()
         self.engaged = engaged
 
     def runtime_parameters(self) -> dict:
@@ -123,7 +134,7 @@ class MasterSide:
             raise ValueError(f'must be a finite number > 0, got {value!r}')
         if not dry_run:
             if name == 'clutch_ramp_s':
-                self.clutch_ramp_s = value
+                self._clutch_ramp.duration_s = value
             else:
                 setattr(self.model, name, value)
 

@@ -453,16 +453,20 @@ def guarded_subscription(node: Node, scenario: dict, msg_type, topic: str, callb
     return sub
 
 
-def report_safe_states(node: Node, machine) -> None:
-    """Log every transition of a core's SafeStateMachine once and publish it on /diagnostics."""
+def report_safe_states(node: Node, *machines) -> None:
+    """Log every transition of the cores' SafeStateMachines once and publish it on /diagnostics
+    (one publisher for the node; each status names the machine)."""
     from diagnostic_msgs.msg import DiagnosticArray
 
     from . import topics
     from .convert import safe_state_msg
     pub = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.PUBLISH_QOS)
 
-    def on_transition(tr) -> None:
-        node.get_logger().info(f'{machine.name}: {tr.before.value} -> {tr.after.value} at t = '
-                               f'{tr.t_ns * 1e-9:.3f} s ({tr.reason})')
-        pub.publish(safe_state_msg(node.get_name(), tr))
-    machine.on_transition = on_transition
+    def reporter(machine):
+        def on_transition(tr) -> None:
+            node.get_logger().info(f'{machine.name}: {tr.before.value} -> {tr.after.value} at t = '
+                                   f'{tr.t_ns * 1e-9:.3f} s ({tr.reason})')
+            pub.publish(safe_state_msg(machine.name, tr))
+        return on_transition
+    for machine in machines:
+        machine.on_transition = reporter(machine)

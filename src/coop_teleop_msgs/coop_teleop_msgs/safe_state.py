@@ -1,7 +1,7 @@
 """The safe states a core of the loop can be in, and the one blend that leaves them.
 
 ROS-free: the cores (slave tank side, arm controllers, plant world, master) own
-a :class:`SafeStateMachine` and a :class:`SmoothRamp`; the nodes only publish
+a :class:`SafeStateMachine` and a :class:`Ramp`; the nodes only publish
 what the machine reports (``/diagnostics``, see ``convert.diagnostic_array``).
 
 The states are the ones the loop really has:
@@ -11,12 +11,15 @@ The states are the ones the loop really has:
   on a guess.
 - ``RUNNING``: the control law is in charge.
 - ``PEER_LOST``: a peer is gone or its input is stale (link outage, master
-  lost through liveliness, an unexpected publisher): the safe command
-  (velocity falls to zero, or the brake hold) is served.
+  lost through liveliness, an unexpected publisher, an arm whose command did
+  not come): the safe command (velocity falls to zero, or the brake hold) is
+  served.
+- ``HOLDING``: the operator opened the clutch: the slaves are sent zero
+  velocity and the grasp force they last had, nothing is reflected.
 - ``FILLING``: a restarted slave tank brakes every arm until SETP has filled
   it to its desired level (a restart brings no energy in).
 - ``BLENDING``: the way back: from the safe command to the law, over a smooth
-  step (:class:`SmoothRamp`), so that nothing jumps.
+  step (:class:`Ramp`), so that nothing jumps.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ class SafeState(enum.Enum):
     PEER_LOST = 'peer_lost'
     FILLING = 'filling'
     BLENDING = 'blending'
+    HOLDING = 'holding'
 
 
 def smooth_step(s: float) -> float:
@@ -39,20 +43,27 @@ def smooth_step(s: float) -> float:
     return s * s * (3.0 - 2.0 * s)
 
 
-class SmoothRamp:
+def linear(s: float) -> float:
+    return s
+
+
+class Ramp:
     """A blend factor rising from 0 to 1 over ``duration_s`` in samples of ``dt``.
 
-    :meth:`advance` moves the ramp one sample on and returns the smooth-stepped
-    factor; :meth:`restart` puts it back to 0. A ramp starts ``done`` (factor 1)
-    unless ``start=0``.
+    :meth:`advance` moves the ramp one sample on and returns ``shape`` of its
+    position (the smooth step by default, :func:`linear` for a straight blend);
+    :meth:`restart` puts it back to 0. A ramp starts ``done`` (factor 1) unless
+    ``start=0``. ``duration_s`` may be changed between samples (a run-time
+    parameter); a duration shorter than one sample finishes in one sample.
     """
 
-    def __init__(self, duration_s: float, dt: float, start: float = 1.0) -> None:
+    def __init__(self, duration_s: float, dt: float, start: float = 1.0, shape=smooth_step) -> None:
         if not dt > 0:
             raise ValueError(f'dt must be > 0, got {dt!r}')
         self.duration_s = max(float(duration_s), 1e-9)
         self.dt = float(dt)
         self.s = float(start)
+        self.shape = shape
 
     @property
     def done(self) -> bool:
@@ -63,12 +74,12 @@ class SmoothRamp:
 
     def advance(self) -> float:
         self.s = min(1.0, self.s + self.dt / self.duration_s)
-        return smooth_step(self.s)
+        return self.shape(self.s)
 
     @property
     def value(self) -> float:
-        """The smooth-stepped factor at the current position, without moving on."""
-        return smooth_step(self.s)
+        """The shaped factor at the current position, without moving on."""
+        return self.shape(self.s)
 
 
 @dataclass(frozen=True)

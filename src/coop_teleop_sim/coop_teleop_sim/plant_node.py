@@ -67,7 +67,8 @@ from coop_teleop_msgs.convert import (BadMessage, array_from_msg, clock_msg, joi
                                       point_msg, pose_msg, time_ns, twist_msg, wrench_msg)
 from coop_teleop_msgs.lockstep import RunningTime
 from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_scenario_parameters,
-                                           guard_untrusted, guarded_subscription, run_node)
+                                           guard_untrusted, guarded_subscription, report_safe_states, run_node)
+from coop_teleop_msgs.safe_state import SafeState, SafeStateMachine
 
 from .world import build_world
 
@@ -102,6 +103,10 @@ class PlantNode(Node):
         self._captured: dict = {}        # label -> world state kept for the snapshots
 
         self.world = build_world(self.scenario)
+        # per arm: WAITING before the run, RUNNING while commanded, PEER_LOST while held (braked)
+        self.arm_states = {a: SafeStateMachine(f'plant/{a}', SafeState.WAITING) for a in self.world.arm_names}
+        report_safe_states(self, *self.arm_states.values())
+        self._held: dict[str, str] = {}          # arm -> why it is held in this tick
         self.dt_ns = int(round(float(self.scenario['dt_s']) * 1e9))
         self.n_ticks = int(round(float(self.scenario['duration_s']) / float(self.scenario['dt_s'])))
         self.k = 0
@@ -212,6 +217,7 @@ class PlantNode(Node):
                 self._publish_sensors()
             for a in missing:
                 self.commands[a] = self.world.hold_command(a)
+                self._held[a] = f'no command for {waited:.2f} s: braked'
             self.missed_ticks += 1
             self._step()
         elif waited >= self.command_timeout_s and not getattr(self, '_republished_this_tick', False):
@@ -284,6 +290,7 @@ class PlantNode(Node):
             return
         for a in missing:
             self.commands[a] = self.world.hold_command(a)
+            self._held[a] = 'command publisher lost or untrusted: braked'
         self.held_ticks += 1
         self._step()
 
@@ -307,6 +314,12 @@ class PlantNode(Node):
             self._step()
 
     def _step(self) -> None:
+        for a, machine in self.arm_states.items():
+            if a in self._held:
+                machine.to(SafeState.PEER_LOST, self.t_ns, self._held[a])
+            else:
+                machine.to(SafeState.RUNNING, self.t_ns, 'commanded')
+        self._held = {}
         self.world.step(self.commands)
         self.commands = {}
         self._republished_this_tick = False

@@ -37,7 +37,7 @@ import numpy as np
 
 from coop_teleop_channel.tank_port import TankPort
 from coop_teleop_description.scenario_model import typed_scenario
-from coop_teleop_msgs.safe_state import SafeState, SafeStateMachine, SmoothRamp
+from coop_teleop_msgs.safe_state import Ramp, SafeState, SafeStateMachine
 
 from .reflection import ForceReflection, slave_arms
 from .step_model import NextStepModel
@@ -82,7 +82,7 @@ class SlaveTankSide:
         self._braked_now: set[str] = set()     # arms braked in the sample being served
         # RUNNING, or after rejoin: FILLING (braked until the tank holds E_d), then BLENDING
         self.state = SafeStateMachine('slave_tank')
-        self._rejoin_ramp = SmoothRamp(REJOIN_BLEND_S, self.dt)
+        self._rejoin_ramp = Ramp(REJOIN_BLEND_S, self.dt)
 
     def hold_request(self, arm: str, q, dq, applied=None, force=None):
         """What to serve for an arm whose controller is gone: in torque mode the brake hold

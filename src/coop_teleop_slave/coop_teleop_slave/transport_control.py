@@ -34,7 +34,7 @@ import numpy as np
 from coop_teleop_description import load_arm
 from coop_teleop_description.scenario import ScenarioError
 from coop_teleop_description.scenario_model import typed_scenario
-from coop_teleop_msgs.safe_state import SafeState, SafeStateMachine, SmoothRamp
+from coop_teleop_msgs.safe_state import Ramp, SafeState, SafeStateMachine
 
 from .cooperative import CooperativeArmController, CooperativeGains, desired_contact_forces
 
@@ -58,7 +58,7 @@ class TransportArmController:
     def __init__(self, controller: CooperativeArmController, arm_index: int, normals: np.ndarray,
                  object_mass: float, gravity, command_timeout_s: float = 0.5, max_velocity: float = 0.5,
                  max_grasp_force_N: float = 50.0, velocity_scale: float = 1.0, grasp_scale: float = 1.0,
-                 hold_damping: float = 5.0, resume_ramp_s: float = 2.0) -> None:
+                 hold_damping: float = 5.0, resume_ramp_s: float = 2.0, name: str | None = None) -> None:
         self.ctrl = controller
         self.n = controller.n
         self.index = arm_index
@@ -74,9 +74,9 @@ class TransportArmController:
         self.resume_ramp_s = float(resume_ramp_s)
         # WAITING for the first command, RUNNING, PEER_LOST (stale link or lost master: velocity 0),
         # BLENDING (the velocity command, or after join_running the torque, ramps back in)
-        self.state = SafeStateMachine(f'arm_controller_{arm_index}', SafeState.WAITING)
-        self._resume = SmoothRamp(self.resume_ramp_s, controller.dt, start=0.0)   # velocity after a lost link
-        self._join = SmoothRamp(self.resume_ramp_s, controller.dt)                # hold -> law (join_running)
+        self.state = SafeStateMachine(name or f'arm_controller_{arm_index}', SafeState.WAITING)
+        self._resume = Ramp(self.resume_ramp_s, controller.dt, start=0.0)   # velocity after a lost link
+        self._join = Ramp(self.resume_ramp_s, controller.dt)                # hold -> law (join_running)
         self._master_lost_at = -1              # newest command stamp when the master was reported gone
         self.last_output = None
         self.position_mode = controller.mode == 'velocity'     # position-controlled arm (hardware bridge)
@@ -103,7 +103,7 @@ class TransportArmController:
                    command_timeout_s=cfg.command_timeout_s, max_velocity=cfg.max_velocity,
                    max_grasp_force_N=cfg.max_grasp_force_N, velocity_scale=op.velocity_scale,
                    grasp_scale=op.grasp_scale, hold_damping=cfg.hold_damping,
-                   resume_ramp_s=max(cfg.resume_ramp_s, 1e-9))
+                   resume_ramp_s=max(cfg.resume_ramp_s, 1e-9), name=f'arm_controller_{arm}')
 
     # ------------------------------------------------------------------ helpers
     def desired(self, t_ns: int, command) -> tuple[np.ndarray, float, float]:
