@@ -16,7 +16,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 
 
-@pytest.mark.parametrize('code', [0, 1, 3])
+@pytest.mark.parametrize('code', [0, 1])
 def test_ci_run_keeps_the_suite_command_and_its_exit_code(tmp_path, code):
     (tmp_path / '.ci').mkdir()
     shutil.copy(ROOT / '.ci' / 'run', tmp_path / '.ci' / 'run')

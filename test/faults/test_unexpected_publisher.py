@@ -14,8 +14,6 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from rclpy.context import Context
-from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
@@ -58,25 +56,15 @@ class Consumer(Node):
 
 
 class Graph:
-    """A consumer spun on an EventsExecutor, and publishers in contexts of their own."""
+    """A consumer spun on the test's executor, and publishers in contexts of their own."""
 
-    def __init__(self):
-        self.domain = fresh_domain()
-        self.contexts = []
-        ctx = self.context()
-        self.consumer = Consumer(ctx)
-        self.executor = EventsExecutor(context=ctx)
-        self.executor.add_node(self.consumer)
+    def __init__(self, spin):
+        self.spin = spin
+        self.consumer = spin.add(Consumer(spin.context))
         self.publishers = {}
 
-    def context(self):
-        ctx = Context()
-        rclpy.init(context=ctx, domain_id=self.domain)
-        self.contexts.append(ctx)
-        return ctx
-
     def add_publisher(self, key, node_name):
-        node = rclpy.create_node(node_name, context=self.context())
+        node = rclpy.create_node(node_name, context=self.spin.new_context())
         self.publishers[key] = (node, node.create_publisher(Float64MultiArray, TOPIC, topics.PUBLISH_QOS))
 
     def remove_publisher(self, key):
@@ -85,33 +73,27 @@ class Graph:
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
 
-    def pump(self, values, seconds=None, until=None, timeout=10.0):
-        """Publish one sample per publisher (values[key](i)) every ~2 ms and spin."""
-        t_end = time.monotonic() + (seconds if seconds is not None else timeout)
-        i = 0
-        while time.monotonic() < t_end:
+    def pump(self, values, until, timeout=30.0):
+        """Publish one sample per publisher (values[key](i)) every ~2 ms and spin, until ``until()``
+        (True) or ``timeout`` wall seconds (False): a bound for a loaded machine, not a rate."""
+        end = time.monotonic() + timeout
+        for i in itertools.count():
             for key, (_, pub) in self.publishers.items():
                 pub.publish(Float64MultiArray(data=[float(values[key](i))]))
-            i += 1
-            t_next = time.monotonic() + 0.002
-            while (left := t_next - time.monotonic()) > 0:
-                self.executor.spin_once(timeout_sec=left)
-            if until is not None and until():
+            self.spin.spin_for(0.002, step=0.002)
+            if until():
                 return True
-        return until is None
+            if time.monotonic() > end:
+                return False
 
     def close(self):
         for key in list(self.publishers):
             self.remove_publisher(key)
-        self.executor.shutdown()
-        self.consumer.destroy_node()
-        for ctx in self.contexts:
-            rclpy.try_shutdown(context=ctx)
 
 
 @pytest.fixture
-def graph():
-    g = Graph()
+def graph(make_ros):
+    g = Graph(make_ros(fresh_domain()))
     yield g
     g.close()
 
@@ -134,7 +116,8 @@ def test_an_intruder_silences_the_topic_until_it_is_gone(graph):
 
     start = len(c.arrivals)
     graph.add_publisher('intruder', 'intruder')                  # publishes from its first pump on
-    graph.pump(WITH_INTRUDER, until=lambda: sum(v < 0 for v, _ in c.arrivals[start:]) >= 200)
+    assert graph.pump(WITH_INTRUDER, until=lambda: sum(v < 0 for v, _ in c.arrivals[start:]) >= 200), \
+        'the intruder\'s samples never arrived'
     phase = c.arrivals[start:]
     first = next(k for k, (v, _) in enumerate(phase) if v < 0)
     assert not any(ok for v, ok in phase if v < 0), 'an intruder sample was accepted'

@@ -201,48 +201,33 @@ def test_a_malformed_joint_state_on_a_recorded_topic_does_not_break_the_run(tmp_
 
 
 @pytest.mark.parametrize('with_recorder', [True, False])
-def test_the_plant_waits_for_a_recorder_and_goes_on_without_one(with_recorder):
+def test_the_plant_waits_for_a_recorder_and_goes_on_without_one(with_recorder, ros):
     """recorder_window_ticks: with a recorder (ready report, then progress on lockstep/recorder_at)
     the plant starts and runs without counting a lag; with none it waits recorder_timeout_s for
     the ready report, counts recorder_lagging, stops waiting and finishes the run (a dead
-    recorder must not freeze the world)."""
-    import time
-
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.experimental.events_executor import EventsExecutor
+    recorder must not freeze the world). With a recorder the timeout is the default's 10 s
+    (a bound a loaded machine's discovery stays far below); without one 1 s, the wait it costs."""
     from rclpy.parameter import Parameter
 
     from coop_teleop_bringup.recorder import Recorder
-    from coop_teleop_bringup.runner import create_graph, node_parameters, private_domain_id
+    from coop_teleop_bringup.runner import create_graph, node_parameters
     from coop_teleop_sim.plant_node import PlantNode
     overrides = ['duration_s=0.3']
     sc = load_scenario('onedof_case4', overrides)
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=private_domain_id())
-    try:
-        nodes = create_graph(sc['_source'], overrides, sc, ctx)
-        nodes['plant'].destroy_node()
-        nodes['plant'] = PlantNode(context=ctx, parameter_overrides=node_parameters(sc['_source'], overrides, False) + [
-            Parameter('recorder_window_ticks', Parameter.Type.INTEGER, 60),
-            Parameter('recorder_timeout_s', Parameter.Type.DOUBLE, 1.0)])
-        ex = EventsExecutor(context=ctx)
-        if with_recorder:
-            nodes['recorder'] = Recorder(topics.graph_topics(['slave']), context=ctx, parameter_overrides=[
-                Parameter('use_sim_time', Parameter.Type.BOOL, True)])
-        for node in nodes.values():
-            ex.add_node(node)
-        deadline = time.monotonic() + 60
-        while not nodes['plant'].done and time.monotonic() < deadline:
-            ex.spin_once(timeout_sec=0.05)
-        plant = nodes['plant']
-        assert plant.done and plant.k == 300
-        lagging = plant.rejections.counts['recorder_lagging']
-        if with_recorder:
-            assert lagging == 0
-        else:
-            assert lagging == 1 and plant.recorder_window_ticks == 0 and plant.recorder_waits == 0
-        for node in nodes.values():
-            node.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=ctx)
+    nodes = create_graph(sc['_source'], overrides, sc, ros.context)
+    nodes['plant'].destroy_node()
+    nodes['plant'] = PlantNode(context=ros.context, parameter_overrides=node_parameters(sc['_source'], overrides, False) + [
+        Parameter('recorder_window_ticks', Parameter.Type.INTEGER, 60),
+        Parameter('recorder_timeout_s', Parameter.Type.DOUBLE, 10.0 if with_recorder else 1.0)])
+    if with_recorder:
+        nodes['recorder'] = Recorder(topics.graph_topics(['slave']), context=ros.context, parameter_overrides=[
+            Parameter('use_sim_time', Parameter.Type.BOOL, True)])
+    ros.add(*nodes.values())
+    plant = nodes['plant']
+    ros.spin_until(lambda: plant.done, timeout=120)
+    assert plant.done and plant.k == 300
+    lagging = plant.rejections.counts['recorder_lagging']
+    if with_recorder:
+        assert lagging == 0
+    else:
+        assert lagging == 1 and plant.recorder_window_ticks == 0 and plant.recorder_waits == 0
