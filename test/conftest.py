@@ -105,3 +105,17 @@ def ros(make_ros):
 def ros_module():
     with _spins() as make:
         yield make()
+
+
+@pytest.fixture(scope='session')
+def transport_base_run(tmp_path_factory):
+    """(folder, summary) of one 1 s run of transport_base (``summary['scenario_overrides']``), through the node
+    graph in one process with its plots, bag and snapshots: the tests that check different things
+    of this same run (equal to the ROS-free loop, the bag and the figures, the reference for the
+    runs with a named relay) share it. Its DDS domain is apart from this process's default one,
+    where other graphs of the suite run."""
+    from coop_teleop_bringup.runner import private_domain_id, run
+    out = tmp_path_factory.mktemp('transport_base_run')
+    summary = run('transport_base', out, ['duration_s=1.0'], progress=False,
+                  domain_id=1 + (private_domain_id() - 1 + 50) % 101)
+    return out, summary

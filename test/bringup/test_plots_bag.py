@@ -1,8 +1,8 @@
 """A run's rosbag2 folder: complete, readable by rosbags, and enough to redraw every figure.
 
-One short transport run (1.5 s) and one short 1-DOF run (1 s) through the node
-graph; the bag is read back with the rosbags library directly (not through our
-reader), then ``coop-teleop plot BAG`` redraws the figures from it.
+One short transport run (1 s, the suite's shared ``transport_base_run``) and one short
+1-DOF run (1 s) through the node graph; the bag is read back with the rosbags library
+directly (not through our reader), then ``coop-teleop plot BAG`` redraws the figures from it.
 """
 
 from pathlib import Path
@@ -17,15 +17,15 @@ from coop_teleop_msgs import topics
 TRANSPORT_PNGS = ('transport_errors.png', 'transport_adaptation.png', 'transport_energy.png')
 ARMS = ['right', 'left']
 DT_NS = 1_000_000
-TICKS = 1500                 # 1.5 s at 1 kHz
+TICKS = 1000                 # 1 s at 1 kHz (transport_base_run)
 DELAY_TICKS = 50             # 50 ms each way in transport_base
 ENERGY_EVERY = 10            # tanks exchange_every
 
 
 @pytest.fixture(scope='module')
-def transport_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp('transport')
-    summary = run('transport_base', out, ['duration_s=1.5'], progress=False)
+def transport_run(transport_base_run):
+    out, summary = transport_base_run
+    assert summary['sim_time_s'] * 1e9 == TICKS * DT_NS
     return out, summary
 
 

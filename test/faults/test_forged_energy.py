@@ -14,7 +14,7 @@ import pytest
 from coop_teleop_bringup import runner
 
 KEY_ENV = 'COOP_TELEOP_TEST_HMAC_KEY'
-SETTINGS = ['duration_s=1.5', f'security.hmac_key_env={KEY_ENV}']
+SETTINGS = ['duration_s=1.0', f'security.hmac_key_env={KEY_ENV}']
 
 
 def attacker(store):
@@ -86,7 +86,7 @@ def test_the_attacked_run_is_the_clean_run(runs):
     clean, s_clean, attacked, s_att, _ = runs
     for name in ('tank_master', 'tank_slave', 'arm_right_joints', 'arm_left_joints', 'object'):
         a, b = load(clean, name), load(attacked, name)
-        assert a.shape == b.shape and a.shape[0] > 1000, name
+        assert a.shape == b.shape and a.shape[0] >= 1000, name      # every tick of the 1 s
         np.testing.assert_array_equal(a, b, err_msg=name)
     assert s_att['passivity']['max_created_J'] <= 1e-9
     assert s_att['passivity'] == s_clean['passivity']

@@ -63,6 +63,11 @@ def _events(log_path):
     return [(float(t), label, what) for t, label, what in LOG_TIME.findall(log_path.read_text())]
 
 
+def _stamps(rec, arm):
+    """The distinct ticks of an arm's joint states the recorder holds (a tick may be republished)."""
+    return {(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in rec.messages(topics.arm_topic(arm, 'joint_states'))}
+
+
 def _plant_noticed_the_slave_tank(logs, killed_at):
     """Wall time of the plant's first notice (liveliness lost or its watchdog) after ``killed_at``."""
     text = (logs / 'plant.log').read_text()
@@ -101,7 +106,8 @@ def run(tmp_path_factory, ros_module):
         assert ros.spin_until(lambda: plant.poll() is not None, RUN_TIMEOUT_S), \
             'the run did not finish: a dead node froze the world'
         n_ticks = int(round(3.2 / sc['dt_s']))
-        ros.spin_until(lambda: all(len(rec.data[topics.arm_topic(a, 'joint_states')]) >= n_ticks for a in arms),
+        ros.spin_until(lambda: all(len(rec.data[topics.arm_topic(a, 'joint_states')]) >= n_ticks
+                                   and len(_stamps(rec, a)) >= n_ticks for a in arms),
                        NOTICE_TIMEOUT_S)                   # the last samples may come late on a loaded machine
         ros.spin_for(1.0)                                  # and the last tick's telemetry
     finally:
@@ -144,9 +150,7 @@ def test_the_world_went_on_and_nothing_bad_was_commanded(run):
         cmds = np.array([m.data for _, m in rec.messages(topics.arm_topic(arm, 'effort_command'))])
         assert cmds.size and np.all(np.isfinite(cmds))
         assert np.abs(cmds).max() < 60.0                 # tank limit 50 N m plus gravity (0 here)
-        joints = rec.messages(topics.arm_topic(arm, 'joint_states'))
-        stamps = {(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in joints}   # (a tick may be
-        assert len(stamps) == int(3.2 / 0.001)     # republished): every tick went out, the recorder lost none
+        assert len(_stamps(rec, arm)) == int(3.2 / 0.001)   # every tick went out, the recorder lost none
     tm = analysis.array_series(rec.messages(topics.tank_topic('master')))
     ts = analysis.array_series(rec.messages(topics.tank_topic('slave')))
     # the ledgers restart with a restarted tank, so the balance is checked up to the first death; what

@@ -166,10 +166,13 @@ def csv(path):
 
 
 @pytest.fixture(scope='module')
-def transport_runs(tmp_path_factory):
-    """1 s of transport_base: as it is; named relay and no intruder; named relay and intruder; intruder only."""
-    out = {}
-    for key, settings, attack in (('baseline', [], False), ('clean', [ALLOW_RELAY], False),
+def transport_runs(tmp_path_factory, transport_base_run):
+    """1 s of transport_base: as it is (the suite's shared run); named relay and no intruder; named
+    relay and intruder; intruder only."""
+    base_folder, base_summary = transport_base_run
+    assert base_summary['scenario_overrides'] == ['duration_s=1.0']
+    out = {'baseline': dict(summary=base_summary, folder=base_folder)}
+    for key, settings, attack in (('clean', [ALLOW_RELAY], False),
                                   ('guarded', [ALLOW_RELAY], True), ('open', [], True)):
         folder = tmp_path_factory.mktemp(key)
         extra, store = twist_intruder() if attack else (None, [])

@@ -50,7 +50,7 @@ def test_graph_in_one_process_equals_the_ros_free_loop(case, tmp_path):
 
 
 def test_same_seed_gives_identical_runs_and_another_seed_does_not(tmp_path):
-    noisy = ['duration_s=1.5', 'plant.force_noise_std=0.2', 'channel.master_to_slave.delay_s=0.05']
+    noisy = ['duration_s=1.0', 'plant.force_noise_std=0.2', 'channel.master_to_slave.delay_s=0.05']
     runs = []
     for i, seed in enumerate((3, 3, 4)):
         out = tmp_path / f'run{i}'
@@ -62,7 +62,10 @@ def test_same_seed_gives_identical_runs_and_another_seed_does_not(tmp_path):
 
 @pytest.mark.parametrize('case', CASES)
 def test_the_four_cases_in_process_report_the_energy_balance(case, tmp_path):
-    summary = run(case, tmp_path, ['duration_s=4'], progress=False, plots=True, bag=True)
+    """2 s through the graph with the figure and the bag: the ledger's checks hold at every tick
+    (nothing created, no tank below zero, nothing received that was not sent), so a short run
+    checks them as well as a long one; the 60 s behaviour is checked on the ROS-free loop below."""
+    summary = run(case, tmp_path, ['duration_s=2'], progress=False, plots=True, bag=True)
     for key in ('scenario', 'sim_time_s', 'wall_time_s', 'real_time_factor', 'passivity', 'metrics'):
         assert key in summary
     p = summary['passivity']

@@ -27,20 +27,20 @@ def csv(path):
     return np.loadtxt(path, delimiter=',', skiprows=1, ndmin=2)
 
 
-def test_graph_in_one_process_equals_the_ros_free_loop(tmp_path):
-    overrides = ['duration_s=1.0']
-    run('transport_base', tmp_path, overrides, progress=False, plots=False, bag=False)
-    floor = run_floor(load_scenario('transport_base', overrides))
+def test_graph_in_one_process_equals_the_ros_free_loop(transport_base_run):
+    out, summary = transport_base_run
+    floor = run_floor(load_scenario('transport_base', summary['scenario_overrides']))
+    assert summary['plant']['ticks'] == 1000
     for side in ('master', 'slave'):
-        np.testing.assert_array_equal(csv(tmp_path / f'timeseries/tank_{side}.csv'), floor[f'tank_{side}'])
+        np.testing.assert_array_equal(csv(out / f'timeseries/tank_{side}.csv'), floor[f'tank_{side}'])
     for arm in ('right', 'left'):
-        np.testing.assert_array_equal(csv(tmp_path / f'timeseries/arm_{arm}_joints.csv'), floor['joints'][arm])
+        np.testing.assert_array_equal(csv(out / f'timeseries/arm_{arm}_joints.csv'), floor['joints'][arm])
 
 
 @pytest.fixture(scope='module')
 def short_run(tmp_path_factory):
     out = tmp_path_factory.mktemp('transport')
-    summary = run('transport_base', out, ['duration_s=8'], progress=False, plots=True, bag=True)
+    summary = run('transport_base', out, ['duration_s=8'], progress=False, plots=False, bag=False, snapshots=False)
     return out, summary
 
 
