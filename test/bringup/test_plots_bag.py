@@ -41,12 +41,14 @@ def read_bag(bag: Path):
     return out
 
 
-def expected_count(topic: str) -> tuple[int, int]:
-    """(low, high) message count of a topic over the run."""
+def expected_count(topic: str, republished: int) -> tuple[int, int]:
+    """(low, high) message count of a topic over the run. A tick that waits for its commands longer
+    than the plant's command_timeout_s (wall) is published again (``republished`` of them in this
+    run, as many as the machine's load made): at most one more message per topic each."""
     n = TICKS // ENERGY_EVERY if topic.endswith('/energy') else TICKS
     delayed = topic.startswith((topics.SLAVE_RX, topics.MASTER_RX)) or topic.endswith('/diagnostics')
     slack = (DELAY_TICKS // (ENERGY_EVERY if topic.endswith('/energy') else 1) if delayed else 0) + 3
-    return n - slack, n + 1
+    return n - slack, n + 1 + republished
 
 
 def test_bag_has_every_topic_and_deserializes_with_rosbags(transport_run):
@@ -61,7 +63,7 @@ def test_bag_has_every_topic_and_deserializes_with_rosbags(transport_run):
         assert topic in data, f'{topic} missing from the bag'
         type_name, rows = data[topic]
         assert type_name == f'{msg_type.__module__.split(".")[0]}/msg/{msg_type.__name__}'
-        low, high = expected_count(topic)
+        low, high = expected_count(topic, summary['plant']['republished_ticks'])
         assert low <= len(rows) <= high, f'{topic}: {len(rows)} messages, expected {low}..{high}'
         stamps = [t for t, _ in rows]
         assert stamps == sorted(stamps) and 0 <= stamps[0] and stamps[-1] <= TICKS * DT_NS

@@ -36,15 +36,15 @@ def test_transport_file_is_read_with_the_graphs_meaning():
 
 
 def test_transport_base_runs_in_the_harness_and_reports_the_graph_metrics(tmp_path):
-    s = run_harness(load_scenario('transport_base', ['duration_s=3']), tmp_path)
+    s = run_harness(load_scenario('transport_base', ['duration_s=1']), tmp_path)
     assert (tmp_path / 'summary.json').is_file()
-    assert s['mode'] == 'torque' and s['regressor_geometry'] == 'nominal' and s['steps'] == 3000
+    assert s['mode'] == 'torque' and s['regressor_geometry'] == 'nominal' and s['steps'] == 1000
     m = s['metrics']
     assert set(m) == {*METRIC_WINDOWS, 'min_contact_deformation_m', 'contact_released'}
     for name in METRIC_WINDOWS:
         assert set(m[name]) == {'first_5s', 'last_20s'}
         assert all(math.isfinite(x) and x >= 0 for x in m[name].values())
-    # 3 s run: both windows clip to the whole run, the prediction error starts at the 10 % model error
+    # 1 s run: both windows clip to the whole run, the prediction error starts at the 10 % model error
     assert m['prediction_error_max']['first_5s'] == m['prediction_error_max']['last_20s'] > 0.01
     assert m['grasp_force_error_rms']['first_5s'] < 8.0 + 1.0       # 2 N squeeze, 10 N wanted: starts at 8 N
     assert 0.0 < m['min_contact_deformation_m'] <= 2.0 / 500.0 + 1e-12

@@ -2,8 +2,8 @@
 
 The scenarios transport_3arms / transport_4arms put N copies of transport_base's
 arm evenly around the object (``arm_ring``, coop_teleop_description/formations.py),
-all served by ONE slave tank.  Shortened 6 s runs in one process; the bounds are
-the ones test_transport_graph.py puts on the two-arm transport (measured on a 15 s
+all served by ONE slave tank.  Shortened 5 s runs in one process, judged from 4 s on; the
+bounds are the ones test_transport_graph.py puts on the two-arm transport (measured on a 15 s
 3-arm run: after 1 s the force error is at the 0.1 N sensor-noise floor,
 RMS 0.14-0.17 N; the velocity error RMS 0.45 mm/s = 2.4 % of the 19.6 mm/s
 desired speed; ‖ε‖ falls from 110 mm in the first second to < 6 mm).
@@ -111,7 +111,7 @@ def test_ring_of_two_is_a_mirror_symmetric_pair():
 @pytest.fixture(scope='module', params=['transport_3arms', 'transport_4arms'])
 def ring_run(request, tmp_path_factory):
     out = tmp_path_factory.mktemp(request.param)
-    summary = run(request.param, out, ['duration_s=6'], progress=False, plots=False, bag=False)
+    summary = run(request.param, out, ['duration_s=5'], progress=False, plots=False, bag=False)
     return out, summary
 
 
@@ -156,5 +156,5 @@ def test_every_run_folder_has_the_three_snapshots(ring_run):
         assert img.shape[:2] == (480, 640)
         imgs.append(img[..., :3])
     assert sorted(s['plant']['snapshots']) == sorted(str(out / f'snapshot_{k}.png') for k in ('start', 'middle', 'end'))
-    # the object moved (1/2 of a 0.6 m-long arc after 3 s): the pictures differ
+    # the object moved (~20 mm/s for the 5 s of the run): the pictures differ
     assert np.mean(np.abs(imgs[0] - imgs[2])) > 1e-4

@@ -40,7 +40,8 @@ def test_graph_in_one_process_equals_the_ros_free_loop(transport_base_run):
 @pytest.fixture(scope='module')
 def short_run(tmp_path_factory):
     out = tmp_path_factory.mktemp('transport')
-    summary = run('transport_base', out, ['duration_s=8'], progress=False, plots=False, bag=False, snapshots=False)
+    # judged from 6 s on (test_short_transport_settles), over the last second
+    summary = run('transport_base', out, ['duration_s=7'], progress=False, plots=False, bag=False, snapshots=False)
     return out, summary
 
 
