@@ -2,7 +2,7 @@
 
 The graph in one process is checked against the ROS-free loop of the same
 cores (they must agree bit for bit: lockstep leaves nothing to timing), the
-full 60 s behaviour of the four cases and the high-gain pair is checked on
+behaviour of the four cases up to settling and the high-gain pair is checked on
 that loop, and the graph also runs as separate processes.
 """
 
@@ -81,10 +81,18 @@ def test_the_four_cases_in_process_report_the_energy_balance(case, tmp_path):
     assert (tmp_path / 'bag' / 'metadata.yaml').exists()
 
 
+# How long each case of Table 4.1 runs to show that it settles: measured on the ROS-free loop,
+# the largest slave speed over the last 5 s is 2.4e-7, 1.8e-5, 1.6e-6 m/s at 30 s for cases 1-3
+# (case 4, with tanks and the slowest, 2.2e-3 at 40 s and 1.7e-9 at 60 s), against the bound
+# 1e-3; the tank-less cases 1 and 3 have created 2.2e-3 J by then (bound > 1e-4).
+SETTLE_S = {'onedof_case1': 30, 'onedof_case2': 30, 'onedof_case3': 30, 'onedof_case4': 60}
+
+
 @pytest.mark.parametrize('case', CASES)
-def test_full_length_cases_settle_and_tanks_keep_them_passive(case):
-    """60 s runs of Table 4.1 (on the ROS-free loop the graph equals)."""
-    p, m = floor_summary(case)
+def test_the_cases_settle_and_tanks_keep_them_passive(case):
+    """Table 4.1's cases, each for as long as it takes to settle (SETTLE_S; the scenarios run 60 s),
+    on the ROS-free loop the graph equals."""
+    p, m = floor_summary(case, [f'duration_s={SETTLE_S[case]}'])
     assert m['settled'], m['slave_speed_max_last_5s']          # speed < 1e-3 m/s over the last 5 s
     if load_scenario(case)['tanks']['enabled']:
         assert p['max_created_J'] <= 1e-9
@@ -98,7 +106,8 @@ def test_high_gain_with_delay_is_unstable_without_tanks_and_settles_with_them():
     windows = m_off['slave_p2p_5s_windows_m']
     assert m_off['p2p_growing'], windows
     assert windows[-1] > 5 * windows[1]
-    p_on, m_on = floor_summary('onedof_highgain_tanks', ['duration_s=30'])
+    # with tanks: the last 5 s's largest speed is 1.2e-5 m/s at 25 s (bound 1e-3), 0.2 mm from the wall
+    p_on, m_on = floor_summary('onedof_highgain_tanks', ['duration_s=25'])
     assert m_on['settled']
     assert p_on['max_created_J'] <= 1e-9
     assert abs(m_on['slave_position_final_m'] - m_on['wall_position_m']) < 0.01
