@@ -2,8 +2,9 @@
 shared rclpy spin fixtures.
 
 ``ros`` (one test) and ``ros_module`` (one test module, for a graph run shared by several
-tests) give a :class:`RosSpin`: its own rclpy Context on a DDS domain of its own and an
-EventsExecutor on it, shut down afterwards whatever the test did. Tests wait with
+tests) give a :class:`RosSpin`: its own rclpy Context on the runner's private DDS domain and an
+EventsExecutor on it, shut down afterwards whatever the test did; ``make_ros(domain_id)`` makes
+more, e.g. one per graph on a domain of its own. Tests wait with
 ``ros.spin_until(predicate, timeout)``, never for a fixed wall time: the timeout is a
 generous bound for a slow or loaded machine, the predicate is what the test waits for.
 """
@@ -20,11 +21,10 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 class RosSpin:
     """An rclpy Context on ``domain_id`` with an EventsExecutor, plus any extra contexts made by
-    :meth:`context` (a node in a context of its own is a DDS participant of its own, as if it
+    :meth:`new_context` (a node in a context of its own is a DDS participant of its own, as if it
     were another process)."""
 
     def __init__(self, domain_id: int) -> None:
-        import rclpy
         from rclpy.experimental.events_executor import EventsExecutor
         self.domain_id = domain_id
         self._contexts = []
