@@ -64,7 +64,7 @@ def test_same_seed_gives_identical_runs_and_another_seed_does_not(tmp_path):
 def test_the_four_cases_in_process_report_the_energy_balance(case, tmp_path):
     """2 s through the graph with the figure and the bag: the ledger's checks hold at every tick
     (nothing created, no tank below zero, nothing received that was not sent), so a short run
-    checks them as well as a long one; the 60 s behaviour is checked on the ROS-free loop below."""
+    checks them as well as a long one; settling is checked on the ROS-free loop below."""
     summary = run(case, tmp_path, ['duration_s=2'], progress=False, plots=True, bag=True)
     for key in ('scenario', 'sim_time_s', 'wall_time_s', 'real_time_factor', 'passivity', 'metrics'):
         assert key in summary
