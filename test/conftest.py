@@ -62,12 +62,9 @@ class RosSpin:
         self.spin_until(lambda: False, seconds, step)
 
     def close(self) -> None:
-        """Shut the executor down, destroy the nodes it spun, shut every context down."""
+        """Shut every context down, as runner.run does (an EventsExecutor.shutdown() here once
+        hung the suite's process in a futex wait, after a graph run in separate processes)."""
         import rclpy
-        nodes = list(self.executor.get_nodes())
-        self.executor.shutdown()
-        for node in nodes:
-            node.destroy_node()
         for ctx in self._contexts:
             rclpy.try_shutdown(context=ctx)
 
