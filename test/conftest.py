@@ -62,8 +62,8 @@ class RosSpin:
         self.spin_until(lambda: False, seconds, step)
 
     def close(self) -> None:
-        """Shut every context down, as runner.run does (an EventsExecutor.shutdown() here once
-        hung the suite's process in a futex wait, after a graph run in separate processes)."""
+        """Shut every context down, as runner.run does; not EventsExecutor.shutdown(), which can
+        hang the test process in a futex wait in a module's teardown."""
         import rclpy
         for ctx in self._contexts:
             rclpy.try_shutdown(context=ctx)
