@@ -4,7 +4,7 @@
 # calls only re-install what changed.
 #
 #   ./dev.sh demo [coop-teleop run options]   run the main job (headless), results in runs/
-#   ./dev.sh test [pytest options] [paths]    run the whole test suite (or only the given paths)
+#   ./dev.sh test [pytest options]            run the whole test suite
 #   ./dev.sh shell                            a shell with the environment set
 #   ./dev.sh env                              print the environment lines to eval
 set -euo pipefail
@@ -70,7 +70,7 @@ cmd=${1:-}
 [ $# -gt 0 ] && shift
 case "$cmd" in
     demo)  setup; exec coop-teleop run "$DEMO_SCENARIO" "$@" ;;
-    test)  setup; exec python -m pytest "$@" ;;
+    test)  setup; exec python -m pytest test "$@" ;;
     shell) setup; exec "${SHELL:-bash}" ;;
     env)   setup; echo "export VIRTUAL_ENV=$VENV PATH=$VENV/bin:\$PATH AMENT_PREFIX_PATH=$VENV COOP_TELEOP_CONFIG=$ROOT/config ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE" ;;
     *) echo "usage: ./dev.sh demo|test|shell|env [args]" >&2; exit 2 ;;
