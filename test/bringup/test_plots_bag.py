@@ -1,8 +1,8 @@
 """A run's rosbag2 folder: complete, readable by rosbags, and enough to redraw every figure.
 
-One short transport run (1.5 s) and one short 1-DOF run (1 s) through the node
-graph; the bag is read back with the rosbags library directly (not through our
-reader), then ``coop-teleop plot BAG`` redraws the figures from it.
+One short transport run (1 s, the suite's shared ``transport_base_run``) and one short
+1-DOF run (1 s) through the node graph; the bag is read back with the rosbags library
+directly (not through our reader), then ``coop-teleop plot BAG`` redraws the figures from it.
 """
 
 from pathlib import Path
@@ -17,15 +17,15 @@ from coop_teleop_msgs import topics
 TRANSPORT_PNGS = ('transport_errors.png', 'transport_adaptation.png', 'transport_energy.png')
 ARMS = ['right', 'left']
 DT_NS = 1_000_000
-TICKS = 1500                 # 1.5 s at 1 kHz
+TICKS = 1000                 # 1 s at 1 kHz (transport_base_run)
 DELAY_TICKS = 50             # 50 ms each way in transport_base
 ENERGY_EVERY = 10            # tanks exchange_every
 
 
 @pytest.fixture(scope='module')
-def transport_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp('transport')
-    summary = run('transport_base', out, ['duration_s=1.5'], progress=False)
+def transport_run(transport_base_run):
+    out, summary = transport_base_run
+    assert summary['sim_time_s'] * 1e9 == TICKS * DT_NS
     return out, summary
 
 
@@ -41,12 +41,14 @@ def read_bag(bag: Path):
     return out
 
 
-def expected_count(topic: str) -> tuple[int, int]:
-    """(low, high) message count of a topic over the run."""
+def expected_count(topic: str, republished: int) -> tuple[int, int]:
+    """(low, high) message count of a topic over the run. A tick that waits for its commands longer
+    than the plant's command_timeout_s (wall) is published again (``republished`` of them in this
+    run, as many as the machine's load made): at most one more message per topic each."""
     n = TICKS // ENERGY_EVERY if topic.endswith('/energy') else TICKS
     delayed = topic.startswith((topics.SLAVE_RX, topics.MASTER_RX)) or topic.endswith('/diagnostics')
     slack = (DELAY_TICKS // (ENERGY_EVERY if topic.endswith('/energy') else 1) if delayed else 0) + 3
-    return n - slack, n + 1
+    return n - slack, n + 1 + republished
 
 
 def test_bag_has_every_topic_and_deserializes_with_rosbags(transport_run):
@@ -61,7 +63,7 @@ def test_bag_has_every_topic_and_deserializes_with_rosbags(transport_run):
         assert topic in data, f'{topic} missing from the bag'
         type_name, rows = data[topic]
         assert type_name == f'{msg_type.__module__.split(".")[0]}/msg/{msg_type.__name__}'
-        low, high = expected_count(topic)
+        low, high = expected_count(topic, summary['plant']['republished_ticks'])
         assert low <= len(rows) <= high, f'{topic}: {len(rows)} messages, expected {low}..{high}'
         stamps = [t for t, _ in rows]
         assert stamps == sorted(stamps) and 0 <= stamps[0] and stamps[-1] <= TICKS * DT_NS

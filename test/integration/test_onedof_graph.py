@@ -2,7 +2,7 @@
 
 The graph in one process is checked against the ROS-free loop of the same
 cores (they must agree bit for bit: lockstep leaves nothing to timing), the
-full 60 s behaviour of the four cases and the high-gain pair is checked on
+behaviour of the four cases up to settling and the high-gain pair is checked on
 that loop, and the graph also runs as separate processes.
 """
 
@@ -50,7 +50,7 @@ def test_graph_in_one_process_equals_the_ros_free_loop(case, tmp_path):
 
 
 def test_same_seed_gives_identical_runs_and_another_seed_does_not(tmp_path):
-    noisy = ['duration_s=1.5', 'plant.force_noise_std=0.2', 'channel.master_to_slave.delay_s=0.05']
+    noisy = ['duration_s=1.0', 'plant.force_noise_std=0.2', 'channel.master_to_slave.delay_s=0.05']
     runs = []
     for i, seed in enumerate((3, 3, 4)):
         out = tmp_path / f'run{i}'
@@ -62,7 +62,10 @@ def test_same_seed_gives_identical_runs_and_another_seed_does_not(tmp_path):
 
 @pytest.mark.parametrize('case', CASES)
 def test_the_four_cases_in_process_report_the_energy_balance(case, tmp_path):
-    summary = run(case, tmp_path, ['duration_s=4'], progress=False, plots=True, bag=True)
+    """2 s through the graph with the figure and the bag: the ledger's checks hold at every tick
+    (nothing created, no tank below zero, nothing received that was not sent), so a short run
+    checks them as well as a long one; settling is checked on the ROS-free loop below."""
+    summary = run(case, tmp_path, ['duration_s=2'], progress=False, plots=True, bag=True)
     for key in ('scenario', 'sim_time_s', 'wall_time_s', 'real_time_factor', 'passivity', 'metrics'):
         assert key in summary
     p = summary['passivity']
@@ -78,10 +81,18 @@ def test_the_four_cases_in_process_report_the_energy_balance(case, tmp_path):
     assert (tmp_path / 'bag' / 'metadata.yaml').exists()
 
 
+# How long each case of Table 4.1 runs to show that it settles: measured on the ROS-free loop,
+# the largest slave speed over the last 5 s is 2.4e-7, 1.8e-5, 1.6e-6 m/s at 30 s for cases 1-3
+# (case 4, with tanks and the slowest, 2.2e-3 at 40 s and 1.7e-9 at 60 s), against the bound
+# 1e-3; the tank-less cases 1 and 3 have created 2.2e-3 J by then (bound > 1e-4).
+SETTLE_S = {'onedof_case1': 30, 'onedof_case2': 30, 'onedof_case3': 30, 'onedof_case4': 60}
+
+
 @pytest.mark.parametrize('case', CASES)
-def test_full_length_cases_settle_and_tanks_keep_them_passive(case):
-    """60 s runs of Table 4.1 (on the ROS-free loop the graph equals)."""
-    p, m = floor_summary(case)
+def test_the_cases_settle_and_tanks_keep_them_passive(case):
+    """Table 4.1's cases, each for as long as it takes to settle (SETTLE_S; the scenarios run 60 s),
+    on the ROS-free loop the graph equals."""
+    p, m = floor_summary(case, [f'duration_s={SETTLE_S[case]}'])
     assert m['settled'], m['slave_speed_max_last_5s']          # speed < 1e-3 m/s over the last 5 s
     if load_scenario(case)['tanks']['enabled']:
         assert p['max_created_J'] <= 1e-9
@@ -95,7 +106,8 @@ def test_high_gain_with_delay_is_unstable_without_tanks_and_settles_with_them():
     windows = m_off['slave_p2p_5s_windows_m']
     assert m_off['p2p_growing'], windows
     assert windows[-1] > 5 * windows[1]
-    p_on, m_on = floor_summary('onedof_highgain_tanks', ['duration_s=30'])
+    # with tanks: the last 5 s's largest speed is 1.2e-5 m/s at 25 s (bound 1e-3), 0.2 mm from the wall
+    p_on, m_on = floor_summary('onedof_highgain_tanks', ['duration_s=25'])
     assert m_on['settled']
     assert p_on['max_created_J'] <= 1e-9
     assert abs(m_on['slave_position_final_m'] - m_on['wall_position_m']) < 0.01
@@ -202,48 +214,33 @@ def test_a_malformed_joint_state_on_a_recorded_topic_does_not_break_the_run(tmp_
 
 
 @pytest.mark.parametrize('with_recorder', [True, False])
-def test_the_plant_waits_for_a_recorder_and_goes_on_without_one(with_recorder):
+def test_the_plant_waits_for_a_recorder_and_goes_on_without_one(with_recorder, ros):
     """recorder_window_ticks: with a recorder (ready report, then progress on lockstep/recorder_at)
     the plant starts and runs without counting a lag; with none it waits recorder_timeout_s for
     the ready report, counts recorder_lagging, stops waiting and finishes the run (a dead
-    recorder must not freeze the world)."""
-    import time
-
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.experimental.events_executor import EventsExecutor
+    recorder must not freeze the world). With a recorder the timeout is the default's 10 s
+    (a bound a loaded machine's discovery stays far below); without one 1 s, the wait it costs."""
     from rclpy.parameter import Parameter
 
     from coop_teleop_bringup.recorder import Recorder
-    from coop_teleop_bringup.runner import create_graph, node_parameters, private_domain_id
+    from coop_teleop_bringup.runner import create_graph, node_parameters
     from coop_teleop_sim.plant_node import PlantNode
     overrides = ['duration_s=0.3']
     sc = load_scenario('onedof_case4', overrides)
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=private_domain_id())
-    try:
-        nodes = create_graph(sc['_source'], overrides, sc, ctx)
-        nodes['plant'].destroy_node()
-        nodes['plant'] = PlantNode(context=ctx, parameter_overrides=node_parameters(sc['_source'], overrides, False) + [
-            Parameter('recorder_window_ticks', Parameter.Type.INTEGER, 60),
-            Parameter('recorder_timeout_s', Parameter.Type.DOUBLE, 1.0)])
-        ex = EventsExecutor(context=ctx)
-        if with_recorder:
-            nodes['recorder'] = Recorder(topics.graph_topics(['slave']), context=ctx, parameter_overrides=[
-                Parameter('use_sim_time', Parameter.Type.BOOL, True)])
-        for node in nodes.values():
-            ex.add_node(node)
-        deadline = time.monotonic() + 60
-        while not nodes['plant'].done and time.monotonic() < deadline:
-            ex.spin_once(timeout_sec=0.05)
-        plant = nodes['plant']
-        assert plant.done and plant.k == 300
-        lagging = plant.rejections.counts['recorder_lagging']
-        if with_recorder:
-            assert lagging == 0
-        else:
-            assert lagging == 1 and plant.recorder_window_ticks == 0 and plant.recorder_waits == 0
-        for node in nodes.values():
-            node.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=ctx)
+    nodes = create_graph(sc['_source'], overrides, sc, ros.context)
+    nodes['plant'].destroy_node()
+    nodes['plant'] = PlantNode(context=ros.context, parameter_overrides=node_parameters(sc['_source'], overrides, False) + [
+        Parameter('recorder_window_ticks', Parameter.Type.INTEGER, 60),
+        Parameter('recorder_timeout_s', Parameter.Type.DOUBLE, 10.0 if with_recorder else 1.0)])
+    if with_recorder:
+        nodes['recorder'] = Recorder(topics.graph_topics(['slave']), context=ros.context, parameter_overrides=[
+            Parameter('use_sim_time', Parameter.Type.BOOL, True)])
+    ros.add(*nodes.values())
+    plant = nodes['plant']
+    ros.spin_until(lambda: plant.done, timeout=120)
+    assert plant.done and plant.k == 300
+    lagging = plant.rejections.counts['recorder_lagging']
+    if with_recorder:
+        assert lagging == 0
+    else:
+        assert lagging == 1 and plant.recorder_window_ticks == 0 and plant.recorder_waits == 0
