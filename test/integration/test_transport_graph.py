@@ -40,8 +40,9 @@ def test_graph_in_one_process_equals_the_ros_free_loop(transport_base_run):
 @pytest.fixture(scope='module')
 def short_run(tmp_path_factory):
     out = tmp_path_factory.mktemp('transport')
-    # judged from 6 s on (test_short_transport_settles), over the last second
-    summary = run('transport_base', out, ['duration_s=7'], progress=False, plots=False, bag=False, snapshots=False)
+    # judged from 6 s on (test_short_transport_settles), over the last second; the bag holds the
+    # safe-state transitions (the controllers' resume ramp ends at 2.05 s)
+    summary = run('transport_base', out, ['duration_s=7'], progress=False, plots=False, bag=True, snapshots=False)
     return out, summary
 
 
