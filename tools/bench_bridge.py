@@ -37,17 +37,10 @@ import time
 
 import numpy as np
 
+from calibration import calibration_s
+
 Q0 = {'right': [1.155536, 1.537379, 0.448678], 'left': [1.986057, -1.537379, -0.448678]}
 SCENARIO = 'transport_rr_planar'
-
-
-def calibration_s() -> float:
-    """Seconds for a fixed 1e7-iteration pure-Python loop (the machine's speed right now)."""
-    t = time.perf_counter()
-    x = 0
-    for i in range(10_000_000):
-        x += i
-    return time.perf_counter() - t
 
 
 def loadavg() -> list[float]:

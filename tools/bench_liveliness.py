@@ -17,6 +17,8 @@ import subprocess
 import sys
 import time
 
+from calibration import calibration_s
+
 PUBLISHER = r'''
 import sys, time, rclpy
 from std_msgs.msg import Float64MultiArray
@@ -28,13 +30,6 @@ while True:
     pub.publish(Float64MultiArray(data=[time.time()]))
     time.sleep(0.001)
 '''
-
-
-def calibration() -> float:
-    t = time.perf_counter()
-    for _ in range(10**7):
-        pass
-    return time.perf_counter() - t
 
 
 def percentile(values, q):
@@ -58,7 +53,7 @@ def main() -> int:
 
     domain = private_domain_id()
     topic = '/bench_liveliness/data'
-    calib = calibration()
+    calib = calibration_s()
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain)
     lost, received = [], [0]

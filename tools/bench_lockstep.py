@@ -15,15 +15,8 @@ from __future__ import annotations
 import argparse
 import os
 import tempfile
-import time
 
-
-def calibration_s() -> float:
-    t0 = time.perf_counter()
-    x = 0
-    for i in range(10_000_000):
-        x += i
-    return time.perf_counter() - t0
+from calibration import calibration_s
 
 
 def main() -> None:
