@@ -284,3 +284,20 @@ def test_onedof_slave_force_4_19b():
         ctl.force(float('nan'), 0.0, 0.0)
     with pytest.raises(ValueError):
         OneDofSlaveController(k_p=-1.0)
+
+
+def test_a_gain_changed_at_run_time_takes_its_derived_constants_along():
+    """set_gain: lambda_k (3.20) moves the filter's ZOH decay and lambda_l of (3.27) with it, so a
+    controller changed at run time steps exactly as one built with the new gain; K_d exists only
+    in torque mode; a bad value is refused and changes nothing."""
+    (_, changed), (_, built) = planar('torque'), planar('torque', gains={'lambda_k': 7.0})
+    changed.set_gain('lambda_k', 7.0)
+    assert changed._filter_decay == built._filter_decay
+    np.testing.assert_array_equal(changed.Lambda_l, built.Lambda_l)
+    with pytest.raises(ValueError, match='lambda_k'):
+        changed.set_gain('lambda_k', -1.0)
+    assert changed.lambda_k == 7.0
+    with pytest.raises(ValueError, match='not a run-time gain'):
+        planar('velocity')[1].set_gain('K_d', 5.0)
+    with pytest.raises(ValueError, match='not a run-time gain'):
+        changed.set_gain('Gamma_k', 1.0)

@@ -344,6 +344,24 @@ class CooperativeArmController:
         self.reset()
 
     # ------------------------------------------------------------------ state
+    RUNTIME_GAINS = ('K_v', 'lambda_k', 'K_d')
+
+    def set_gain(self, name: str, value: float) -> None:
+        """Change one gain while running (a scalar times the identity): ``K_v`` (3.19),
+        ``lambda_k`` (3.20), ``K_d`` (3.40, torque mode). The constants derived from it follow:
+        λ_l of (3.27) (K_v = λ_l λ_k) and the filter's exact ZOH decay exp(−λ_k dt)."""
+        if name not in self.RUNTIME_GAINS or (name == 'K_d' and self.dyn is None):
+            raise ValueError(f'{name!r} is not a run-time gain of this controller')
+        value = real(name, value, 0.0, strict=True)
+        if name == 'K_v':
+            self.K_v = value * np.eye(self.m)
+        elif name == 'lambda_k':
+            self.lambda_k = value
+            self._filter_decay = math.exp(-value * self.dt)
+        else:
+            self.K_d = value * np.eye(self.n)
+        self.Lambda_l = self.K_v / self.lambda_k
+
     def reset(self, q0=None, f_tilde_f0=None) -> None:
         """Back to the initial estimates; f̃_f = f_tilde_f0 (default 0); q_ref, q_d = q0 (default: first measured q)."""
         self.t = 0.0

@@ -200,16 +200,8 @@ class TransportArmController:
             raise ValueError(f'must be a finite number > 0, got {value!r}')
         if dry_run:
             return
-        c = self.ctrl
-        if name == 'gains.K_v':                   # (3.19); lambda_l of (3.27) follows K_v = lambda_l lambda_k
-            c.K_v = value * np.eye(c.m)
-            c.Lambda_l = c.K_v / c.lambda_k
-        elif name == 'gains.lambda_k':            # (3.20)
-            c.lambda_k = value
-            c._filter_decay = float(np.exp(-value * c.dt))
-            c.Lambda_l = c.K_v / value
-        elif name == 'gains.K_d':                 # (3.40)
-            c.K_d = value * np.eye(c.n)
+        if name.startswith('gains.'):
+            self.ctrl.set_gain(name[len('gains.'):], value)
         elif name == 'max_grasp_force_N':
             self.max_grasp = value
         else:
