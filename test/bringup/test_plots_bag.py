@@ -44,7 +44,12 @@ def read_bag(bag: Path):
 def expected_count(topic: str, republished: int) -> tuple[int, int]:
     """(low, high) message count of a topic over the run. A tick that waits for its commands longer
     than the plant's command_timeout_s (wall) is published again (``republished`` of them in this
-    run, as many as the machine's load made): at most one more message per topic each."""
+    run, as many as the machine's load made): at most one more message per topic each. The safe
+    states (/diagnostics) change four times in this 1 s run: each of the plant's two arms from
+    waiting to running at the first tick, each controller from waiting to blending at the first
+    master command (its 2 s resume ramp is still going at the end)."""
+    if topic == topics.DIAGNOSTICS:
+        return 4, 4
     n = TICKS // ENERGY_EVERY if topic.endswith('/energy') else TICKS
     delayed = topic.startswith((topics.SLAVE_RX, topics.MASTER_RX)) or topic.endswith('/diagnostics')
     slack = (DELAY_TICKS // (ENERGY_EVERY if topic.endswith('/energy') else 1) if delayed else 0) + 3
@@ -58,7 +63,7 @@ def test_bag_has_every_topic_and_deserializes_with_rosbags(transport_run):
     assert (bag / 'metadata.yaml').exists() and list(bag.glob('*.mcap'))
     data = read_bag(bag)
     graph = topics.graph_topics(ARMS)
-    assert len(graph) == 31
+    assert len(graph) == 32
     for topic, msg_type in graph:
         assert topic in data, f'{topic} missing from the bag'
         type_name, rows = data[topic]
