@@ -160,8 +160,8 @@ def test_the_loop_process_holds_the_arms_and_ends_with_the_node(test_robot_facto
         assert wait_for(lambda: not _alive(loops[0]), 30.0)             # the loop process ended too
         if how != 'SIGKILL':
             assert text().count('hold reference written') == 2, text()   # one per arm, relayed by the node
-        if how == 'SIGINT':                     # (the exit status on SIGTERM is node_support.run_node's)
-            assert code == 0, text()
+        if how != 'SIGKILL':                    # a clean stop (node_support.run_node), no traceback
+            assert code == 0 and 'Traceback' not in text(), text()
     finally:
         if node.poll() is None:
             node.kill()
