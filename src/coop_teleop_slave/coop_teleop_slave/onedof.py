@@ -8,33 +8,23 @@ channel, not this function, supplies the delay.  Table 4.1: k_p = 1, k_v = 10.
 
 from __future__ import annotations
 
-import math
+from coop_teleop_description.checks import real
 
 __all__ = ['onedof_slave_force', 'OneDofSlaveController']
 
 
-def _finite(name, x) -> float:
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        raise ValueError(f'{name} must be a number, got {x!r}') from None
-    if not math.isfinite(v):
-        raise ValueError(f'{name} must be finite, got {x!r}')
-    return v
-
-
 def onedof_slave_force(p_s: float, pdot_s: float, p_m_delayed: float, k_p: float = 1.0, k_v: float = 10.0) -> float:
     """f_s = -k_p (p_s - p_m^{T_m}) - k_v ṗ_s  (4.19b) [N]; positions in m, velocity in m/s."""
-    p_s, pdot_s, p_m = _finite('p_s', p_s), _finite('pdot_s', pdot_s), _finite('p_m_delayed', p_m_delayed)
-    return -_finite('k_p', k_p) * (p_s - p_m) - _finite('k_v', k_v) * pdot_s
+    p_s, pdot_s, p_m = real('p_s', p_s), real('pdot_s', pdot_s), real('p_m_delayed', p_m_delayed)
+    return -real('k_p', k_p) * (p_s - p_m) - real('k_v', k_v) * pdot_s
 
 
 class OneDofSlaveController:
     """(4.19b) with fixed gains; ``force(p_s, pdot_s, p_m_delayed)`` per tick."""
 
     def __init__(self, k_p: float = 1.0, k_v: float = 10.0):
-        self.k_p = _finite('k_p', k_p)
-        self.k_v = _finite('k_v', k_v)
+        self.k_p = real('k_p', k_p)
+        self.k_v = real('k_v', k_v)
         if self.k_p < 0 or self.k_v < 0:
             raise ValueError(f'gains must be >= 0, got k_p={k_p}, k_v={k_v}')
 
