@@ -118,8 +118,9 @@ class TransportArmController:
         if age_ns > self.command_timeout_ns or command.stamp_ns <= self._master_lost_at:
             v = np.zeros(3)                    # lost link or master: the velocity command falls to zero
             self._resume.restart()
-            self.state.to(SafeState.PEER_LOST, t_ns, 'master lost' if command.stamp_ns <= self._master_lost_at
-                          else f'command {age_ns * 1e-9:.3f} s old')
+            if self.state.state is not SafeState.PEER_LOST:     # the reason is worded once, at the change
+                self.state.to(SafeState.PEER_LOST, t_ns, 'master lost' if command.stamp_ns <= self._master_lost_at
+                              else f'command {age_ns * 1e-9:.3f} s old')
         elif not self._resume.done:
             # the link is back (or first command): blend the velocity in, so nothing jumps
             v = self._resume.advance() * v
