@@ -289,64 +289,104 @@ def _metrics(t, verr, ferr, eps, deform, released, first_s=5.0, last_s=20.0) -> 
     }
 
 
-def run_harness(scenario, out_dir=None) -> dict:
-    """Run one harness scenario (path, name under config/scenarios, or dict); return the summary dict.
+def _sense(plant, q, kins, obj, rng, noise):
+    """One sample of the plant: (q, q̇, p_ee, f_true, f_meas, p_o, v_o, released) at the step's start."""
+    if plant is not None:
+        st = plant.state
+        return (st.q, st.dq, np.array(st.p_ee), np.array(st.f_true), [np.asarray(x) for x in st.f_meas],
+                st.p_o, st.v_o, any(st.released))
+    p_ee = np.array([kn.position(qi) for kn, qi in zip(kins, q)])
+    f_true = obj.contact_forces(p_ee)
+    f_meas = [fi + rng.normal(0.0, noise, 3) if noise > 0 else fi.copy() for fi in f_true]
+    return q, [None] * len(q), p_ee, f_true, f_meas, obj.position, obj.velocity, bool(obj.released.any())
 
-    With ``out_dir`` also writes ``summary.json`` and ``timeseries.npz`` (every ``log_every``-th
-    sample: t, f_tilde, delta_tilde, eps, sigma, velocity error, V_k, V_d, b_hat, a_hat errors).
-    """
+
+_LOG_KEYS = ('t', 'f_tilde', 'f_tilde_f', 'delta_tilde', 'eps', 'sigma', 'vel_err', 'p_o', 'b_err', 'a_err', 'f_meas')
+
+
+class _Trace:
+    """What a harness run keeps: the storage functions and metric series at every step, the rest
+    every ``log_every``-th step."""
+
+    def __init__(self, B, ctls, steps: int, torque: bool) -> None:
+        self.B, self.ctls, self.torque = B, ctls, torque
+        self.K_inv = np.linalg.inv(B['obj'].K)           # (n, 3, 3) contact compliances
+        self.m_axes = list(ctls[0].task_axes)            # the graph's metrics use the first arm's task axes
+        self.log = {k: [] for k in _LOG_KEYS}
+        self.Vk, self.Vd, self.V1 = [], [], []
+        self.m_verr, self.m_ferr, self.m_eps = np.empty(steps + 1), np.empty(steps + 1), np.empty(steps + 1)
+        self.m_def = np.empty((steps + 1, len(ctls)))
+
+    def storage(self, k, qs, p_ee, v_o, vd, fd, outs, pst):
+        """V_k (3.27), V_1 (V_k without the kinematic estimates) and, in torque mode, V_d (3.44) at t_k."""
+        B, obj = self.B, self.B['obj']
+        delta = p_ee - obj.contact_points()
+        delta_d = np.einsum('nij,nj->ni', self.K_inv, fd)
+        P = obj.potentials(p_ee)
+        P_d = 0.5 * np.einsum('ni,ni->n', delta_d, fd)
+        Delta = P - P_d - np.einsum('ni,ni->n', fd, delta - delta_d)
+        ve = v_o - vd
+        self.m_verr[k] = np.linalg.norm(ve[self.m_axes])
+        self.m_ferr[k] = max(float(np.linalg.norm(o.f_tilde)) for o in outs)      # f̃ from the measured force
+        self.m_eps[k] = max(float(np.linalg.norm(o.eps)) for o in outs)
+        self.m_def[k] = np.einsum('ni,ni->n', delta, B['normals'])                 # δ_i · d_i
+        filt = sum(o.filter_storage for o in outs)
+        kin_par = sum(s['kinematic'] for s in pst)
+        self.Vk.append(0.5 * obj.mass * ve @ ve + Delta.sum() + filt + kin_par)
+        self.V1.append(0.5 * obj.mass * ve @ ve + Delta.sum() + filt)
+        if self.torque:
+            kinetic = sum(0.5 * o.sigma @ B['dyns'][i].mass_matrix(qs[i]) @ o.sigma for i, o in enumerate(outs))
+            self.Vd.append(kinetic + sum(s['dynamic'] for s in pst) + kin_par)
+        return delta, delta_d, ve
+
+    def sample(self, t, f_true, f_meas, fd, outs, delta, delta_d, ve, p_o):
+        B, ctls, log = self.B, self.ctls, self.log
+        log['t'].append(t)
+        log['f_tilde'].append([(f_true[i] - fd[i])[list(c.task_axes)].tolist() + [0.0] * (3 - c.m)
+                               for i, c in enumerate(ctls)])
+        log['f_meas'].append([np.asarray(f).tolist() for f in f_meas])
+        log['f_tilde_f'].append([o.f_tilde_f.tolist() + [0.0] * (3 - len(o.f_tilde_f)) for o in outs])
+        log['delta_tilde'].append((delta - delta_d).tolist())
+        log['eps'].append([np.linalg.norm(o.eps) for o in outs])
+        log['sigma'].append([np.linalg.norm(o.sigma) if o.sigma is not None else 0.0 for o in outs])
+        log['vel_err'].append(ve.tolist())
+        log['p_o'].append(np.asarray(p_o).tolist())
+        log['b_err'].append([float(np.linalg.norm(o.b_hat - b) / max(np.linalg.norm(b), 1e-12))
+                             for o, b in zip(outs, B['b_true'])])
+        log['a_err'].append([float(np.linalg.norm(o.a_hat - a) / np.linalg.norm(a)) if o.a_hat is not None else 0.0
+                             for o, a in zip(outs, B['a_true'] or [None] * len(ctls))])
+
+    def arrays(self) -> dict:
+        return {k: np.asarray(v, dtype=float) for k, v in self.log.items()}
+
+
+def _simulate(scn, B) -> tuple[_Trace, bool]:
+    """The closed loop of the module docstring, step by step; returns the trace and whether a contact released."""
     from coop_teleop_slave.cooperative import desired_contact_forces
 
-    scn = load_harness_scenario(scenario)
-    wall0 = time.perf_counter()
-    B = _build(scn)
     arms, kins, ctls, obj = B['arms'], B['kins'], B['ctls'], B['obj']
-    n_arms = len(arms)
     dt, steps = scn['dt_s'], int(round(scn['duration_s'] / scn['dt_s']))
-    gravity = scn['plant']['gravity']
-    noise = scn['plant']['force_noise_std']
-    mode = scn['controller']['mode']
+    gravity, noise = scn['plant']['gravity'], scn['plant']['force_noise_std']
+    torque = scn['controller']['mode'] == 'torque'
     vel_spec, f_grasp = scn['desired']['velocity'], scn['desired']['grasp_force_N']
     rng = np.random.default_rng(scn['seed'])
-    K = obj.K                                  # (n, 3, 3) contact stiffness matrices
-    K_inv = np.linalg.inv(K)
     plant = None
-    if mode == 'torque':
+    if torque:
         from coop_teleop_sim.rigid_plant import RigidArmsPlant
         plant = RigidArmsPlant(arms, obj, dt, gravity=gravity, force_noise_std=noise, seed=scn['seed'])
         plant.reset(B['q0'])
     q = [x.copy() for x in B['q0']]
-
-    log_every = scn['log_every']
-    keys = ('t', 'f_tilde', 'f_tilde_f', 'delta_tilde', 'eps', 'sigma', 'vel_err', 'p_o', 'b_err', 'a_err', 'f_meas')
-    log = {k: [] for k in keys}
-    Vk, Vd, V1 = [], [], []
+    trace = _Trace(B, ctls, steps, torque)
     released_any = False
     fd = None
-    m_axes = list(ctls[0].task_axes)           # the graph's metrics use the first arm's task axes
-    m_verr = np.empty(steps + 1)               # per-step metric series (every sample, not only the logged ones)
-    m_ferr = np.empty(steps + 1)
-    m_eps = np.empty(steps + 1)
-    m_def = np.empty((steps + 1, n_arms))
     for k in range(steps + 1):
         t = k * dt
         vd, ad = desired_velocity(vel_spec, t)
         if fd is None or vel_spec['type'] == 'circle':     # f^d is constant unless p̈_o^d varies
             fd = desired_contact_forces(B['normals'], f_grasp, obj.mass, ad, gravity)
-        if plant is not None:
-            st = plant.state
-            qs, dqs, p_ee = st.q, st.dq, np.array(st.p_ee)
-            f_true, f_meas = np.array(st.f_true), [np.asarray(x) for x in st.f_meas]
-            p_o, v_o = st.p_o, st.v_o
-            released_any |= any(st.released)
-        else:
-            qs, dqs = q, [None] * n_arms
-            p_ee = np.array([kn.position(qi) for kn, qi in zip(kins, q)])
-            f_true = obj.contact_forces(p_ee)
-            released_any |= bool(obj.released.any())
-            f_meas = [fi + rng.normal(0.0, noise, 3) if noise > 0 else fi.copy() for fi in f_true]
-            p_o, v_o = obj.position, obj.velocity
-        pst = [c.parameter_storage(b_true=b, a_true=(B['a_true'][i] if mode == 'torque' else None))
+        qs, dqs, p_ee, f_true, f_meas, p_o, v_o, released = _sense(plant, q, kins, obj, rng, noise)
+        released_any |= released
+        pst = [c.parameter_storage(b_true=b, a_true=(B['a_true'][i] if torque else None))
                for i, (c, b) in enumerate(zip(ctls, B['b_true']))]
         outs = []
         for i, c in enumerate(ctls):
@@ -354,108 +394,47 @@ def run_harness(scenario, out_dir=None) -> dict:
                 outs.append(c.step(qs[i], dqs[i], p_ee[i], f_meas[i], vd, fd[i], pddot_o_d=ad))
             except ValueError as e:
                 raise HarnessError(f't = {t:.4f} s, arm {arms[i].name}: controller step failed: {e}') from None
-        # ---- storage functions at t_k
-        delta = p_ee - obj.contact_points()
-        delta_d = np.einsum('nij,nj->ni', K_inv, fd)
-        P = obj.potentials(p_ee)
-        P_d = 0.5 * np.einsum('ni,ni->n', delta_d, fd)
-        Delta = P - P_d - np.einsum('ni,ni->n', fd, delta - delta_d)
-        ve = v_o - vd
-        m_verr[k] = np.linalg.norm(ve[m_axes])
-        m_ferr[k] = max(float(np.linalg.norm(o.f_tilde)) for o in outs)      # f̃ from the measured force
-        m_eps[k] = max(float(np.linalg.norm(o.eps)) for o in outs)
-        m_def[k] = np.einsum('ni,ni->n', delta, B['normals'])                 # δ_i · d_i
-        filt = sum(o.filter_storage for o in outs)
-        kin_par = sum(s['kinematic'] for s in pst)
-        Vk.append(0.5 * obj.mass * ve @ ve + Delta.sum() + filt + kin_par)
-        V1.append(0.5 * obj.mass * ve @ ve + Delta.sum() + filt)
-        if mode == 'torque':
-            kinetic = sum(0.5 * o.sigma @ B['dyns'][i].mass_matrix(qs[i]) @ o.sigma for i, o in enumerate(outs))
-            Vd.append(kinetic + sum(s['dynamic'] for s in pst) + kin_par)
-        if k % log_every == 0 or k == steps:
-            log['t'].append(t)
-            log['f_tilde'].append([(f_true[i] - fd[i])[list(c.task_axes)].tolist() + [0.0] * (3 - c.m)
-                                   for i, c in enumerate(ctls)])
-            log['f_meas'].append([np.asarray(f).tolist() for f in f_meas])
-            log['f_tilde_f'].append([o.f_tilde_f.tolist() + [0.0] * (3 - len(o.f_tilde_f)) for o in outs])
-            log['delta_tilde'].append((delta - delta_d).tolist())
-            log['eps'].append([np.linalg.norm(o.eps) for o in outs])
-            log['sigma'].append([np.linalg.norm(o.sigma) if o.sigma is not None else 0.0 for o in outs])
-            log['vel_err'].append(ve.tolist())
-            log['p_o'].append(np.asarray(p_o).tolist())
-            log['b_err'].append([float(np.linalg.norm(o.b_hat - b) / max(np.linalg.norm(b), 1e-12))
-                                 for o, b in zip(outs, B['b_true'])])
-            log['a_err'].append([float(np.linalg.norm(o.a_hat - a) / np.linalg.norm(a)) if o.a_hat is not None else 0.0
-                                 for o, a in zip(outs, B['a_true'] or [None] * n_arms)])
+        delta, delta_d, ve = trace.storage(k, qs, p_ee, v_o, vd, fd, outs, pst)
+        if k % scn['log_every'] == 0 or k == steps:
+            trace.sample(t, f_true, f_meas, fd, outs, delta, delta_d, ve, p_o)
         if k == steps:
             break
-        # ---- advance
         if plant is not None:
             plant.step([o.tau for o in outs])
         else:
             obj.step(dt, f_true, gravity)
             q = [qi + dt * o.qdot_ref for qi, o in zip(q, outs)]
-    wall = time.perf_counter() - wall0
+    return trace, released_any
 
-    arr = {k: np.asarray(v, dtype=float) for k, v in log.items()}
+
+def _final_and_half(scn, arr) -> tuple[dict, dict]:
+    """Maxima over the final window and RMS over the second half of the logged series."""
     t_arr = arr['t']
     win = t_arr >= t_arr[-1] - scn['checks']['final_window_s']
     half = t_arr >= t_arr[-1] / 2
 
-    def final_max(name, norm_axis=-1):
+    def norms(name):
         x = arr[name]
-        if x.ndim == 3:
-            x = np.linalg.norm(x, axis=norm_axis)
-        elif name == 'vel_err':
-            x = np.linalg.norm(x, axis=-1)
-        return float(np.abs(x[win]).max())
+        return np.linalg.norm(x, axis=-1) if x.ndim == 3 or name == 'vel_err' else x
+
+    def final_max(name):
+        return float(np.abs(norms(name)[win]).max())
 
     def rms_half(name):
-        x = arr[name]
-        if x.ndim == 3:
-            x = np.linalg.norm(x, axis=-1)
-        elif name == 'vel_err':
-            x = np.linalg.norm(x, axis=-1)
-        return float(np.sqrt(np.mean(x[half] ** 2)))
+        return float(np.sqrt(np.mean(norms(name)[half] ** 2)))
 
-    f_norm0 = np.linalg.norm(arr['f_tilde'][0], axis=-1)
-    summary = {
-        'scenario': scn['scenario'], 'mode': mode, 'n_arms': n_arms,
-        'arms': [a.name for a in arms], 'robots': [s['robot'] for s in scn['arms']],
-        'duration_s': scn['duration_s'], 'dt_s': dt, 'steps': steps,
-        'integration': ('joints: q+ = q + dt u (exact for held u); object: semi-implicit Euler'
-                        if mode == 'velocity' else 'RigidArmsPlant: Pinocchio ABA, semi-implicit Euler (arms and object)'),
-        'force_noise_std': noise, 'nominal_error': scn['controller']['nominal_error'],
-        'regressor_geometry': scn['controller']['regressor_geometry'] if mode == 'torque' else None,
-        'gains': {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in vars(ctls[0].gains).items()},
-        'desired_velocity': {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in vel_spec.items()},
-        'grasp_force_N': f_grasp,
-        'initial': {'f_tilde_norm': f_norm0.tolist(), 'b_rel_error': arr['b_err'][0].tolist(),
-                    'a_rel_error': arr['a_err'][0].tolist()},
-        'final': {  # max over the final window
-            'window_s': scn['checks']['final_window_s'],
-            'f_tilde_max': final_max('f_tilde'), 'delta_tilde_max': final_max('delta_tilde'),
-            'eps_max': float(arr['eps'][win].max()), 'sigma_max': float(arr['sigma'][win].max()),
-            'velocity_error_max': final_max('vel_err'),
-            'b_rel_error': arr['b_err'][-1].tolist(), 'a_rel_error': arr['a_err'][-1].tolist()},
-        'second_half_rms': {'f_tilde': rms_half('f_tilde'), 'delta_tilde': rms_half('delta_tilde'),
-                            'velocity_error': rms_half('vel_err'), 'eps': float(np.sqrt(np.mean(arr['eps'][half] ** 2))),
-                            'sigma': float(np.sqrt(np.mean(arr['sigma'][half] ** 2)))},
-        'storage': {'V_k': _storage_report(Vk), 'V_1': _storage_report(V1)},
-        'contact_released': bool(released_any),
-        'metrics': _metrics(dt * np.arange(steps + 1), m_verr, m_ferr, m_eps, m_def, released_any),
-        'wall_time_s': wall, 'us_per_step': wall / max(steps, 1) * 1e6,
-    }
-    if '_transport' in scn:
-        tr = scn['_transport']
-        summary.update({'source_kind': 'transport', 'source': tr['source'],
-                        'plant_engine': 'rigid (RigidArmsPlant)' if mode == 'torque' else 'kinematic (q+ = q + dt u)',
-                        'plant_engine_requested': tr['plant_engine_requested'],
-                        'ignored_sections': tr['ignored_sections']})
-    if mode == 'torque':
-        summary['storage']['V_d'] = _storage_report(Vd)
-    # checks
-    ch = scn['checks']
+    final = {'window_s': scn['checks']['final_window_s'],
+             'f_tilde_max': final_max('f_tilde'), 'delta_tilde_max': final_max('delta_tilde'),
+             'eps_max': float(arr['eps'][win].max()), 'sigma_max': float(arr['sigma'][win].max()),
+             'velocity_error_max': final_max('vel_err'),
+             'b_rel_error': arr['b_err'][-1].tolist(), 'a_rel_error': arr['a_err'][-1].tolist()}
+    second_half = {'f_tilde': rms_half('f_tilde'), 'delta_tilde': rms_half('delta_tilde'),
+                   'velocity_error': rms_half('vel_err'), 'eps': rms_half('eps'), 'sigma': rms_half('sigma')}
+    return final, second_half
+
+
+def _checks(ch: dict, summary: dict) -> dict:
+    """The scenario's pass/fail checks on the summary."""
     results = {}
     if ch['storage'] != 'none':
         rep = summary['storage'][ch['storage']]
@@ -466,12 +445,64 @@ def run_harness(scenario, out_dir=None) -> dict:
             val = summary['final'][key]
             results[key] = {'value': val, 'limit': ch[key], 'pass': val <= ch[key]}
     results['contact_kept'] = {'value': summary['contact_released'], 'pass': not summary['contact_released']}
-    summary['checks'] = results
-    summary['passed'] = all(r['pass'] for r in results.values())
+    return results
+
+
+def _plain(d: dict) -> dict:
+    return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in d.items()}
+
+
+def run_harness(scenario, out_dir=None) -> dict:
+    """Run one harness scenario (path, name under config/scenarios, or dict); return the summary dict.
+
+    With ``out_dir`` also writes ``summary.json`` and ``timeseries.npz`` (every ``log_every``-th
+    sample: t, f_tilde, delta_tilde, eps, sigma, velocity error, V_k, V_d, b_hat, a_hat errors).
+    """
+    scn = load_harness_scenario(scenario)
+    wall0 = time.perf_counter()
+    B = _build(scn)
+    trace, released_any = _simulate(scn, B)
+    wall = time.perf_counter() - wall0
+    arms, ctls = B['arms'], B['ctls']
+    mode, dt = scn['controller']['mode'], scn['dt_s']
+    steps = int(round(scn['duration_s'] / dt))
+    arr = trace.arrays()
+    final, second_half = _final_and_half(scn, arr)
+    summary = {
+        'scenario': scn['scenario'], 'mode': mode, 'n_arms': len(arms),
+        'arms': [a.name for a in arms], 'robots': [s['robot'] for s in scn['arms']],
+        'duration_s': scn['duration_s'], 'dt_s': dt, 'steps': steps,
+        'integration': ('joints: q+ = q + dt u (exact for held u); object: semi-implicit Euler'
+                        if mode == 'velocity' else 'RigidArmsPlant: Pinocchio ABA, semi-implicit Euler (arms and object)'),
+        'force_noise_std': scn['plant']['force_noise_std'], 'nominal_error': scn['controller']['nominal_error'],
+        'regressor_geometry': scn['controller']['regressor_geometry'] if mode == 'torque' else None,
+        'gains': _plain(vars(ctls[0].gains)),
+        'desired_velocity': _plain(scn['desired']['velocity']),
+        'grasp_force_N': scn['desired']['grasp_force_N'],
+        'initial': {'f_tilde_norm': np.linalg.norm(arr['f_tilde'][0], axis=-1).tolist(),
+                    'b_rel_error': arr['b_err'][0].tolist(), 'a_rel_error': arr['a_err'][0].tolist()},
+        'final': final,                     # max over the final window
+        'second_half_rms': second_half,
+        'storage': {'V_k': _storage_report(trace.Vk), 'V_1': _storage_report(trace.V1)},
+        'contact_released': bool(released_any),
+        'metrics': _metrics(dt * np.arange(steps + 1), trace.m_verr, trace.m_ferr, trace.m_eps, trace.m_def,
+                            released_any),
+        'wall_time_s': wall, 'us_per_step': wall / max(steps, 1) * 1e6,
+    }
+    if '_transport' in scn:
+        tr = scn['_transport']
+        summary.update({'source_kind': 'transport', 'source': tr['source'],
+                        'plant_engine': 'rigid (RigidArmsPlant)' if mode == 'torque' else 'kinematic (q+ = q + dt u)',
+                        'plant_engine_requested': tr['plant_engine_requested'],
+                        'ignored_sections': tr['ignored_sections']})
+    if mode == 'torque':
+        summary['storage']['V_d'] = _storage_report(trace.Vd)
+    summary['checks'] = _checks(scn['checks'], summary)
+    summary['passed'] = all(r['pass'] for r in summary['checks'].values())
     if out_dir is not None:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         (out / 'summary.json').write_text(json.dumps(summary, indent=2))
-        np.savez_compressed(out / 'timeseries.npz', V_k=np.asarray(Vk), V_d=np.asarray(Vd), V_1=np.asarray(V1),
-                            dt=dt, log_every=log_every, **arr)
+        np.savez_compressed(out / 'timeseries.npz', V_k=np.asarray(trace.Vk), V_d=np.asarray(trace.Vd),
+                            V_1=np.asarray(trace.V1), dt=dt, log_every=scn['log_every'], **arr)
     return summary
