@@ -114,18 +114,9 @@ def _desired_position(series: dict, d0: dict | None):
     return t, start + np.cumsum(steps, axis=0)
 
 
-def plot_errors(path: Path, series: dict, scenario: dict) -> Path:
-    arms = list(series['arms'])
-    first = series['arms'][arms[0]] if arms else None
-    d0 = first['diag'] if first else None
-    axes_idx = list(first['task_axes']) if first else [0, 1]
+def _position_panels(a_p, a_path, a_pe, series: dict, axes_idx: list, des) -> None:
+    """Object position against the integrated desired position, its path in the plane, the error."""
     t_o, p_o = series['object']
-    t_v, v_o = series['object_velocity']
-    des = _desired_position(series, d0)
-    fig, ax = plt.subplots(4, 2, figsize=(12, 13))
-
-    # position, desired position, path
-    a_p, a_path, a_pe = ax[0, 0], ax[0, 1], ax[1, 0]
     if len(t_o):
         for c, k in enumerate(axes_idx):
             line, = a_p.plot(t_o, p_o[:, k], label=f'$p_{{o,{AXIS[k]}}}$ (plant)')
@@ -159,8 +150,10 @@ def plot_errors(path: Path, series: dict, scenario: dict) -> Path:
     a_pe.set_title(r'object position error $p_o - p_o^d$ (not controlled: an offset stays)')
     a_pe.set_ylabel('position error [mm]')
 
-    # velocity: ground truth against the desired velocity of the first arm, aligned by stamp
-    a_vel, a_err = ax[1, 1], ax[2, 0]
+
+def _velocity_panels(a_vel, a_err, series: dict, axes_idx: list, d0) -> None:
+    """Ground-truth object velocity against the first arm's applied desired velocity, aligned by stamp."""
+    t_v, v_o = series['object_velocity']
     if d0 is not None and len(t_v):
         iv, idg = _stamp_index(t_v, d0['t'])
         for c, k in enumerate(axes_idx):
@@ -179,8 +172,9 @@ def plot_errors(path: Path, series: dict, scenario: dict) -> Path:
     a_err.set_title(r'object velocity error $\dot p_o - \dot p_o^d$')
     a_err.set_ylabel('velocity error [mm/s]')
 
-    # grasp: contact force against the desired one, and the error f~
-    a_g, a_c, a_n = ax[2, 1], ax[3, 0], ax[3, 1]
+
+def _grasp_panels(a_g, a_c, a_n, series: dict, arms: list) -> None:
+    """Contact force per arm against the desired one, and the grasp force error f~."""
     any_f = False
     for n, arm in enumerate(arms):
         s = series['arms'][arm]
@@ -211,8 +205,19 @@ def plot_errors(path: Path, series: dict, scenario: dict) -> Path:
     a_n.set_title(r'grasp force error norm $|\tilde f|$ per arm')
     for a in (a_c, a_n):
         a.set_ylabel('force error [N]')
+
+
+def plot_errors(path: Path, series: dict, scenario: dict) -> Path:
+    arms = list(series['arms'])
+    first = series['arms'][arms[0]] if arms else None
+    d0 = first['diag'] if first else None
+    axes_idx = list(first['task_axes']) if first else [0, 1]
+    fig, ax = plt.subplots(4, 2, figsize=(12, 13))
+    _position_panels(ax[0, 0], ax[0, 1], ax[1, 0], series, axes_idx, _desired_position(series, d0))
+    _velocity_panels(ax[1, 1], ax[2, 0], series, axes_idx, d0)
+    _grasp_panels(ax[2, 1], ax[3, 0], ax[3, 1], series, arms)
     for a in ax.ravel():
-        if a is not a_path:
+        if a is not ax[0, 1]:                # the path in the plane has no time axis
             a.set_xlabel('time [s]')
     return _finish(fig, _title(scenario, 'position, velocity and force errors (cf. Fig. 4.12)'), path)
 
@@ -282,12 +287,9 @@ def _master_side(ms: np.ndarray, scenario: dict):
     return t, np.maximum(0.0, (point - p) @ normal), f_star @ normal
 
 
-def plot_energy(path: Path, series: dict, scenario: dict, messages) -> Path:
+def _tank_panels(a_lvl, a_cum, a_work, a_sat, series: dict, scenario: dict) -> None:
+    """Tank levels, cumulative packets, metered work and the channel balance, saturation."""
     tm, ts = series['tank_master'], series['tank_slave']
-    fig, ax = plt.subplots(3, 2, figsize=(12, 10.5))
-    a_lvl, a_cum = ax[0, 0], ax[0, 1]
-    a_work, a_sat = ax[1, 0], ax[1, 1]
-    a_fh, a_f = ax[2, 0], ax[2, 1]
     colors = {'master': 'C0', 'slave': 'C1'}
     tanks = typed_scenario(scenario).tanks
     for arr, side in ((tm, 'master'), (ts, 'slave')):
@@ -336,7 +338,9 @@ def plot_energy(path: Path, series: dict, scenario: dict, messages) -> Path:
         else:
             _no_data(a, 'tank telemetry')
 
-    # master side: grasp force f_h (= plane stiffness x penetration) and the reflected force
+
+def _master_panels(a_fh, a_f, series: dict, scenario: dict, messages) -> None:
+    """Master side: grasp force f_h (= plane stiffness x penetration) and the reflected force."""
     side = _master_side(series['master_state'], scenario)
     gf = messages(topics.channel_topic(topics.MASTER_TX, 'grasp_force'))
     rf = messages(topics.channel_topic(topics.MASTER_RX, 'reflected_force'))
@@ -366,6 +370,12 @@ def plot_energy(path: Path, series: dict, scenario: dict, messages) -> Path:
         _no_data(a_f, 'reflected force')
     a_f.set_title('master: reflected force $f_e$ and handle force $f^*$')
     a_f.set_ylabel('force [N]')
+
+
+def plot_energy(path: Path, series: dict, scenario: dict, messages) -> Path:
+    fig, ax = plt.subplots(3, 2, figsize=(12, 10.5))
+    _tank_panels(ax[0, 0], ax[0, 1], ax[1, 0], ax[1, 1], series, scenario)
+    _master_panels(ax[2, 0], ax[2, 1], series, scenario, messages)
     for a in ax.ravel():
         a.set_xlabel('time [s]')
     return _finish(fig, _title(scenario, 'energy tanks, saturation and master forces'), path)
