@@ -222,7 +222,7 @@ def parse_arm(text: str):
     return name, n, q0
 
 
-def main(argv=None) -> int:
+def _parse_args(argv):
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('arms', nargs='+', help='NAME=ROBOT[:q1,q2,...], e.g. right=planar3:1.16,1.54,0.45')
     ap.add_argument('--port', type=int, default=62222, help='TCP port on 127.0.0.1 (default 62222)')
@@ -237,22 +237,14 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if not 0 < args.rate <= 5000 or not args.time_constant > 0:
         raise SystemExit('rate must be in (0, 5000] Hz and the time constant > 0')
+    return args
 
-    specs = [parse_arm(a) for a in args.arms]
-    saved = {}
-    if args.state_file and os.path.exists(args.state_file):
-        saved = json.loads(Path(args.state_file).read_text())
-    arms = {}
-    for name, n, q0 in specs:
-        q = saved.get(name, q0)
-        arms[name] = ServoArm(name, n, q if len(q) == n else q0, args.time_constant)
 
-    import RobotRaconteur as RR
-    from RobotRaconteurCompanion import RegisterStdRobDefServiceTypes
-    node = RR.RobotRaconteurNode.s
-    node.SetLogLevelFromString('ERROR') if hasattr(node, 'SetLogLevelFromString') else None
-    node.SetNodeName(args.node_name)
+def _register_services(node, arms: dict, ft_specs: list[str]) -> list:
+    """Every arm as an HSC service and a standard robot; the --ft wrench sensors. Returns the
+    objects whose wires the servo loop publishes."""
     node.RegisterServiceType(HSC_ROBDEF)
+    from RobotRaconteurCompanion import RegisterStdRobDefServiceTypes
     RegisterStdRobDefServiceTypes(node)
     std_objects = []
     for name, arm in arms.items():
@@ -260,7 +252,7 @@ def main(argv=None) -> int:
         obj = StdRobotObject(arm, node)
         node.RegisterService(f'{name}_robot', ROBOT_TYPE, obj)
         std_objects.append(obj)
-    for spec in args.ft:
+    for spec in ft_specs:
         name, _, values = spec.partition('=')
         force = [float(x) for x in values.split(',')]
         if name not in arms or len(force) != 3:
@@ -268,61 +260,94 @@ def main(argv=None) -> int:
         ft = WrenchSensorObject(node, force)
         node.RegisterService(f'{name}_ft', 'com.robotraconteur.sensor.WrenchSensor', ft)
         std_objects.append(ft)
+    return std_objects
 
-    # listen only once every service exists: a client connecting earlier would wait for its connect timeout
+
+def _listen(node, port: int, retry_s: float) -> None:
+    """Listen on 127.0.0.1:port, retrying while the port is still held (TIME_WAIT of a previous run).
+    Called once every service exists: a client connecting earlier would wait for its connect timeout."""
+    import RobotRaconteur as RR
     tcp = RR.TcpTransport()
-    deadline = time.monotonic() + args.bind_retry_s
+    deadline = time.monotonic() + retry_s
     while True:
         try:
-            tcp.StartServer(args.port, True)    # localhost_only: listens on 127.0.0.1 / ::1 only
+            tcp.StartServer(port, True)         # localhost_only: listens on 127.0.0.1 / ::1 only
             break
-        except Exception as exc:                # noqa: BLE001 - port still held (TIME_WAIT of a previous run)
+        except Exception as exc:                # noqa: BLE001 - port still held
             if time.monotonic() > deadline:
-                raise SystemExit(f'rr_test_robot: cannot listen on 127.0.0.1:{args.port}: {exc}')
+                raise SystemExit(f'rr_test_robot: cannot listen on 127.0.0.1:{port}: {exc}')
             time.sleep(0.25)
     node.RegisterTransport(tcp)
 
-    stop = threading.Event()
 
-    def save():
-        if args.state_file:
-            tmp = args.state_file + '.tmp'
+class _StateFile:
+    """The joint angles of every arm, kept across restarts in a JSON file (nothing without a path)."""
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+
+    def load(self) -> dict:
+        return json.loads(Path(self.path).read_text()) if self.path and os.path.exists(self.path) else {}
+
+    def save(self, arms: dict) -> None:
+        if self.path:
+            tmp = self.path + '.tmp'
             Path(tmp).write_text(json.dumps({k: a.snapshot()[0].tolist() for k, a in arms.items()}))
-            os.replace(tmp, args.state_file)
+            os.replace(tmp, self.path)
 
-    def servo_loop():
-        period = 1.0 / args.rate
-        next_t = last = time.perf_counter()
-        last_save = 0.0
-        while not stop.is_set():
-            now = time.perf_counter()
-            dt = min(max(now - last, 1e-6), 0.05)   # the servo runs on the time that really passed
-            last = now
-            for arm in arms.values():
-                arm.step(dt)
-            for obj in std_objects:
-                obj.publish()
-            now = time.perf_counter()
-            if now - last_save > 0.1:
-                save()
-                last_save = now
-            next_t += period
-            delay = next_t - time.perf_counter()
-            if delay > 0:
-                time.sleep(delay)
-            elif delay < -10 * period:
-                next_t = time.perf_counter()        # fell far behind: do not try to catch up
 
+def _servo_loop(arms: dict, std_objects: list, rate: float, state: _StateFile, stop: threading.Event) -> None:
+    """Step every servo on the time that really passed, publish the wires, save the state at 10 Hz."""
+    period = 1.0 / rate
+    next_t = last = time.perf_counter()
+    last_save = 0.0
+    while not stop.is_set():
+        now = time.perf_counter()
+        dt = min(max(now - last, 1e-6), 0.05)
+        last = now
+        for arm in arms.values():
+            arm.step(dt)
+        for obj in std_objects:
+            obj.publish()
+        now = time.perf_counter()
+        if now - last_save > 0.1:
+            state.save(arms)
+            last_save = now
+        next_t += period
+        delay = next_t - time.perf_counter()
+        if delay > 0:
+            time.sleep(delay)
+        elif delay < -10 * period:
+            next_t = time.perf_counter()        # fell far behind: do not try to catch up
+
+
+def main(argv=None) -> int:
+    args = _parse_args(argv)
+    state = _StateFile(args.state_file)
+    saved = state.load()
+    arms = {}
+    for name, n, q0 in (parse_arm(a) for a in args.arms):
+        q = saved.get(name, q0)
+        arms[name] = ServoArm(name, n, q if len(q) == n else q0, args.time_constant)
+
+    import RobotRaconteur as RR
+    node = RR.RobotRaconteurNode.s
+    node.SetLogLevelFromString('ERROR') if hasattr(node, 'SetLogLevelFromString') else None
+    node.SetNodeName(args.node_name)
+    std_objects = _register_services(node, arms, args.ft)
+    _listen(node, args.port, args.bind_retry_s)
+
+    stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
-    thread = threading.Thread(target=servo_loop, daemon=True)
+    thread = threading.Thread(target=_servo_loop, args=(arms, std_objects, args.rate, state, stop), daemon=True)
     thread.start()
     print(f'rr_test_robot: listening on 127.0.0.1:{args.port}, services '
           + ', '.join(f'{a} and {a}_robot' for a in arms), flush=True)
     while not stop.is_set():
         stop.wait(0.2)
     thread.join(timeout=1.0)
-    save()
+    state.save(arms)
     # close the services first so the clients drop their connections (and the TIME_WAIT stays on
     # their side, not on this port), then shut the node down
     for name in arms:
