@@ -59,6 +59,12 @@ BAD_SETS = [
     ('transport_base', ['arms=[]', 'arm_ring.n=1'], 'arm_ring.n: input should be greater than or equal to 2'),
     ('transport_rr_planar', ['hardware.servo.stiffness=0'], 'hardware.servo.stiffness: input should be greater'),
     ('transport_rr_planar', ['hardware.arms.right.style=ros'], "hardware.arms.right.style: input should be 'hsc'"),
+    ('transport_rr_planar', ['hardware.rate_hz=6000'], 'hardware.rate_hz: input should be less than or equal to 5000'),
+    ('transport_rr_planar', ['hardware.arms.right.url=http://x'], 'hardware.arms.right.url: must be a Robot Raconteur'),
+    ('transport_rr_planar', ['hardware.retry.max_s=0.1'], 'hardware.retry.max_s: must be >= initial_s'),
+    ('transport_rr_planar', ['hardware.force.source=service'], 'hardware.force: source service needs'),
+    ('transport_rr_planar', ['hardware.arms.extra={url: "rr+tcp://127.0.0.1:1?service=x"}'],
+     "hardware.arms: must name exactly the arms ['right', 'left']; missing [], unknown ['extra']"),
     ('harness_dynamic', ['desired.velocity.type=square'], "desired.velocity.type: input should be 'zero'"),
     # unknown key
     ('transport_base', ['object.colour=red'], 'object.colour: unknown key'),

@@ -404,8 +404,15 @@ class Retry(Section):
     """``hardware.retry``: reconnection back-off."""
 
     initial_s: Real = key(0.2, 'first wait', 's', gt=0)
-    max_s: Real = key(2.0, 'longest wait', 's', gt=0)
-    factor: Real = key(2.0, 'growth per attempt', gt=0)
+    max_s: Real = key(2.0, 'longest wait (at least initial_s)', 's', gt=0)
+    factor: Real = key(2.0, 'growth per attempt', ge=1)
+
+    @model_validator(mode='after')
+    def _max_not_below_initial(self):
+        if self.max_s < self.initial_s:
+            raise PydanticCustomError('retry', 'max_s: must be >= initial_s ({initial}), got {got}',
+                                      {'initial': self.initial_s, 'got': self.max_s})
+        return self
 
 
 class Servo(Section):
@@ -434,12 +441,21 @@ class HardwareArm(Section):
     force_url: Text = key('', 'URL of the WrenchSensor service (force.source service)')
     force_sign: Literal[1, -1, 1.0, -1.0] = key(1.0, 'sign applied to the measured force')
 
+    @model_validator(mode='after')
+    def _robot_raconteur_urls(self):
+        for name in ('url', 'force_url'):
+            url = getattr(self, name)
+            if (url or name == 'url') and not url.startswith('rr+'):
+                raise PydanticCustomError('url', name + ': must be a Robot Raconteur URL '
+                                          '(rr+tcp://host:port?service=name), got {got}', {'got': repr(url)})
+        return self
+
 
 class Hardware(Section):
     """``hardware``: the Robot Raconteur bridge to position-controlled arms."""
 
     arms: dict[Name, HardwareArm] = key(description='arm name -> its service')
-    rate_hz: Real = key(500.0, 'reference writing loop rate', 'Hz', gt=0)
+    rate_hz: Real = key(500.0, 'reference writing loop rate', 'Hz', gt=0, le=5000)
     connect_timeout_s: Real = key(2.0, 'time allowed to connect', 's', gt=0)
     stale_timeout_s: Real = key(0.25, 'no fresh joint angles for this long: the service is lost', 's', gt=0)
     retry: Retry = key(Retry(), 'reconnection back-off')
@@ -448,6 +464,14 @@ class Hardware(Section):
     velocity_filter_hz: Real = key(25.0, 'cut-off of the joint velocity filter', 'Hz', gt=0)
     servo: Servo | None = key(None, 'the position loop model (required in position mode)')
     force: HardwareForce = key(HardwareForce(), 'the contact force source')
+
+    @model_validator(mode='after')
+    def _service_forces_need_urls(self):
+        no_url = [a for a, c in self.arms.items() if not c.force_url]
+        if self.force.source == 'service' and no_url:
+            raise PydanticCustomError('force_url', 'force: source service needs hardware.arms.<arm>.force_url; '
+                                      'missing for {arms}', {'arms': no_url})
+        return self
 
 
 # ---------------------------------------------------------------------------- harness (chapter 3)
@@ -585,6 +609,17 @@ class TransportScenario(GraphSections, ScenarioBase):
             if name in names[:i]:
                 raise PydanticCustomError('arm_names', 'arms[{i}].name {name!r} is used twice (arm names must '
                                           'be distinct)', {'i': i, 'name': name})
+        hw = self.hardware
+        if hw is not None:
+            missing, unknown = sorted(set(names) - set(hw.arms)), sorted(set(hw.arms) - set(names))
+            if missing or unknown:
+                raise PydanticCustomError('hardware_arms', 'hardware.arms: must name exactly the arms {names}; '
+                                          'missing {missing}, unknown {unknown}',
+                                          {'names': names, 'missing': missing, 'unknown': unknown})
+            if hw.force.source == 'deformation' and len(names) != 2:
+                raise PydanticCustomError('hardware_force', 'hardware.force.source: deformation (4.30) is the '
+                                          'two-arm model of 4.2.2; the scenario has {n} arms (use source: service)',
+                                          {'n': len(names)})
         sq = self.object.initial_squeeze_N
         if isinstance(sq, tuple) and len(sq) != len(names):
             raise PydanticCustomError('squeeze', 'object.initial_squeeze_N has {k} entries for {n} arms (give '

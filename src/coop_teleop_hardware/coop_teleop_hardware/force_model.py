@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from coop_teleop_description import load_arm
-from coop_teleop_description.scenario import ScenarioError, section
+from coop_teleop_description.scenario import ScenarioError
+from coop_teleop_description.scenario_model import typed_scenario
 
 from .config import BridgeConfig
 
@@ -47,29 +48,33 @@ def object_length_from_poses(positions: dict, normals: dict, squeeze_N: float, s
 class BridgeModel:
     """What the node computes from the readings (ROS-free): end-effector positions and forces."""
 
-    def __init__(self, scenario: dict, cfg: BridgeConfig) -> None:
-        if scenario.get('kind') != 'transport':
+    def __init__(self, scenario, cfg: BridgeConfig) -> None:
+        sc = typed_scenario(scenario)
+        if sc.kind != 'transport':
             raise ScenarioError('the hardware bridge drives transport scenarios (arms: [...])')
         self.cfg = cfg
         self.arms = {}
         self.normals = {}
         self.q0 = {}
-        for spec in scenario['arms']:
-            arm = load_arm(spec['robot']).placed(spec.get('base_xyz', (0, 0, 0)), spec.get('base_rpy', (0, 0, 0)),
-                                                 name=spec['name'])
-            self.arms[spec['name']] = arm
-            d = np.asarray(spec.get('grasp_normal', (1.0, 0.0, 0.0)), dtype=float)
-            self.normals[spec['name']] = d / np.linalg.norm(d)
-            self.q0[spec['name']] = np.asarray(spec.get('q0', np.zeros(arm.n)), dtype=float)
-        obj = section(scenario, 'object')
-        self.stiffness = cfg.force_stiffness if cfg.force_stiffness is not None else float(obj.get('stiffness', 500.0))
+        for spec in sc.arms:
+            arm = load_arm(spec.robot).placed(spec.base_xyz, spec.base_rpy, name=spec.name)
+            self.arms[spec.name] = arm
+            d = np.asarray(spec.grasp_normal, dtype=float)
+            self.normals[spec.name] = d / np.linalg.norm(d)
+            self.q0[spec.name] = np.asarray(spec.q0, dtype=float)
+        self.stiffness = cfg.force_stiffness if cfg.force_stiffness is not None else sc.object.stiffness
         if cfg.force_length_m is not None:
             self.length = cfg.force_length_m
         else:
+            squeeze = sc.object.initial_squeeze_N
+            if isinstance(squeeze, tuple):
+                if any(v != squeeze[0] for v in squeeze):
+                    raise ScenarioError('object.initial_squeeze_N: the (4.30) force model needs one squeeze '
+                                        f'for both arms, got {list(squeeze)}')
+                squeeze = squeeze[0]
             p0 = {a: arm.ee_position(self.q0[a]) for a, arm in self.arms.items()}
-            self.length = object_length_from_poses(p0, self.normals, float(obj.get('initial_squeeze_N', 0.0)),
-                                                   self.stiffness)
-        self.rng = np.random.default_rng(int(scenario.get('seed', 0)))
+            self.length = object_length_from_poses(p0, self.normals, float(squeeze), self.stiffness)
+        self.rng = np.random.default_rng(sc.seed)
 
     def ee_positions(self, q: dict) -> dict:
         return {a: self.arms[a].ee_position(q[a]) for a in self.arms}
