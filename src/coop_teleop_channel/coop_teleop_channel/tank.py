@@ -45,6 +45,9 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
+from coop_teleop_description.checks import real
+from coop_teleop_msgs.tunable import refuse_unknown
+
 
 @dataclass
 class TankConfig:
@@ -263,16 +266,37 @@ class EnergyTank:
         return f
 
     # ------------------------------------------------------------------ run-time settings
-    RUNTIME = ('desired_J', 'beta', 'alpha', 'limit')
+    # name -> description; the level is kept on a change
+    RUNTIME = {
+        'desired_J': 'desired level E_d [J], the knee of k_s in (2.15b); > 0',
+        'beta': 'SETP fraction sent to the other tank each exchange (2.13); in [0, 1]',
+        'alpha': 'level-controller rate of (2.14); >= 0, 0 = off',
+        'limit': 'command magnitude limit tau_lim of (2.16)/(2.17); >= 0, inf = none',
+    }
+    _BOUNDS = {'desired_J': (0.0, None, True), 'beta': (0.0, 1.0, False),   # (lowest, highest, lowest excluded)
+               'alpha': (0.0, None, False), 'limit': (0.0, None, False)}
 
-    def reconfigure(self, dry_run: bool = False, **changes) -> None:
-        """Change E_d, beta, alpha or the limit while running (validated; the level is kept)."""
-        bad = sorted(set(changes) - set(self.RUNTIME))
-        if bad:
-            raise ValueError(f'cannot change {bad} at run time; changeable: {self.RUNTIME}')
-        new = replace(self.config, **{k: float(v) for k, v in changes.items()})   # validates
-        if not dry_run:
-            self.config = new
+    def runtime_parameters(self) -> dict[str, float]:
+        return {k: float(getattr(self.config, k)) for k in self.RUNTIME}
+
+    def _changed(self, changes: dict) -> TankConfig:
+        """The configuration with ``changes``; ValueError naming the first refused key."""
+        refuse_unknown(changes, self.RUNTIME)
+        values = {}
+        for key, value in changes.items():
+            if key == 'limit' and isinstance(value, float) and value == math.inf:
+                values[key] = math.inf
+            else:
+                values[key] = real(key, value, *self._BOUNDS[key])
+        return replace(self.config, **values)
+
+    def check_parameters(self, changes: dict[str, float]) -> None:
+        """Refuse (ValueError) a change of E_d, beta, alpha or the limit that is unknown or out of bounds."""
+        self._changed(changes)
+
+    def apply_parameters(self, changes: dict[str, float]) -> None:
+        """Change E_d, beta, alpha and/or the limit while running, all or none; the level is kept."""
+        self.config = self._changed(changes)
 
     # ------------------------------------------------------------------ checks
     def balance_error(self) -> float:

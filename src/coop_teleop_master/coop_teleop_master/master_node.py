@@ -55,7 +55,7 @@ class MasterNode(Node):
         report_safe_states(self, self.side.state)
         self.rejections = RejectionCounter(self)
         self._last_t = -1
-        declare_runtime_parameters(self, self.side.runtime_parameters(), self.side.set_parameter)
+        declare_runtime_parameters(self, self.side, descriptions=self.side.RUNTIME)
         self.create_service(SetBool, topics.MASTER_CLUTCH, self._on_clutch)
 
         q, pq = topics.CONTROL_QOS, topics.PUBLISH_QOS

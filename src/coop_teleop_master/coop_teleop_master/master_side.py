@@ -11,9 +11,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from coop_teleop_channel.tank import EnergyTank
 from coop_teleop_channel.tank_port import TankPort
+from coop_teleop_description.checks import real
 from coop_teleop_description.scenario_model import typed_scenario
 from coop_teleop_msgs.safe_state import Ramp, SafeState, SafeStateMachine, linear
+from coop_teleop_msgs.tunable import Prefixed, refuse_unknown
 
 
 def build_master_model(scenario):
@@ -54,6 +57,7 @@ class MasterSide:
         self.dt = sc.dt_s
         self.model = build_master_model(sc)
         self.port = TankPort.for_side(sc, 'master')
+        self._tank_parameters = Prefixed('tank', self.port.tank)
         self.engaged = True
         # RUNNING, HOLDING while the clutch is open, BLENDING (linear, clutch_ramp_s) once it closes
         self.state = SafeStateMachine('master')
@@ -112,27 +116,39 @@ class MasterSide:
             self._clutch_ramp.restart()
         self.engaged = engaged
 
-    def runtime_parameters(self) -> dict:
-        """Parameters that may change while running, with their current values."""
-        cfg = self.port.tank.config
-        out = {f'tank.{k}': float(getattr(cfg, k)) for k in self.port.tank.RUNTIME}
-        for name in ('velocity_scale', 'force_scale'):
-            if hasattr(self.model, name):
-                out[name] = float(getattr(self.model, name))
+    # ------------------------------------------------------------------ run-time settings
+    # name -> description: the tank's under ``tank.``, the master model's operator scaling, the clutch
+    MODEL_PARAMETERS = ('velocity_scale', 'force_scale')
+    RUNTIME = {
+        **Prefixed.descriptions('tank', EnergyTank.RUNTIME),
+        'velocity_scale': 'the slaves are sent velocity_scale x the master motion; > 0',
+        'force_scale': 'the master reflects force_scale x the environment force; > 0',
+        'clutch_ramp_s': 'time over which the live commands blend back in after the clutch closes [s]; > 0',
+    }
+
+    def runtime_parameters(self) -> dict[str, float]:
+        out = self._tank_parameters.runtime_parameters()
+        out.update({name: float(getattr(self.model, name)) for name in self.MODEL_PARAMETERS})
         out['clutch_ramp_s'] = self.clutch_ramp_s
         return out
 
-    def set_parameter(self, name: str, value, dry_run: bool = False) -> None:
-        """Validate (and unless dry_run apply) one run-time parameter; ValueError says why not."""
-        value = float(value)
-        if name.startswith('tank.'):
-            self.port.tank.reconfigure(dry_run=dry_run, **{name[5:]: value})
-            return
-        if name not in self.runtime_parameters():
-            raise ValueError(f'unknown parameter {name!r}')
-        if not (np.isfinite(value) and value > 0.0):
-            raise ValueError(f'must be a finite number > 0, got {value!r}')
-        if not dry_run:
+    def _split(self, changes: dict) -> tuple[dict, dict]:
+        """(the tank's changes, this side's own) after checking both; ValueError naming the first refused key."""
+        refuse_unknown(changes, self.RUNTIME)
+        tank = {k: v for k, v in changes.items() if k.startswith('tank.')}
+        own = {k: real(k, v, 0.0, strict=True) for k, v in changes.items() if k not in tank}
+        self._tank_parameters.check_parameters(tank)
+        return tank, own
+
+    def check_parameters(self, changes: dict[str, float]) -> None:
+        self._split(changes)
+
+    def apply_parameters(self, changes: dict[str, float]) -> None:
+        """All of ``changes`` or none (ValueError); a changed velocity_scale keeps the sent
+        position where it is (the model's business), a changed clutch_ramp_s holds from the next sample."""
+        tank, own = self._split(changes)
+        self._tank_parameters.apply_parameters(tank)
+        for name, value in own.items():
             if name == 'clutch_ramp_s':
                 self._clutch_ramp.duration_s = value
             else:

@@ -5,9 +5,12 @@ from __future__ import annotations
 import sys
 import time
 from collections import Counter
+from collections.abc import Mapping
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
+
+from .tunable import Tunable, refuse_unknown
 
 
 def declare_scenario_parameters(node: Node) -> tuple[str, list[str]]:
@@ -175,68 +178,111 @@ def _config_error(argv, message: str) -> None:
     raise SystemExit(EXIT_CONFIG_ERROR)
 
 
-def declare_runtime_parameters(node: Node, values: dict, apply) -> None:
-    """Declare parameters that may change while the graph runs, validated on every set.
+def declare_runtime_parameters(node: Node, core: Tunable, *dry_run_form,
+                               descriptions: Mapping[str, str] | None = None) -> None:
+    """Declare the run-time parameters of a :class:`~coop_teleop_msgs.tunable.Tunable` core:
+    every set is validated by the core before rclpy stores it and applied after.
 
-    ``values`` maps parameter name -> initial value; ``apply(name, value, dry_run)``
-    applies one change (or with ``dry_run`` only checks it) and raises ValueError
-    (with the reason) to refuse it, in which case nothing of that request is applied.
+    Each name of ``core.runtime_parameters()`` becomes a float parameter with the core's current
+    value and a descriptor with ``descriptions[name]``. A set request (``ros2 param set``, the
+    parameter services) goes through rclpy's three callbacks:
 
-    Types are checked here, with a reason, not by rclpy's static typing: a parameter
-    whose value is a float also takes an integer, as that float (``ros2 param set
-    /master velocity_scale 1`` sets 1.0, and ``-1`` is refused by ``apply`` for its
-    value); any other type is refused ("expects a double, got string 'x'"). A value
-    given at start (``-p name:=value``) is checked and applied like a later set; one
-    that is refused stops the node with its reason (ValueError).
+    * pre-set: an integer for one of these parameters becomes that float (``ros2 param set
+      /master velocity_scale 1`` sets 1.0; ``-1`` is then refused by the core for its value);
+    * on-set: the request is refused (``SetParametersResult(successful=False, reason=...)``) if a
+      value is not a number ("velocity_scale: expects double, got string 'x'") or
+      ``core.check_parameters`` refuses the batch (its reason, naming the key): rclpy then stores
+      nothing and the core is not touched;
+    * post-set: once rclpy has stored the values, ``core.apply_parameters`` applies the batch.
+
+    A request of several parameters through ``set_parameters_atomically`` is one batch, applied
+    all or none; rclpy's ``set_parameters`` (and its service) makes each parameter a request of
+    its own. A value given at start (``-p name:=value``) is checked and applied the same way;
+    one that is refused stops the node with its reason (ValueError).
+
+    ``dry_run_form`` is the form ``(values, apply(name, value, dry_run))`` of a core without the
+    Tunable methods: ``declare_runtime_parameters(node, values, apply)``.
     """
     from rcl_interfaces.msg import SetParametersResult
     from rclpy.parameter import Parameter
-    expected = {name: Parameter.Type.from_parameter_value(value) for name, value in values.items()}
+    if dry_run_form:
+        core = _DryRunCore(core, *dry_run_form)
+    descriptions = descriptions or {}
+    values = core.runtime_parameters()
+    double, integer = Parameter.Type.DOUBLE, Parameter.Type.INTEGER
 
     def coerced(p: Parameter) -> Parameter:
-        if expected.get(p.name) == Parameter.Type.DOUBLE and p.type_ == Parameter.Type.INTEGER:
-            return Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+        if p.name in values and p.type_ == integer:
+            return Parameter(p.name, double, float(p.value))
         return p
 
-    def check(p: Parameter) -> None:
-        if p.type_ != expected[p.name]:
-            raise TypeError(f'expects {expected[p.name].name.lower()}, got {p.type_.name.lower()} {p.value!r}')
-        apply(p.name, p.value, dry_run=True)
+    def changes(params) -> dict[str, float]:
+        """The batch of this core's parameters in ``params``; ValueError for a value not a float."""
+        out = {}
+        for p in params:
+            if p.name in values:
+                if p.type_ != double:
+                    raise ValueError(f'{p.name}: expects double, got {p.type_.name.lower()} {p.value!r}')
+                out[p.name] = p.value
+        return out
 
-    given = []
     for name, value in values.items():
-        node.declare_parameter(name, value, ParameterDescriptor(description='changeable at run time',
-                                                                dynamic_typing=True))
-        p = coerced(node.get_parameter(name))
-        if p.type_ != expected[name] or p.value != value:
-            try:
-                check(p)
-            except (TypeError, ValueError) as exc:
-                raise ValueError(f'parameter {name}: {exc}') from None
-            given.append(p)
-    for p in given:
-        apply(p.name, p.value, dry_run=False)
+        node.declare_parameter(name, float(value), ParameterDescriptor(
+            description=descriptions.get(name, 'changeable at run time'), dynamic_typing=True))
+    given = [p for p in (coerced(node.get_parameter(name)) for name in values)
+             if p.type_ != double or p.value != values[p.name]]
     if given:
-        node.set_parameters(given)       # the coerced values (before the callbacks below exist)
+        try:
+            core.apply_parameters(changes(given))
+        except ValueError as exc:
+            raise ValueError(f'parameter {exc}') from None
+        node.set_parameters_atomically(given)      # the coerced values (before the callbacks below exist)
 
-    def on_pre_set(params):
-        return [coerced(p) for p in params]
-
-    def on_set(params):
-        for p in params:
-            if p.name in values:
-                try:
-                    check(p)
-                except (TypeError, ValueError) as exc:
-                    return SetParametersResult(successful=False, reason=f'{p.name}: {exc}')
-        for p in params:
-            if p.name in values:
-                apply(p.name, p.value, dry_run=False)
-                node.get_logger().info(f'parameter {p.name} set to {p.value!r}')
+    def on_set(params) -> SetParametersResult:
+        try:
+            batch = changes(params)
+            if batch:
+                core.check_parameters(batch)
+        except ValueError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
-    node.add_pre_set_parameters_callback(on_pre_set)
+    def post_set(params) -> None:
+        batch = changes(params)
+        if batch:
+            core.apply_parameters(batch)
+            node.get_logger().info(f'parameters set: {batch}')
+
+    node.add_pre_set_parameters_callback(lambda params: [coerced(p) for p in params])
     node.add_on_set_parameters_callback(on_set)
+    node.add_post_set_parameters_callback(post_set)
+
+
+class _DryRunCore:
+    """A :class:`~coop_teleop_msgs.tunable.Tunable` over a core that lists its run-time
+    parameters in ``values`` and checks (``dry_run=True``) or applies one with
+    ``apply(name, value, dry_run)``, raising ValueError to refuse it."""
+
+    def __init__(self, values: Mapping[str, float], apply) -> None:
+        self._values = {k: float(v) for k, v in values.items()}
+        self._apply = apply
+
+    def runtime_parameters(self) -> dict[str, float]:
+        return dict(self._values)
+
+    def check_parameters(self, changes: dict[str, float]) -> None:
+        refuse_unknown(changes, self._values)
+        for name, value in changes.items():
+            try:
+                self._apply(name, value, dry_run=True)
+            except ValueError as exc:
+                raise ValueError(f'{name}: {exc}') from None
+
+    def apply_parameters(self, changes: dict[str, float]) -> None:
+        self.check_parameters(changes)
+        for name, value in changes.items():
+            self._apply(name, value, dry_run=False)
+            self._values[name] = float(value)
 
 
 class PeerWatch:

@@ -35,9 +35,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from coop_teleop_channel.tank import EnergyTank
 from coop_teleop_channel.tank_port import TankPort
 from coop_teleop_description.scenario_model import typed_scenario
 from coop_teleop_msgs.safe_state import Ramp, SafeState, SafeStateMachine
+from coop_teleop_msgs.tunable import Prefixed
 
 from .reflection import ForceReflection, slave_arms
 from .step_model import NextStepModel
@@ -71,6 +73,7 @@ class SlaveTankSide:
         self.arms = slave_arms(sc)
         self.reflection = ForceReflection.from_scenario(sc)
         self.port = TankPort.for_side(sc, 'slave')
+        self._tank_parameters = Prefixed('tank', self.port.tank)
         self._q_prev: dict[str, np.ndarray | None] = {a: None for a, _ in self.arms}
         self._approved = {a: np.zeros(n) for a, n in self.arms}   # tank-limited part held over the sample
         # the arms' nominal dynamics, so the budget guard sees the next sample's acceleration (step_model)
@@ -208,3 +211,15 @@ class SlaveTankSide:
         if self._rejoin_ramp.done:
             self.state.to(SafeState.RUNNING, t_ns, 'rejoined: the approved commands are in')
         return blend
+
+    # ------------------------------------------------------------------ run-time settings
+    RUNTIME = Prefixed.descriptions('tank', EnergyTank.RUNTIME)     # name -> description
+
+    def runtime_parameters(self) -> dict[str, float]:
+        return self._tank_parameters.runtime_parameters()
+
+    def check_parameters(self, changes: dict[str, float]) -> None:
+        self._tank_parameters.check_parameters(changes)
+
+    def apply_parameters(self, changes: dict[str, float]) -> None:
+        self._tank_parameters.apply_parameters(changes)

@@ -69,10 +69,7 @@ class SlaveTankNode(Node):
         report_safe_states(self, self.side.state)
         self.arms = self.side.arms
         self.rejections = RejectionCounter(self)
-        tank = self.side.port.tank
-        declare_runtime_parameters(
-            self, {f'tank.{k}': float(getattr(tank.config, k)) for k in tank.RUNTIME},
-            lambda name, value, dry_run=False: tank.reconfigure(dry_run=dry_run, **{name[5:]: value}))
+        declare_runtime_parameters(self, self.side, descriptions=self.side.RUNTIME)
         self._states: dict[int, dict] = {}      # tick -> arm -> (q, qdot)
         self._requests: dict[int, dict] = {}    # tick -> arm -> 2 x n request
         self._force = {a: np.zeros(3) for a, _ in self.arms}
