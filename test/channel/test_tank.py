@@ -188,3 +188,39 @@ def test_budget_guard_rejects_non_finite_model_terms():
     for kw in (dict(mobility=np.array([[math.nan]])), dict(drift=np.array([math.inf]))):
         with pytest.raises(ValueError, match='finite'):
             tank.saturate(np.array([1.0]), np.array([0.0]), 1e-3, **kw)
+
+
+@pytest.mark.parametrize('changes, words', [
+    ({'initial_J': 1.0}, ('initial_J', 'not a run-time parameter', 'desired_J')),
+    ({'beta': 0.1, 'gamma': 1.0}, ('gamma', 'not a run-time parameter')),
+    ({'desired_J': math.nan}, ('desired_J', 'finite')),
+    ({'alpha': math.nan}, ('alpha', 'finite')),
+    ({'limit': math.nan}, ('limit', 'finite')),
+    ({'desired_J': math.inf}, ('desired_J', 'finite')),
+    ({'desired_J': 0.0}, ('desired_J', '> 0')),
+    ({'beta': 1.5}, ('beta', '<= 1')),
+    ({'beta': -0.1}, ('beta', '>= 0')),
+    ({'alpha': -1.0}, ('alpha', '>= 0')),
+    ({'limit': -2.0}, ('limit', '>= 0')),
+    ({'beta': 0.5, 'alpha': 'fast'}, ('alpha', 'expected a number')),
+])
+def test_a_refused_run_time_change_names_the_key_and_changes_nothing(changes, words):
+    tank = EnergyTank(TankConfig(initial_J=2.0, desired_J=1.0, beta=0.2, alpha=3.0, limit=4.0))
+    before = tank.runtime_parameters()
+    for call in (tank.check_parameters, tank.apply_parameters):
+        with pytest.raises(ValueError) as exc:
+            call(changes)
+        for w in words:
+            assert w in str(exc.value), str(exc.value)
+        assert tank.runtime_parameters() == before                     # all or none: the good ones neither
+
+
+def test_a_run_time_change_applies_all_of_a_batch_and_keeps_the_level():
+    tank = EnergyTank(TankConfig(initial_J=2.0, desired_J=1.0, beta=0.2, alpha=3.0, limit=4.0))
+    assert tank.runtime_parameters() == {'desired_J': 1.0, 'beta': 0.2, 'alpha': 3.0, 'limit': 4.0}
+    assert set(tank.runtime_parameters()) == set(EnergyTank.RUNTIME)
+    tank.check_parameters({'beta': 0.5})
+    assert tank.config.beta == 0.2                                      # a check changes nothing
+    tank.apply_parameters({'beta': 0.5, 'desired_J': 3, 'limit': math.inf})
+    assert tank.runtime_parameters() == {'desired_J': 3.0, 'beta': 0.5, 'alpha': 3.0, 'limit': math.inf}
+    assert tank.level == 2.0 and tank.config.initial_J == 2.0
