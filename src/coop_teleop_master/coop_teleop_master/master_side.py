@@ -132,7 +132,7 @@ class MasterSide:
         out['clutch_ramp_s'] = self.clutch_ramp_s
         return out
 
-    def _split(self, changes: dict) -> tuple[dict, dict]:
+    def _checked(self, changes: dict) -> tuple[dict, dict]:
         """(the tank's changes, this side's own) after checking both; ValueError naming the first refused key."""
         refuse_unknown(changes, self.RUNTIME)
         tank = {k: v for k, v in changes.items() if k.startswith('tank.')}
@@ -141,12 +141,12 @@ class MasterSide:
         return tank, own
 
     def check_parameters(self, changes: dict[str, float]) -> None:
-        self._split(changes)
+        self._checked(changes)
 
     def apply_parameters(self, changes: dict[str, float]) -> None:
         """All of ``changes`` or none (ValueError); a changed velocity_scale keeps the sent
         position where it is (the model's business), a changed clutch_ramp_s holds from the next sample."""
-        tank, own = self._split(changes)
+        tank, own = self._checked(changes)
         self._tank_parameters.apply_parameters(tank)
         for name, value in own.items():
             if name == 'clutch_ramp_s':

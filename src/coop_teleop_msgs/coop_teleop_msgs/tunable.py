@@ -10,12 +10,11 @@ turns these into ROS parameters; the cores never see ROS.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Protocol, runtime_checkable
+from typing import Protocol
 
 __all__ = ['Tunable', 'Prefixed', 'refuse_unknown']
 
 
-@runtime_checkable
 class Tunable(Protocol):
     def runtime_parameters(self) -> dict[str, float]:
         """Every run-time parameter, name -> current value."""
