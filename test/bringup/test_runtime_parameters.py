@@ -19,6 +19,7 @@ from rclpy.parameter_client import AsyncParameterClient
 
 from coop_teleop_master.onedof import OneDofMaster
 from node_procs import BAD_WORDS, domain_id
+from tunable_checks import assert_refused
 
 TIMEOUT_S = 30.0
 
@@ -226,13 +227,7 @@ def _sides():
 ])
 def test_a_side_refuses_a_bad_tank_change_naming_the_key_and_changes_nothing(changes, words):
     for side in _sides():
-        before = side.runtime_parameters()
-        for call in (side.check_parameters, side.apply_parameters):
-            with pytest.raises(ValueError) as exc:
-                call(changes)
-            for w in words:
-                assert w in str(exc.value), str(exc.value)
-            assert side.runtime_parameters() == before
+        assert_refused(side, changes, words)
 
 
 @pytest.mark.parametrize('changes, words', [
@@ -243,12 +238,7 @@ def test_a_side_refuses_a_bad_tank_change_naming_the_key_and_changes_nothing(cha
 ])
 def test_the_master_side_refuses_a_bad_change_naming_the_key_and_changes_nothing(changes, words):
     for side in _sides()[:2]:
-        before = side.runtime_parameters()
-        with pytest.raises(ValueError) as exc:
-            side.apply_parameters(changes)
-        for w in words:
-            assert w in str(exc.value), str(exc.value)
-        assert side.runtime_parameters() == before
+        assert_refused(side, changes, words)
 
 
 def test_the_sides_list_and_apply_their_run_time_parameters():

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from coop_teleop_channel.tank import EnergyTank, TankConfig
+from tunable_checks import assert_refused
 
 
 def test_every_operation_conserves_energy_to_rounding():
@@ -205,14 +206,8 @@ def test_budget_guard_rejects_non_finite_model_terms():
     ({'beta': 0.5, 'alpha': 'fast'}, ('alpha', 'expected a number')),
 ])
 def test_a_refused_run_time_change_names_the_key_and_changes_nothing(changes, words):
-    tank = EnergyTank(TankConfig(initial_J=2.0, desired_J=1.0, beta=0.2, alpha=3.0, limit=4.0))
-    before = tank.runtime_parameters()
-    for call in (tank.check_parameters, tank.apply_parameters):
-        with pytest.raises(ValueError) as exc:
-            call(changes)
-        for w in words:
-            assert w in str(exc.value), str(exc.value)
-        assert tank.runtime_parameters() == before                     # all or none: the good ones neither
+    assert_refused(EnergyTank(TankConfig(initial_J=2.0, desired_J=1.0, beta=0.2, alpha=3.0, limit=4.0)),
+                   changes, words)
 
 
 def test_a_run_time_change_applies_all_of_a_batch_and_keeps_the_level():

@@ -53,20 +53,16 @@ class Prefixed:
     def runtime_parameters(self) -> dict[str, float]:
         return {f'{self.prefix}.{k}': v for k, v in self.core.runtime_parameters().items()}
 
-    def _inner(self, changes: Mapping[str, float]) -> dict[str, float]:
+    def _inner_call(self, method, changes: Mapping[str, float]) -> None:
+        """``method`` of the core with ``changes`` under the core's own names."""
         refuse_unknown(changes, self.runtime_parameters())
-        return {k[len(self.prefix) + 1:]: v for k, v in changes.items()}
+        try:
+            method({k[len(self.prefix) + 1:]: v for k, v in changes.items()})
+        except ValueError as exc:
+            raise ValueError(f'{self.prefix}.{exc}') from None
 
     def check_parameters(self, changes: dict[str, float]) -> None:
-        inner = self._inner(changes)
-        try:
-            self.core.check_parameters(inner)
-        except ValueError as exc:
-            raise ValueError(f'{self.prefix}.{exc}') from None
+        self._inner_call(self.core.check_parameters, changes)
 
     def apply_parameters(self, changes: dict[str, float]) -> None:
-        inner = self._inner(changes)
-        try:
-            self.core.apply_parameters(inner)
-        except ValueError as exc:
-            raise ValueError(f'{self.prefix}.{exc}') from None
+        self._inner_call(self.core.apply_parameters, changes)
