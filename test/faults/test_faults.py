@@ -148,7 +148,7 @@ def test_numerical_faults_are_counted_per_node_and_reason(numerical):
 
 def test_faults_json_and_table(tmp_path, monkeypatch):
     fake = [faults._row('f', 'm', 'b', True, 1.0)]
-    monkeypatch.setattr(faults, 'outage_case', lambda quick: (list(fake), {'x': np.float64(1.0)}))
+    monkeypatch.setattr(faults.outage, 'outage_case', lambda quick: (list(fake), {'x': np.float64(1.0)}))
     rows = faults.run_faults(tmp_path, quick=True, cases=('outage',))
     data = json.loads((tmp_path / 'faults.json').read_text())
     assert data['quick'] and data['rows'][0]['passed'] and rows[0]['case'] == 'outage'
