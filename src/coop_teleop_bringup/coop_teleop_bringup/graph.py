@@ -18,7 +18,8 @@ scenario's ``arms`` (one arm controller per slave arm,
 Lockstep roles (README, "lockstep"):
 
 * ``clock``: the plant; owns simulated time, publishes /clock, steps when the tick's
-  commands are in. Its start waits for :attr:`GraphSpec.clock_subscribers`.
+  commands are in. Its start waits for :attr:`GraphSpec.clock_subscribers` and for the
+  ready report of every node in :attr:`GraphSpec.ready_nodes`.
 * ``relay``: the channel relay; on sim time, with one /clock subscription of its own
   besides its time source, through which it delivers what is due at the tick.
 * ``sim_time``: every other node of a simulated graph (use_sim_time).
@@ -139,6 +140,13 @@ class GraphSpec:
         return n + (2 if self.recorder else 0)
 
     @property
+    def ready_nodes(self) -> list[str]:
+        """ROS names of the nodes on the lockstep path between /clock and the plant's command
+        input (relay and sim-time roles): each reports on ``topics.READY`` once its endpoints
+        matched their peers, and the plant's first tick waits for all of them."""
+        return [spec.name for spec in self.nodes if spec.role in ('relay', 'sim_time')]
+
+    @property
     def extra_sensor_readers(self) -> int:
         """Readers of the plant's sensor topics besides the graph's own nodes."""
         return 1 if self.recorder else 0
@@ -196,10 +204,13 @@ def graph_specs(scenario: dict, *, separate_processes: bool = False, recorder: b
         return graph
     plant = {'snapshot_dir': str(Path(snapshot_dir).resolve())} if snapshot_dir else {}
     if separate_processes:
-        plant.update(expected_clock_subscribers=graph.clock_subscribers, start_delay_s=PROCESS_START_DELAY_S)
+        plant.update(expected_clock_subscribers=graph.clock_subscribers, start_delay_s=PROCESS_START_DELAY_S,
+                     expected_ready=graph.ready_nodes)
         if recorder:
             plant.update(extra_sensor_subscribers=graph.extra_sensor_readers,
                          recorder_window_ticks=RECORDER_WINDOW_TICKS)
+            nodes = [replace(spec, parameters={**spec.parameters, 'extra_readers': graph.extra_sensor_readers})
+                     for spec in nodes]
     return GraphSpec((replace(source, parameters=plant), *nodes), arms, recorder)
 
 

@@ -30,7 +30,8 @@ from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import BadMessage, clock_msg, time_ns
 from coop_teleop_msgs.lockstep import (TIMEOUT_S, Liveliness, RunningTime, digest, manifest_from_msg, manifest_msg,
                                        wall_timer)
-from coop_teleop_msgs.node_support import RejectionCounter, declare_scenario_parameters, run_node
+from coop_teleop_msgs.node_support import (RejectionCounter, announce_ready_when_matched,
+                                           declare_scenario_parameters, run_node)
 
 from .link import Link, LinkConfig
 
@@ -105,6 +106,7 @@ class RelayNode(Node):
                                          event_callbacks=book.peer.callbacks())
             self.create_subscription(Clock, topics.CLOCK, self._on_clock, topics.CONTROL_QOS)
             wall_timer(self, 0.05, self._try_clock)
+        announce_ready_when_matched(self, 'relay', self.scenario)
 
     def _on_message(self, direction: str, name: str, raw: bytes) -> None:
         if self.poll_period_s > 0.0:

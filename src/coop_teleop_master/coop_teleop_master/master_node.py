@@ -38,8 +38,8 @@ from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, bytes_msg, force_from_msg,
                                       pose_msg, time_ns, twist_msg, wrench_msg)
 from coop_teleop_msgs.lockstep import DeliveryGate, manifest_msg, publish_counted
-from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_runtime_parameters,
-                                           declare_scenario_parameters, guard_untrusted, guarded_subscription,
+from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, announce_ready_when_matched,
+                                           declare_runtime_parameters, declare_scenario_parameters, guard_untrusted, guarded_subscription,
                                            report_safe_states, run_node)
 
 from .master_side import MasterSide
@@ -86,6 +86,7 @@ class MasterNode(Node):
             self.create_timer(float(self.scenario['dt_s']), self._on_timer)
         else:
             self.create_subscription(Clock, trigger, self._on_tick, topics.CONTROL_QOS)
+        announce_ready_when_matched(self, 'master', self.scenario)
 
     def _on_timer(self) -> None:
         if self.context.ok():            # a timer may still fire while the context shuts down

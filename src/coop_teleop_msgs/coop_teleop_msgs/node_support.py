@@ -470,3 +470,62 @@ def report_safe_states(node: Node, *machines) -> None:
         return on_transition
     for machine in machines:
         machine.on_transition = reporter(machine)
+
+
+def unmatched_endpoints(node: Node, key: str, arms, extra_readers: int = 0, skip=()) -> list[str]:
+    """This node's endpoints on the lockstep path (:func:`topics.lockstep_links`, the node named
+    by its graph ``key``) that have not matched their peers yet, described, e.g.
+    ``'reads /coop_teleop/arms/left/effort_request: 0 of 1 writer(s)'``. Matched counts (DDS),
+    not the ROS graph's: a volatile reader or writer delivers nothing before the match. A writer
+    waits for every reader the links list, plus ``extra_readers`` on each topic a recorder
+    records (``topics.graph_topics``); each subscription of a topic it reads waits for its
+    writer. Topics in ``skip`` are left out."""
+    from . import topics
+    recorded = {t for t, _ in topics.graph_topics(list(arms))}
+    pubs, subs = {}, {}
+    for pub in node.publishers:
+        pubs.setdefault(pub.topic_name, []).append(pub)
+    for sub in node.subscriptions:
+        subs.setdefault(sub.topic_name, []).append(sub)
+    out = []
+    for topic, writer, readers in topics.lockstep_links(list(arms)):
+        if topic in skip:
+            continue
+        if writer == key:
+            need = len(readers) + (extra_readers if topic in recorded else 0)
+            have = [p.get_subscription_count() for p in pubs.get(topic, [])]
+            if not have or min(have) < need:
+                out.append(f'writes {topic}: {min(have, default=0)} of {need} reader(s)')
+        if key in readers:
+            have = [s.get_publisher_count() for s in subs.get(topic, [])]
+            if not have or min(have) < 1:
+                out.append(f'reads {topic}: {min(have, default=0)} of 1 writer(s)')
+    return out
+
+
+def announce_ready_when_matched(node: Node, key: str, scenario: dict):
+    """Publish the node's name on ``topics.READY`` (transient local) once every endpoint it has on
+    the lockstep path has matched its peers (:func:`unmatched_endpoints`), checked every 50 ms on
+    the steady clock; the plant's first tick waits for these reports (its ``expected_ready``).
+    Only in lockstep (``use_sim_time``): on wall time nothing waits for it. The parameter
+    ``extra_readers`` (0) names the readers beyond the graph's nodes each recorded topic has
+    (1 for a recorder in another process). Returns the timer (None on wall time)."""
+    from . import topics
+    from .lockstep import wall_timer
+    from .security import scenario_arms
+    arms = scenario_arms(scenario)
+    extra = int(node.declare_parameter('extra_readers', 0, ParameterDescriptor(
+        description='readers of each recorded topic beyond the graph (a recorder)', read_only=True)).value)
+    if not node.get_parameter('use_sim_time').value:
+        return None
+    pub = node.create_publisher(topics.READY_TYPE, topics.READY, topics.READY_QOS)
+    timer = None
+
+    def check() -> None:
+        if unmatched_endpoints(node, key, arms, extra):
+            return
+        timer.cancel()
+        pub.publish(topics.READY_TYPE(data=node.get_name()))
+        node.get_logger().info('ready: every lockstep endpoint matched its peers')
+    timer = wall_timer(node, 0.05, check)
+    return timer

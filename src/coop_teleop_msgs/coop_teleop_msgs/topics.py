@@ -33,6 +33,8 @@ lockstep/relay_done                rosgraph_msgs/Clock            relay has deli
 lockstep/relay_delivered           std_msgs/Float64MultiArray     what the relay delivered at a tick (lockstep.py)
 lockstep/{master,slave}_sent       std_msgs/Float64MultiArray     what the master / slave tank sent at a tick
 lockstep/recorder_at               rosgraph_msgs/Clock            newest /clock a recorder has taken (lockstep window)
+lockstep/ready                     std_msgs/String                a node's name, once its lockstep endpoints matched
+                                                                  (transient local: READY_QOS; the plant's start gate)
 =================================  =============================  ==========================
 """
 
@@ -45,7 +47,7 @@ from sensor_msgs.msg import JointState
 from rclpy.duration import Duration
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
-from std_msgs.msg import Float64MultiArray, UInt8MultiArray
+from std_msgs.msg import Float64MultiArray, String, UInt8MultiArray
 
 PREFIX = '/coop_teleop'
 CLOCK = '/clock'
@@ -78,6 +80,11 @@ SLAVE_SENT = f'{PREFIX}/lockstep/slave_sent'
 # hold 1000 samples per topic).
 RECORDER_AT = f'{PREFIX}/lockstep/recorder_at'
 RECORDER_EVERY = 50
+# Every node on the lockstep path publishes its name here (std_msgs/String, READY_QOS) once
+# every endpoint lockstep_links lists for it has matched its peers; the plant's first tick
+# waits for the names it expects (node_support.announce_ready_when_matched).
+READY = f'{PREFIX}/lockstep/ready'
+READY_TYPE = String
 MASTER_CLUTCH = f'{PREFIX}/master/clutch'    # std_srvs/SetBool service: false disengages the master
 MASTER_STATE = f'{PREFIX}/master/state'      # [t, p, v, f_cmd, f*, f_LC], each of the port size n
 OBJECT_POSE = f'{PREFIX}/object/pose'
@@ -166,7 +173,36 @@ def graph_topics(arms: list[str], position_mode: bool = False) -> list[tuple[str
     return out
 
 
-# QoS. Everything is reliable and volatile. Publishers keep a deep history
+def lockstep_links(arms) -> list[tuple[str, str, tuple[str, ...]]]:
+    """(topic, writer, readers) of every topic on the lockstep path of a simulated graph with
+    these slave arms; nodes named by their graph key ('plant', 'relay', 'master', 'slave_tank',
+    'arm_<arm>'). Readers are counted per subscription: the liveliness probes of the master's and
+    the slave tank's own energy streams (node_support.PeerWatch) are readers too. The /clock
+    readers are the nodes whose sample runs on it; every sim-time node also has a /clock
+    subscription of its time source (the plant counts those: expected_clock_subscribers)."""
+    arm_keys = tuple(f'arm_{a}' for a in arms)
+    links = [(CLOCK, 'plant', ('relay',)),
+             (RELAY_DONE, 'relay', ('plant', 'master')),
+             (RELAY_DELIVERED, 'relay', ('master', 'slave_tank') + arm_keys),
+             (MASTER_SENT, 'master', ('relay',)),
+             (SLAVE_SENT, 'slave_tank', ('relay',))]
+    for direction, name, src, dst in relay_routes():
+        if direction == 'master_to_slave':
+            links.append((src, 'master', ('relay',) + (('slave_tank',) + arm_keys if name == 'energy' else ())))
+            links.append((dst, 'relay', ('slave_tank',) if name == 'energy' else arm_keys))
+        else:
+            links.append((src, 'slave_tank', ('relay',) + (('master',) if name == 'energy' else ())))
+            links.append((dst, 'relay', ('master',)))
+    for arm, key in zip(arms, arm_keys):
+        links += [(arm_topic(arm, 'joint_states'), 'plant', (key, 'slave_tank')),
+                  (arm_topic(arm, 'wrench'), 'plant', (key, 'slave_tank')),
+                  (arm_topic(arm, 'ee_position'), 'plant', (key,)),
+                  (arm_topic(arm, 'effort_request'), key, ('slave_tank',)),
+                  (arm_topic(arm, 'effort_command'), 'slave_tank', ('plant',))]
+    return links
+
+
+# QoS. Everything but the ready reports (READY_QOS) is reliable and volatile. Publishers keep a deep history
 # (PUBLISH_QOS) so a subscriber that falls behind for a moment (the recorder
 # in another process, on a loaded machine) still gets every sample; control
 # subscriptions keep a short queue (CONTROL_QOS): in lockstep there is one
@@ -192,3 +228,8 @@ CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          durability=DurabilityPolicy.VOLATILE,
                          liveliness=LivelinessPolicy.AUTOMATIC, liveliness_lease_duration=_LEASE)
 RECORD_QOS = PUBLISH_QOS
+# The ready reports: kept for a reader that matches later (transient local), one per writer.
+READY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                       liveliness=LivelinessPolicy.AUTOMATIC, liveliness_lease_duration=_LEASE)

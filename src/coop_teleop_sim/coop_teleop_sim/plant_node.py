@@ -29,6 +29,15 @@ with those arms braked (the world's ``hold_command``, the true model)
 until a publisher is back; ``stats()['liveliness']`` lists the events and
 ``held_ticks`` counts the ticks held this way.
 
+Start gate: tick 0 goes out once every arm's command publisher, the relay and
+``expected_clock_subscribers`` /clock readers are there, every node named in ``expected_ready``
+has reported on ``lockstep/ready`` that its lockstep endpoints matched their peers
+(:func:`~coop_teleop_msgs.node_support.announce_ready_when_matched`; the graph description
+sets the list), and, with that list or ``extra_sensor_subscribers``, the plant's own sensor
+writers matched every reader (:func:`~coop_teleop_msgs.node_support.unmatched_endpoints`);
+then ``start_delay_s`` more. A node that has not reported after ``ready_timeout_s`` (wall) is
+not waited for: counted (``nodes_not_ready``), logged with its name, ``stats()['not_ready']``.
+
 A recorder in another process (``recorder_window_ticks`` > 0, set by the runner in
 processes mode): the plant starts only once the recorder reports that its readers have
 matched every publisher (a report of t = 0), and does not publish tick k while the newest ``/clock`` the
@@ -67,7 +76,8 @@ from coop_teleop_msgs.convert import (BadMessage, array_from_msg, clock_msg, joi
                                       point_msg, pose_msg, time_ns, twist_msg, wrench_msg)
 from coop_teleop_msgs.lockstep import RunningTime
 from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_scenario_parameters,
-                                           guard_untrusted, guarded_subscription, report_safe_states, run_node)
+                                           guard_untrusted, guarded_subscription, report_safe_states, run_node,
+                                           unmatched_endpoints)
 from coop_teleop_msgs.safe_state import SafeState, SafeStateMachine
 
 from .world import build_world
@@ -86,6 +96,15 @@ class PlantNode(Node):
         # extra subscribers (e.g. a recorder in another process) every sensor topic must have matched
         # before the first tick, so that nobody misses the start of the run
         self.extra_sensor_subscribers = int(self.declare_parameter('extra_sensor_subscribers', 0).value)
+        # the nodes whose ready report (topics.READY) the first tick waits for, at most ready_timeout_s
+        self.expected_ready = {s for s in self.declare_parameter('expected_ready', ['']).value if s}
+        self.ready_timeout_s = float(self.declare_parameter('ready_timeout_s', 60.0).value)
+        if not self.ready_timeout_s > 0:
+            raise SystemExit('plant: ready_timeout_s must be > 0')
+        self.reported_ready: list[str] = []   # expected nodes, in the order their reports came
+        self.not_ready: list[str] = []        # expected nodes the run started without
+        self._gate_since = None               # wall time the start gate was first checked
+        self._gate_logged = False
         # a recorder in another process: do not run more than this many ticks ahead of the newest
         # /clock it reports (topics.RECORDER_AT), so that it loses nothing; 0 = do not wait.
         # Without a report for recorder_timeout_s (wall) the plant stops waiting (counted, logged).
@@ -149,6 +168,8 @@ class PlantNode(Node):
         self.create_subscription(Clock, topics.RELAY_DONE, self._on_relay_done, topics.CONTROL_QOS)
         if self.recorder_window_ticks:
             self.create_subscription(Clock, topics.RECORDER_AT, self._on_recorder_at, topics.CONTROL_QOS)
+        if self.expected_ready:
+            self.create_subscription(topics.READY_TYPE, topics.READY, self._on_ready_report, topics.READY_QOS)
         self._awaiting_relay = False
         self._tick_published_at = 0.0
         self._ready_since = None
@@ -161,19 +182,30 @@ class PlantNode(Node):
         return self.k * self.dt_ns
 
     def _ready(self) -> bool:
+        now = time.monotonic()
+        if self._gate_since is None:
+            self._gate_since = now
         for arm in self.world.arm_names:
             if self.count_publishers(topics.arm_topic(arm, 'effort_command')) < 1:
                 return False
         if self.wait_for_relay and self.count_publishers(topics.RELAY_DONE) < 1:
             return False
-        if self.count_subscribers(topics.CLOCK) < self.expected_clock_subscribers:
+        if self.clock_pub.get_subscription_count() < self.expected_clock_subscribers:
             return False
-        if self.extra_sensor_subscribers:
-            # joint states and wrenches go to the arm controller and the tank, positions to the controller
-            for js, wr, ee in self.pubs.values():
-                for pub, own in ((js, 2), (wr, 2), (ee, 1)):
-                    if pub.get_subscription_count() < own + self.extra_sensor_subscribers:
-                        return False
+        if (self.expected_ready or self.extra_sensor_subscribers) and unmatched_endpoints(
+                self, 'plant', self.world.arm_names, self.extra_sensor_subscribers,
+                skip=(topics.CLOCK,) if self.wait_for_relay else (topics.CLOCK, topics.RELAY_DONE)):
+            return False        # a reader a sensor writer has not matched would miss tick 0
+        missing = sorted(self.expected_ready - set(self.reported_ready) - set(self.not_ready))
+        if missing:
+            if now - self._gate_since < self.ready_timeout_s:
+                if not self._gate_logged:
+                    self._gate_logged = True
+                    self.get_logger().info(f'start waits for the ready report of: {", ".join(missing)}')
+                return False
+            self.not_ready += missing
+            self.rejections.reject('nodes_not_ready', f'no ready report from {", ".join(missing)} in '
+                                   f'{self.ready_timeout_s:.1f} s: starting without waiting for them')
         if self.recorder_window_ticks and self._recorder_at_ns < 0:
             # the recorder has not reported that its readers matched ours (a volatile reader that
             # matches after tick 0 would miss the start: seen in CI, the first 200 ticks)
@@ -184,6 +216,12 @@ class PlantNode(Node):
                 return False
             self._stop_waiting_for_recorder('no ready report', 'starting')
         return True
+
+    def _on_ready_report(self, msg) -> None:
+        name = msg.data
+        if name in self.expected_ready and name not in self.reported_ready:
+            self.reported_ready.append(name)
+            self.get_logger().info(f'{name} ready ({len(self.reported_ready)} of {len(self.expected_ready)})')
 
     def _on_watchdog(self) -> None:
         now = time.monotonic()
@@ -199,7 +237,8 @@ class PlantNode(Node):
                 self.started = True
                 self._snapshot('start')
                 self.wall_start = time.monotonic()
-                self.get_logger().info(f'starting lockstep run: {self.n_ticks} ticks of {self.dt_ns} ns')
+                self.get_logger().info(f'starting lockstep run: {self.n_ticks} ticks of {self.dt_ns} ns '
+                                       f'({self.wall_start - self._gate_since:.2f} s after the plant began to wait)')
                 self._publish_tick()
             return
         if self._waiting_recorder_since is not None:
@@ -385,6 +424,7 @@ class PlantNode(Node):
         t0 = self.wall_start or 0.0
         return {'ticks': self.k, 'missed_ticks': self.missed_ticks, 'republished_ticks': self.republished,
                 'held_ticks': self.held_ticks, 'braked': self.braked, 'recorder_waits': self.recorder_waits,
+                'not_ready': list(self.not_ready), 'start_wait_s': (t0 - self._gate_since) if self.wall_start else None,
                 'liveliness': [(round(t - t0, 4), label, n) for t, label, n in self.peers.events],
                 'rejected': self.rejections.as_dict(), 'wall_time_s': wall, 'snapshots': list(self.snapshots)}
 

@@ -33,10 +33,9 @@ from coop_teleop_msgs.convert import (BadMessage, array_msg, effort_request_msg,
                                       linear_from_twist, position_from_point, position_from_pose,
                                       position_request_msg, time_ns)
 from coop_teleop_msgs.lockstep import DeliveryGate
-from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_runtime_parameters,
-                                           declare_scenario_parameters, guard_untrusted, guarded_subscription,
-                                           report_safe_states,
-                                           run_node)
+from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, announce_ready_when_matched,
+                                           declare_runtime_parameters, declare_scenario_parameters, guard_untrusted,
+                                           guarded_subscription, report_safe_states, run_node)
 
 from .arm_control import MasterCommand, build_arm_controller
 
@@ -84,6 +83,7 @@ class ArmControllerNode(Node):
         self.create_subscription(JointState, topics.arm_topic(a, 'joint_states'), self._on_joints, q)
         if getattr(self.controller, 'state', None) is not None:
             report_safe_states(self, self.controller.state)
+        announce_ready_when_matched(self, f'arm_{self.arm}', self.scenario)
 
     def _on_peer(self, label: str, alive: bool) -> None:
         if not alive and hasattr(self.controller, 'master_lost'):

@@ -53,8 +53,8 @@ from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, byt
                                       force_from_msg, joints_from_msg, position_request_from_msg, time_ns,
                                       wrench_msg)
 from coop_teleop_msgs.lockstep import DeliveryGate, manifest_msg, publish_counted, wall_timer
-from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_runtime_parameters,
-                                           declare_scenario_parameters, guard_untrusted, guarded_subscription,
+from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, announce_ready_when_matched,
+                                           declare_runtime_parameters, declare_scenario_parameters, guard_untrusted, guarded_subscription,
                                            report_safe_states, run_node)
 
 from .slave_side import SlaveTankSide
@@ -109,6 +109,7 @@ class SlaveTankNode(Node):
         # the master's own energy stream (not the relay's copy): only to notice that the master is gone
         self.peers.probe('master', topics.channel_topic(topics.MASTER_TX, 'energy'), UInt8MultiArray)
         wall_timer(self, 0.005, self._on_hold_check)   # sim time stands still while a tick waits
+        announce_ready_when_matched(self, 'slave_tank', self.scenario)
 
     # ------------------------------------------------------------------ inputs
     def _on_joints(self, arm: str, n: int, msg: JointState) -> None:
