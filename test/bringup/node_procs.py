@@ -39,15 +39,17 @@ def node_args(exe: str, path: str, overrides=()) -> list[str]:
 class Graph:
     """The processes of one graph, started on entering ``with``; whatever still runs is killed on leaving."""
 
-    def __init__(self, executables: dict[str, str], log_dir: Path, env: dict, overrides=()) -> None:
+    def __init__(self, executables: dict[str, str], log_dir: Path, env: dict, overrides=(), extra_args=None) -> None:
         self.executables, self.log_dir, self.env, self.overrides = dict(executables), log_dir, env, overrides
+        self.extra_args = dict(extra_args or {})      # exe -> more ROS arguments, after node_args'
         self.procs: dict[str, subprocess.Popen] = {}
 
     def __enter__(self) -> 'Graph':
         try:
             for exe, path in self.executables.items():
                 with open(self.log_path(exe), 'w') as log:
-                    self.procs[exe] = subprocess.Popen(node_args(exe, path, self.overrides), stdout=log,
+                    self.procs[exe] = subprocess.Popen(node_args(exe, path, self.overrides)
+                                                       + list(self.extra_args.get(exe, ())), stdout=log,
                                                        stderr=subprocess.STDOUT, env=self.env, cwd=self.log_dir,
                                                        start_new_session=True)
         except BaseException:

@@ -228,8 +228,10 @@ CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          durability=DurabilityPolicy.VOLATILE,
                          liveliness=LivelinessPolicy.AUTOMATIC, liveliness_lease_duration=_LEASE)
 RECORD_QOS = PUBLISH_QOS
-# The ready reports: kept for a reader that matches later (transient local), one per writer.
-READY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+# The ready reports: kept for a reader that matches later (transient local). A writer sends one;
+# the depth is for the reader, whose history holds the reports of every writer of the topic (an
+# unkeyed topic: with depth 1, a report taken late would be overwritten by the next one).
+READY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL,
                        liveliness=LivelinessPolicy.AUTOMATIC, liveliness_lease_duration=_LEASE)
