@@ -39,9 +39,11 @@ from coop_teleop_msgs.security import GUARDED_ARM, GUARDED_CHANNEL, scenario_arm
 # The hardware bridge node, as (package, executable, class): its module is package.executable.
 BRIDGE = ('coop_teleop_hardware', 'rr_bridge_node', 'RRBridgeNode')
 
-# With the plant in a process of its own: the pause after the start gate opens, for discovery
-# of every other topic to settle.
-PROCESS_START_DELAY_S = 1.5
+# With the plant in a process of its own: no pause after the start gate opens. The gate already
+# waits for every endpoint tick 0 travels through to have matched on both sides (the nodes'
+# ready reports, the plant's own writers, the recorder's report), so a settle would only add
+# wall time.
+PROCESS_START_DELAY_S = 0.0
 # In processes mode the plant waits for the recorder (in the runner's process) when it is more
 # than this many ticks behind (topics.RECORDER_AT), well inside the 1000-sample DDS histories.
 RECORDER_WINDOW_TICKS = 200

@@ -476,30 +476,31 @@ def unmatched_endpoints(node: Node, key: str, arms, extra_readers: int = 0, skip
     """This node's endpoints on the lockstep path (:func:`topics.lockstep_links`, the node named
     by its graph ``key``) that have not matched their peers yet, described, e.g.
     ``'reads /coop_teleop/arms/left/effort_request: 0 of 1 writer(s)'``. Matched counts (DDS),
-    not the ROS graph's: a volatile reader or writer delivers nothing before the match. A writer
-    waits for every reader the links list, plus ``extra_readers`` on each topic a recorder
-    records (``topics.graph_topics``); each subscription of a topic it reads waits for its
-    writer. Topics in ``skip`` are left out."""
+    not the ROS graph's: a volatile reader or writer delivers nothing before the match. Each
+    writer of the node waits for every reader the links list, plus ``extra_readers`` on each
+    topic a recorder records (``topics.graph_topics``: also the node's telemetry and
+    diagnostics); each subscription of a topic it reads waits for its writer. Topics in
+    ``skip`` are left out."""
     from . import topics
     recorded = {t for t, _ in topics.graph_topics(list(arms))}
-    pubs, subs = {}, {}
+    links = topics.lockstep_links(list(arms))
+    readers_of = {topic: len(readers) for topic, writer, readers in links if writer == key}
+    pubs, subs = {topic: [] for topic in readers_of}, {topic: [] for topic, _, r in links if key in r}
     for pub in node.publishers:
         pubs.setdefault(pub.topic_name, []).append(pub)
     for sub in node.subscriptions:
-        subs.setdefault(sub.topic_name, []).append(sub)
+        if sub.topic_name in subs:
+            subs[sub.topic_name].append(sub)
     out = []
-    for topic, writer, readers in topics.lockstep_links(list(arms)):
-        if topic in skip:
-            continue
-        if writer == key:
-            need = len(readers) + (extra_readers if topic in recorded else 0)
-            have = [p.get_subscription_count() for p in pubs.get(topic, [])]
-            if not have or min(have) < need:
-                out.append(f'writes {topic}: {min(have, default=0)} of {need} reader(s)')
-        if key in readers:
-            have = [s.get_publisher_count() for s in subs.get(topic, [])]
-            if not have or min(have) < 1:
-                out.append(f'reads {topic}: {min(have, default=0)} of 1 writer(s)')
+    for topic, mine in pubs.items():
+        need = readers_of.get(topic, 0) + (extra_readers if topic in recorded else 0)
+        have = min((p.get_subscription_count() for p in mine), default=0)
+        if topic not in skip and need and (not mine or have < need):
+            out.append(f'writes {topic}: {have} of {need} reader(s)')
+    for topic, mine in subs.items():
+        have = min((s.get_publisher_count() for s in mine), default=0)
+        if topic not in skip and have < 1:
+            out.append(f'reads {topic}: {have} of 1 writer(s)')
     return out
 
 

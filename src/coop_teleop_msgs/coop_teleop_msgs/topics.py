@@ -177,11 +177,11 @@ def lockstep_links(arms) -> list[tuple[str, str, tuple[str, ...]]]:
     """(topic, writer, readers) of every topic on the lockstep path of a simulated graph with
     these slave arms; nodes named by their graph key ('plant', 'relay', 'master', 'slave_tank',
     'arm_<arm>'). Readers are counted per subscription: the liveliness probes of the master's and
-    the slave tank's own energy streams (node_support.PeerWatch) are readers too. The /clock
-    readers are the nodes whose sample runs on it; every sim-time node also has a /clock
-    subscription of its time source (the plant counts those: expected_clock_subscribers)."""
+    the slave tank's own energy streams (node_support.PeerWatch) are readers too. /clock is read
+    by every sim-time node (its time source; the relay also on a subscription of its own): the
+    plant counts those readers itself (expected_clock_subscribers)."""
     arm_keys = tuple(f'arm_{a}' for a in arms)
-    links = [(CLOCK, 'plant', ('relay',)),
+    links = [(CLOCK, 'plant', ('relay', 'master', 'slave_tank') + arm_keys),
              (RELAY_DONE, 'relay', ('plant', 'master')),
              (RELAY_DELIVERED, 'relay', ('master', 'slave_tank') + arm_keys),
              (MASTER_SENT, 'master', ('relay',)),
