@@ -30,8 +30,12 @@ def test_clock_subscribers_count_every_time_source_once():
     assert with_rec.clock_subscribers == 3 + n + 1 + 2
     assert with_rec['plant'].parameters['expected_clock_subscribers'] == with_rec.clock_subscribers
     assert with_rec['plant'].parameters['extra_sensor_subscribers'] == 1
+    # the start gate: every node between /clock and the plant's command input reports ready
+    assert with_rec['plant'].parameters['expected_ready'] == with_rec.ready_nodes == [s.name for s in with_rec.nodes[1:]]
+    assert all(s.parameters['extra_readers'] == 1 for s in with_rec.nodes[1:])
+    assert not any('extra_readers' in s.parameters for s in graph_specs(sc, separate_processes=True).nodes[1:])
     # one process: the plant does not wait (every node exists before the executor spins)
-    assert 'expected_clock_subscribers' not in graph_specs(sc)['plant'].parameters
+    assert not {'expected_clock_subscribers', 'expected_ready'} & set(graph_specs(sc)['plant'].parameters)
 
 
 def test_parameters_are_the_same_for_every_way_of_starting_a_node():

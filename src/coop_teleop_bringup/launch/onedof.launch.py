@@ -9,7 +9,9 @@ with the same parameters, except the recorder: plant_node (owns simulated time, 
 scenario (arm ``slave``), all but the plant with use_sim_time:=true.
 
 The plant starts stepping once every sim-time node listens to /clock
-(``expected_clock_subscribers``). The launch shuts down when the plant ends the run; a
+(``expected_clock_subscribers``) and every node between /clock and its command input has
+reported on lockstep/ready that its endpoints matched their peers (``expected_ready``, from
+GraphSpec.ready_nodes). The launch shuts down when the plant ends the run; a
 scenario that does not load, or a node that exits before the run ends, shuts it down with
 the reason (launch_args.graph_actions).
 """

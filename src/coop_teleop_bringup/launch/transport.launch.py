@@ -10,7 +10,9 @@ with the same parameters, except the recorder: plant_node (owns simulated time, 
 scenario, all but the plant with use_sim_time:=true.
 
 The plant starts stepping once every sim-time node listens to /clock
-(``expected_clock_subscribers``), so the lockstep run does not begin early. The launch shuts
+(``expected_clock_subscribers``) and every node between /clock and its command input has
+reported on lockstep/ready that its endpoints matched their peers (``expected_ready``, from
+GraphSpec.ready_nodes), so the lockstep run does not begin early. The launch shuts
 down when the plant ends the run; a scenario that does not load, or a node that exits
 before the run ends, shuts it down with the reason (launch_args.graph_actions).
 """
