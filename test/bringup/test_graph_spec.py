@@ -31,7 +31,8 @@ def test_clock_subscribers_count_every_time_source_once():
     assert with_rec['plant'].parameters['expected_clock_subscribers'] == with_rec.clock_subscribers
     assert with_rec['plant'].parameters['extra_sensor_subscribers'] == 1
     # the start gate: every node between /clock and the plant's command input reports ready
-    assert with_rec['plant'].parameters['expected_ready'] == with_rec.ready_nodes == [s.name for s in with_rec.nodes[1:]]
+    ready = with_rec['plant'].parameters['expected_ready']
+    assert ready == with_rec.ready_nodes == [s.name for s in with_rec.nodes[1:]]
     assert all(s.parameters['extra_readers'] == 1 for s in with_rec.nodes[1:])
     assert not any('extra_readers' in s.parameters for s in graph_specs(sc, separate_processes=True).nodes[1:])
     # one process: the plant does not wait (every node exists before the executor spins)

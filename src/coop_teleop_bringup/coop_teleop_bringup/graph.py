@@ -172,7 +172,8 @@ def graph_specs(scenario: dict, *, separate_processes: bool = False, recorder: b
 
     ``separate_processes``: every node in a process of its own (process runner, launch
     files): the plant starts once :attr:`GraphSpec.clock_subscribers` /clock subscriptions
-    exist and every node of :attr:`GraphSpec.ready_nodes` has reported ready. ``recorder``: a recorder in another process reads the graph
+    exist and every node of :attr:`GraphSpec.ready_nodes` has reported ready (no settle pause:
+    :data:`PROCESS_START_DELAY_S`). ``recorder``: a recorder in another process reads the graph
     (the process runner): the plant also waits for it and does not run more than
     :data:`RECORDER_WINDOW_TICKS` ahead of it. ``hardware``: the bridge in place of the plant,
     everything on wall time. ``snapshot_dir``: the plant renders its pictures there.

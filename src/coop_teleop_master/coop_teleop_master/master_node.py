@@ -39,8 +39,8 @@ from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, byt
                                       pose_msg, time_ns, twist_msg, wrench_msg)
 from coop_teleop_msgs.lockstep import DeliveryGate, manifest_msg, publish_counted
 from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, announce_ready_when_matched,
-                                           declare_runtime_parameters, declare_scenario_parameters, guard_untrusted, guarded_subscription,
-                                           report_safe_states, run_node)
+                                           declare_runtime_parameters, declare_scenario_parameters, guard_untrusted,
+                                           guarded_subscription, report_safe_states, run_node)
 
 from .master_side import MasterSide
 

@@ -202,8 +202,8 @@ def lockstep_links(arms) -> list[tuple[str, str, tuple[str, ...]]]:
     return links
 
 
-# QoS. Everything but the ready reports (READY_QOS) is reliable and volatile. Publishers keep a deep history
-# (PUBLISH_QOS) so a subscriber that falls behind for a moment (the recorder
+# QoS. Everything but the ready reports (READY_QOS) is reliable and volatile. Publishers keep
+# a deep history (PUBLISH_QOS) so a subscriber that falls behind for a moment (the recorder
 # in another process, on a loaded machine) still gets every sample; control
 # subscriptions keep a short queue (CONTROL_QOS): in lockstep there is one
 # sample per tick, and in real time the newest matters. The channel's own

@@ -33,10 +33,11 @@ Start gate: tick 0 goes out once every arm's command publisher, the relay and
 ``expected_clock_subscribers`` /clock readers are there, every node named in ``expected_ready``
 has reported on ``lockstep/ready`` that its lockstep endpoints matched their peers
 (:func:`~coop_teleop_msgs.node_support.announce_ready_when_matched`; the graph description
-sets the list), and, with that list or ``extra_sensor_subscribers``, the plant's own sensor
-writers matched every reader (:func:`~coop_teleop_msgs.node_support.unmatched_endpoints`);
-then ``start_delay_s`` more. A node that has not reported after ``ready_timeout_s`` (wall) is
-not waited for: counted (``nodes_not_ready``), logged with its name, ``stats()['not_ready']``.
+sets the list), and, with that list or ``extra_sensor_subscribers``, the plant's own lockstep
+endpoints matched theirs, every recorded writer also the recorder's reader
+(:func:`~coop_teleop_msgs.node_support.unmatched_endpoints`); then ``start_delay_s`` more.
+A node that has not reported after ``ready_timeout_s`` (wall) is not waited for: counted
+(``nodes_not_ready``), logged with its name, listed in ``stats()['not_ready']``.
 
 A recorder in another process (``recorder_window_ticks`` > 0, set by the runner in
 processes mode): the plant starts only once the recorder reports that its readers have
@@ -195,7 +196,7 @@ class PlantNode(Node):
         if (self.expected_ready or self.extra_sensor_subscribers) and unmatched_endpoints(
                 self, 'plant', self.world.arm_names, self.extra_sensor_subscribers,
                 skip=(topics.CLOCK,) if self.wait_for_relay else (topics.CLOCK, topics.RELAY_DONE)):
-            return False        # a reader a sensor writer has not matched would miss tick 0
+            return False        # an endpoint not matched yet would lose tick 0's messages
         missing = sorted(self.expected_ready - set(self.reported_ready) - set(self.not_ready))
         if missing:
             if now - self._gate_since < self.ready_timeout_s:

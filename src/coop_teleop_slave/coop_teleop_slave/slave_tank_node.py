@@ -54,8 +54,8 @@ from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, byt
                                       wrench_msg)
 from coop_teleop_msgs.lockstep import DeliveryGate, manifest_msg, publish_counted, wall_timer
 from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, announce_ready_when_matched,
-                                           declare_runtime_parameters, declare_scenario_parameters, guard_untrusted, guarded_subscription,
-                                           report_safe_states, run_node)
+                                           declare_runtime_parameters, declare_scenario_parameters, guard_untrusted,
+                                           guarded_subscription, report_safe_states, run_node)
 
 from .slave_side import SlaveTankSide
 
