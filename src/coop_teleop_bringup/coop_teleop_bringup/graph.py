@@ -18,7 +18,8 @@ scenario's ``arms`` (one arm controller per slave arm,
 Lockstep roles (README, "lockstep"):
 
 * ``clock``: the plant; owns simulated time, publishes /clock, steps when the tick's
-  commands are in. Its start waits for :attr:`GraphSpec.clock_subscribers`.
+  commands are in. Its start waits for :attr:`GraphSpec.clock_subscribers` and for the
+  ready report of every node in :attr:`GraphSpec.ready_nodes`.
 * ``relay``: the channel relay; on sim time, with one /clock subscription of its own
   besides its time source, through which it delivers what is due at the tick.
 * ``sim_time``: every other node of a simulated graph (use_sim_time).
@@ -38,9 +39,11 @@ from coop_teleop_msgs.security import GUARDED_ARM, GUARDED_CHANNEL, scenario_arm
 # The hardware bridge node, as (package, executable, class): its module is package.executable.
 BRIDGE = ('coop_teleop_hardware', 'rr_bridge_node', 'RRBridgeNode')
 
-# With the plant in a process of its own: the pause after the start gate opens, for discovery
-# of every other topic to settle.
-PROCESS_START_DELAY_S = 1.5
+# With the plant in a process of its own: no pause after the start gate opens. The gate already
+# waits for every endpoint tick 0 travels through to have matched on both sides (the nodes'
+# ready reports, the plant's own writers, the recorder's report), so a settle would only add
+# wall time.
+PROCESS_START_DELAY_S = 0.0
 # In processes mode the plant waits for the recorder (in the runner's process) when it is more
 # than this many ticks behind (topics.RECORDER_AT), well inside the 1000-sample DDS histories.
 RECORDER_WINDOW_TICKS = 200
@@ -139,6 +142,13 @@ class GraphSpec:
         return n + (2 if self.recorder else 0)
 
     @property
+    def ready_nodes(self) -> list[str]:
+        """ROS names of the nodes on the lockstep path between /clock and the plant's command
+        input (relay and sim-time roles): each reports on ``topics.READY`` once its endpoints
+        matched their peers, and the plant's first tick waits for all of them."""
+        return [spec.name for spec in self.nodes if spec.role in ('relay', 'sim_time')]
+
+    @property
     def extra_sensor_readers(self) -> int:
         """Readers of the plant's sensor topics besides the graph's own nodes."""
         return 1 if self.recorder else 0
@@ -162,7 +172,8 @@ def graph_specs(scenario: dict, *, separate_processes: bool = False, recorder: b
 
     ``separate_processes``: every node in a process of its own (process runner, launch
     files): the plant starts once :attr:`GraphSpec.clock_subscribers` /clock subscriptions
-    exist, and a moment later. ``recorder``: a recorder in another process reads the graph
+    exist and every node of :attr:`GraphSpec.ready_nodes` has reported ready (no settle pause:
+    :data:`PROCESS_START_DELAY_S`). ``recorder``: a recorder in another process reads the graph
     (the process runner): the plant also waits for it and does not run more than
     :data:`RECORDER_WINDOW_TICKS` ahead of it. ``hardware``: the bridge in place of the plant,
     everything on wall time. ``snapshot_dir``: the plant renders its pictures there.
@@ -196,10 +207,13 @@ def graph_specs(scenario: dict, *, separate_processes: bool = False, recorder: b
         return graph
     plant = {'snapshot_dir': str(Path(snapshot_dir).resolve())} if snapshot_dir else {}
     if separate_processes:
-        plant.update(expected_clock_subscribers=graph.clock_subscribers, start_delay_s=PROCESS_START_DELAY_S)
+        plant.update(expected_clock_subscribers=graph.clock_subscribers, start_delay_s=PROCESS_START_DELAY_S,
+                     expected_ready=graph.ready_nodes)
         if recorder:
             plant.update(extra_sensor_subscribers=graph.extra_sensor_readers,
                          recorder_window_ticks=RECORDER_WINDOW_TICKS)
+            nodes = [replace(spec, parameters={**spec.parameters, 'extra_readers': graph.extra_sensor_readers})
+                     for spec in nodes]
     return GraphSpec((replace(source, parameters=plant), *nodes), arms, recorder)
 
 
