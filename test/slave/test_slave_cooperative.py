@@ -292,7 +292,7 @@ def test_a_gain_changed_at_run_time_takes_its_derived_constants_along():
     in torque mode; a bad value is refused and changes nothing."""
     (_, changed), (_, built) = planar('torque'), planar('torque', gains={'lambda_k': 7.0})
     changed.set_gain('lambda_k', 7.0)
-    assert changed._filter_decay == built._filter_decay
+    assert changed.model.filter_decay == built.model.filter_decay
     np.testing.assert_array_equal(changed.Lambda_l, built.Lambda_l)
     with pytest.raises(ValueError, match='lambda_k'):
         changed.set_gain('lambda_k', -1.0)

@@ -48,7 +48,7 @@ use forward Euler.  Every output of a step uses the state *before* that step's u
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, asdict
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -57,7 +57,8 @@ from coop_teleop_description.scenario_model import DEFAULT_GRAVITY
 
 from .kinematics import ArmKinematics, parse_task_axes
 
-__all__ = ['CooperativeGains', 'CooperativeArmController', 'ControllerOutput',
+__all__ = ['CooperativeGains', 'CooperativeArmController', 'ControllerOutput', 'ControllerModel',
+           'ControllerState', 'CooperativeLaw', 'TorqueLaw', 'PositionLaw', 'kinematic_adaptation',
            'desired_contact_forces', 'damped_pseudo_inverse', 'force_filter_step',
            'KINEMATIC_LAWS', 'MODES']
 
@@ -279,41 +280,27 @@ class ControllerOutput:
         return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in asdict(self).items()}
 
 
-# ---------------------------------------------------------------------------- controller
-class CooperativeArmController:
-    """Adaptive cooperative controller of one arm (Tables 3.1 / 3.2 + cascade).
+# ---------------------------------------------------------------------------- model / state
+class ControllerModel:
+    """What one arm's controller knows, the same in both modes (beside :class:`ControllerState`,
+    as Pinocchio's ``Model`` beside its ``Data``): the nominal arm and its kinematics, the gains
+    K_v, λ_k, Γ_k, γ_ε, μ and the constants derived from them, b̂(0).
 
-    Parameters
-    ----------
-    nominal_arm : ArmDescription of the *nominal* model: b̂(0) = its kinematic parameters,
-        â(0) = its dynamic parameters (unless b_hat0 / a_hat0 are given).  Only α, θ, the
-        joint kinds, the base and the structure of b are taken as exact.
-    gains : CooperativeGains or dict
-    mode : 'torque' (Table 3.2 + cascade) or 'velocity' (Table 3.1)
-    dt : sample time [s]
-    task_axes : e.g. [0, 1] for planar arms in the horizontal plane; default x, y, z
-    gravity : world gravity used in the dynamic regressor (torque mode)
-    regressor_arm : arm whose geometry builds the Pinocchio model for Y (default
-        nominal_arm).  Y depends on the link lengths; Theorem 4 assumes Y is "measured
-        from system signals", i.e. built on the true geometry (pass the true arm).
-    b_hat0, a_hat0 : initial estimates overriding the nominal arm's
+    nominal_arm : ArmDescription of the *nominal* model; b̂(0) = its kinematic parameters unless
+        ``b_hat0`` is given.  Only α, θ, the joint kinds, the base and the structure of b are exact.
     """
 
-    def __init__(self, nominal_arm, gains=None, mode='torque', dt=1e-3, task_axes=None,
-                 gravity=DEFAULT_GRAVITY, regressor_arm=None, b_hat0=None, a_hat0=None):
-        if mode not in MODES:
-            raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
-        self.mode = mode
+    RUNTIME_GAINS = ('K_v', 'lambda_k')
+
+    def __init__(self, nominal_arm, gains=None, dt=1e-3, task_axes=None, b_hat0=None):
         self.arm = nominal_arm
         self.dt = real('dt', dt, 0.0, strict=True)
         self.gains = gains if isinstance(gains, CooperativeGains) else CooperativeGains.from_dict(gains)
         g = self.gains
         if g.kinematic_law not in KINEMATIC_LAWS:
             raise ValueError(f'kinematic_law must be one of {KINEMATIC_LAWS}, got {g.kinematic_law!r}')
-        if g.kinematic_law == 'combined' and mode != 'torque':
-            raise ValueError("kinematic_law 'combined' (after (3.51)) needs mode='torque'")
         self.task_axes = parse_task_axes(task_axes)
-        self._sel = np.array(self.task_axes)
+        self.sel = np.array(self.task_axes)
         self.kin = ArmKinematics(nominal_arm, self.task_axes)
         self.n, self.m, self.l = self.kin.n, self.kin.m, self.kin.l
         self.K_v = _gain_matrix('K_v', g.K_v, self.m)
@@ -321,81 +308,28 @@ class CooperativeArmController:
         self.Gamma_k = _gain_matrix('Gamma_k', g.Gamma_k, self.l)
         self.gamma_eps = real('Gamma_eps', g.Gamma_eps, 0.0, strict=True)       # γ_ε
         self.damping = real('damping', g.damping, 0.0)
-        self.Lambda_l = self.K_v / self.lambda_k          # λ_l of (3.27): K_v = λ_l λ_k
-        self._Gk_inv = np.linalg.inv(self.Gamma_k) if self.l else np.zeros((0, 0))
-        self._filter_decay = math.exp(-self.lambda_k * self.dt)
-        self._damp_eye = (self.damping ** 2) * np.eye(self.m)
-        self.dyn = None
-        if mode == 'torque':
-            from .dynamics import ArmDynamics, dynamic_parameters
-            self.dyn = ArmDynamics(regressor_arm if regressor_arm is not None else nominal_arm, gravity=gravity)
-            if self.dyn.n != self.n:
-                raise ValueError('regressor_arm must have as many joints as nominal_arm')
-            self.K_d = _gain_matrix('K_d', g.K_d, self.n)
-            self.lambda_d = real('lambda_d', g.lambda_d, 0.0, strict=True)
-            self.Gamma_d = _gain_matrix('Gamma_d', g.Gamma_d, self.dyn.n_params)
-            self._Gd_inv = np.linalg.inv(self.Gamma_d)
-            a0 = dynamic_parameters(nominal_arm) if a_hat0 is None else a_hat0
-            self._a0 = _finite_vector('a_hat0', a0, (self.dyn.n_params,)).copy()
+        self.Gk_inv = np.linalg.inv(self.Gamma_k) if self.l else np.zeros((0, 0))
+        self.damp_eye = (self.damping ** 2) * np.eye(self.m)
+        self._derive()
         b0 = self.kin.b_nominal if b_hat0 is None else b_hat0
-        self._b0 = np.asarray(b0, float).copy()
-        if self._b0.shape != (self.l,) or not np.all(np.isfinite(self._b0)):
+        self.b0 = np.asarray(b0, float).copy()
+        if self.b0.shape != (self.l,) or not np.all(np.isfinite(self.b0)):
             raise ValueError(f'b_hat0 must be {self.l} finite numbers, got {b0!r}')
-        self.reset()
 
-    # ------------------------------------------------------------------ state
-    RUNTIME_GAINS = ('K_v', 'lambda_k', 'K_d')
+    def _derive(self) -> None:
+        """λ_l of (3.27) (K_v = λ_l λ_k) and the exact ZOH decay exp(−λ_k dt) of the filter (3.20)."""
+        self.Lambda_l = self.K_v / self.lambda_k
+        self.filter_decay = math.exp(-self.lambda_k * self.dt)
 
     def set_gain(self, name: str, value: float) -> None:
-        """Change one gain while running (a scalar times the identity): ``K_v`` (3.19),
-        ``lambda_k`` (3.20), ``K_d`` (3.40, torque mode). The constants derived from it follow:
-        λ_l of (3.27) (K_v = λ_l λ_k) and the filter's exact ZOH decay exp(−λ_k dt)."""
-        if name not in self.RUNTIME_GAINS or (name == 'K_d' and self.dyn is None):
-            raise ValueError(f'{name!r} is not a run-time gain of this controller')
-        value = real(name, value, 0.0, strict=True)
+        """K_v (3.19) or λ_k (3.20) as a scalar (times the identity); the derived constants follow."""
         if name == 'K_v':
             self.K_v = value * np.eye(self.m)
-        elif name == 'lambda_k':
-            self.lambda_k = value
-            self._filter_decay = math.exp(-value * self.dt)
         else:
-            self.K_d = value * np.eye(self.n)
-        self.Lambda_l = self.K_v / self.lambda_k
+            self.lambda_k = value
+        self._derive()
 
-    def reset(self, q0=None, f_tilde_f0=None) -> None:
-        """Back to the initial estimates; f̃_f = f_tilde_f0 (default 0); q_ref, q_d = q0 (default: first measured q)."""
-        self.t = 0.0
-        self.b_hat = self._b0.copy()
-        self.a_hat = self._a0.copy() if self.mode == 'torque' else None
-        self.f_tilde_f = (np.zeros(self.m) if f_tilde_f0 is None
-                          else _finite_vector('f_tilde_f0', f_tilde_f0, (self.m,)).copy())
-        self.q_ref = None if q0 is None else _finite_vector('q0', q0, (self.n,)).copy()
-        self.q_d = None if q0 is None else self.q_ref.copy()
-        self.steps = 0
-
-    def parameter_storage(self, b_true=None, a_true=None) -> dict:
-        """½ b̃ᵀ Γ_k⁻¹ b̃ and ½ ãᵀ Γ_d⁻¹ ã of (3.27) / (3.44) for the *current* estimates
-        (call before step() to pair them with that step's output)."""
-        out = {}
-        if b_true is not None:
-            bt = np.asarray(b_true, float) - self.b_hat
-            out['kinematic'] = 0.5 * float(bt @ self._Gk_inv @ bt)
-        if a_true is not None and self.a_hat is not None:
-            at = np.asarray(a_true, float) - self.a_hat
-            out['dynamic'] = 0.5 * float(at @ self._Gd_inv @ at)
-        return out
-
-    # ------------------------------------------------------------------ helpers
-    def _vec(self, name, x, size):
-        """Shape check only (finiteness is checked once for all inputs in step())."""
-        if x is None:
-            raise ValueError(f'{name} is required')
-        a = np.asarray(x, dtype=float)
-        if a.shape != (size,):
-            raise ValueError(f'{name} must be a vector of length {size}, got shape {a.shape}')
-        return a
-
-    def _task(self, name, x):
+    def task(self, name, x) -> np.ndarray:
         """World 3-vector or task m-vector -> task m-vector."""
         if x is None:
             raise ValueError(f'{name} is required')
@@ -403,9 +337,364 @@ class CooperativeArmController:
         if a.shape == (self.m,):
             return a
         if a.shape == (3,):
-            return a[self._sel]
+            return a[self.sel]
         raise ValueError(f'{name} must be a vector of length 3' + (f' or {self.m}' if self.m != 3 else '')
                          + f', got shape {a.shape}')
+
+
+@dataclass
+class ControllerState:
+    """What one arm's controller integrates (the ``Data`` beside :class:`ControllerModel`):
+    the estimates b̂, â, the force filter f̃_f (3.20), q_ref = ∫u dt (position mode), q_d (3.49)."""
+
+    b_hat: np.ndarray
+    f_tilde_f: np.ndarray
+    a_hat: np.ndarray | None = None
+    q_ref: np.ndarray | None = None
+    q_d: np.ndarray | None = None
+    t: float = 0.0
+    steps: int = 0
+
+
+@dataclass(frozen=True)
+class StepInputs:
+    """One tick's inputs, checked: shapes, task coordinates, finiteness."""
+
+    q: np.ndarray
+    qdot: np.ndarray | None
+    f_raw: np.ndarray          # measured contact force as given (world 3-vector or task vector)
+    f_task: np.ndarray
+    f_d: np.ndarray
+    pdot_o_d: np.ndarray
+    pddot_o_d: np.ndarray
+    p: np.ndarray | None
+    w1: np.ndarray
+    w2: np.ndarray | None
+
+
+@dataclass(frozen=True)
+class _KinematicTerms:
+    """The terms both laws share: Ĵ(q; b̂), f̃, f̃_f, v (3.19), v + w1, p̂ (3.11), ε (3.14)."""
+
+    kt: object
+    J_hat: np.ndarray
+    f_tilde: np.ndarray
+    f_tilde_f: np.ndarray
+    v: np.ndarray
+    vw: np.ndarray
+    p_hat: np.ndarray
+    eps: np.ndarray
+
+
+def kinematic_adaptation(model: ControllerModel, terms: _KinematicTerms, force_term: np.ndarray) -> np.ndarray:
+    """b̂̇ of the configured ``kinematic_law``, one selector for both laws (signs: module doc).
+
+    ``force_term`` is the law's own gradient term: Wᵀ(q, u) f̃ in position mode ((3.13), (3.15)),
+    −Fᵀ(q, f) σ in torque mode ((3.42)).
+      'none'       b̂ frozen
+      'gradient'   Γ_k · force_term                                  ((3.13), no prediction error)
+      'composite'  Γ_k (γ_ε Zᵀ ε + force_term)                       ((3.15) / (3.42))
+      'combined'   Γ_k (γ_ε Zᵀ ε + force_term + Wᵀ(q, q̇) f̃)          (after (3.51), torque mode)
+    """
+    law = model.gains.kinematic_law
+    if law == 'none':
+        return np.zeros(model.l)
+    if law == 'gradient':
+        return model.Gamma_k @ force_term
+    rate = model.gamma_eps * (terms.kt.Z.T @ terms.eps) + force_term
+    if law == 'combined':
+        rate = rate + terms.kt.W().T @ terms.f_tilde
+    return model.Gamma_k @ rate
+
+
+def _vec(name, x, size):
+    """Shape check only (finiteness is checked once for all inputs in CooperativeLaw.inputs)."""
+    if x is None:
+        raise ValueError(f'{name} is required')
+    a = np.asarray(x, dtype=float)
+    if a.shape != (size,):
+        raise ValueError(f'{name} must be a vector of length {size}, got shape {a.shape}')
+    return a
+
+
+# ---------------------------------------------------------------------------- the two laws
+class CooperativeLaw:
+    """What the two laws share: checking a tick's inputs, the kinematic terms, the adaptation
+    selector, the force filter and committing the state.  Holds no state of its own."""
+
+    mode = ''
+    torque = False
+    RUNTIME_GAINS: tuple[str, ...] = ()
+
+    def __init__(self, model: ControllerModel) -> None:
+        self.model = model
+
+    def initial_state(self, q0=None, f_tilde_f0=None) -> ControllerState:
+        """b̂(0); f̃_f = f_tilde_f0 (default 0); q_ref, q_d = q0 (default: the first measured q)."""
+        md = self.model
+        q_ref = None if q0 is None else _finite_vector('q0', q0, (md.n,)).copy()
+        return ControllerState(
+            b_hat=md.b0.copy(), a_hat=self._a_hat0(),
+            f_tilde_f=(np.zeros(md.m) if f_tilde_f0 is None
+                       else _finite_vector('f_tilde_f0', f_tilde_f0, (md.m,)).copy()),
+            q_ref=q_ref, q_d=None if q0 is None else q_ref.copy())
+
+    def _a_hat0(self):
+        return None
+
+    def inputs(self, q, qdot, p_meas, f_meas, pdot_o_d, f_d, pddot_o_d=None, w=None) -> StepInputs:
+        """Checked inputs of one tick (see CooperativeArmController.step); ValueError otherwise."""
+        md, torque = self.model, self.torque
+        q = _vec('q', q, md.n)
+        inputs = [('q', q)]
+        if torque or qdot is not None:
+            qdot = _vec('qdot', qdot, md.n)
+            inputs.append(('qdot', qdot))
+        f_raw = np.asarray(f_meas, dtype=float) if f_meas is not None else None
+        f_task = md.task('f_meas', f_raw)
+        fd = md.task('f_d', f_d)
+        vd = md.task('pdot_o_d', pdot_o_d)
+        inputs += [('f_meas', f_raw), ('f_d', fd), ('pdot_o_d', vd)]
+        p = None
+        if p_meas is not None or md.gains.kinematic_law != 'gradient' or torque:
+            p = md.task('p_meas', p_meas)
+            inputs.append(('p_meas', p))
+        if pddot_o_d is None:
+            ad = np.zeros(md.m)
+        else:
+            ad = md.task('pddot_o_d', pddot_o_d)
+            inputs.append(('pddot_o_d', ad))
+        if torque:
+            w2 = np.zeros(md.n) if w is None else _vec('w2', w, md.n)
+            w1 = np.zeros(md.m)
+            inputs.append(('w2', w2))
+        else:
+            w1, w2 = np.zeros(md.m) if w is None else md.task('w1', w), None
+            inputs.append(('w1', w1))
+        if not np.isfinite(np.concatenate([a for _, a in inputs])).all():
+            bad = [name for name, a in inputs if not np.isfinite(a).all()]
+            raise ValueError(f'non-finite input(s) {bad}: step rejected, state unchanged')
+        return StepInputs(q, qdot, f_raw, f_task, fd, vd, ad, p, w1, w2)
+
+    def kinematic_terms(self, state: ControllerState, x: StepInputs) -> _KinematicTerms:
+        md = self.model
+        kt = md.kin.terms(x.q, x.qdot if self.torque else None)
+        J_hat = kt.jacobian(state.b_hat)
+        f_tilde_f = state.f_tilde_f                   # f̃_f (state, (3.20))
+        v = x.pdot_o_d - md.K_v @ f_tilde_f           # (3.19)
+        p_hat = kt.position(state.b_hat)              # p̂ = Z b̂ + p_known (3.11)
+        eps = (x.p - p_hat) if x.p is not None else np.zeros(md.m)   # ε (3.14)
+        return _KinematicTerms(kt, J_hat, x.f_task - x.f_d, f_tilde_f, v, v + x.w1, p_hat, eps)
+
+    def finish(self, state: ControllerState, c: _KinematicTerms, b_dot, qdot_ref, checks, output: dict,
+               update: dict) -> tuple[ControllerOutput, ControllerState]:
+        """The filter (3.20) and b̂ update, the finiteness check, the output and the next state
+        (every output refers to the state before this step's update)."""
+        md = self.model
+        filter_storage = 0.5 * float(c.f_tilde_f @ md.Lambda_l @ c.f_tilde_f)
+        new_b = state.b_hat + md.dt * b_dot
+        new_ff = md.filter_decay * c.f_tilde_f + (1.0 - md.filter_decay) * c.f_tilde   # exact ZOH of (3.20)
+        if not np.isfinite(np.concatenate([qdot_ref, c.eps, new_b, new_ff, b_dot] + checks)).all():
+            raise ValueError('controller step produced non-finite values (gains too high for dt, or a singularity); '
+                             'state left unchanged')
+        out = ControllerOutput(
+            t=state.t, qdot_ref=qdot_ref.copy(), eps=c.eps, p_hat=c.p_hat, f_tilde=c.f_tilde,
+            f_tilde_f=c.f_tilde_f.copy(), v=c.v, b_hat=state.b_hat.copy(), b_hat_dot=b_dot,
+            filter_storage=filter_storage, **output)
+        return out, replace(state, b_hat=new_b, f_tilde_f=new_ff, t=state.t + md.dt, steps=state.steps + 1,
+                            **update)
+
+
+class PositionLaw(CooperativeLaw):
+    """Kinematic cooperative control of Table 3.1 (Theorem 2), for position-controlled arms:
+
+        u    = Ĵ†(q; b̂) (v + w1)                      (3.16)
+        b̂̇    = Γ_k ( Wᵀ(q, u) f̃ + γ_ε Zᵀ ε )            (3.15), the thesis's q̇ = u
+        q_ref = ∫ u dt                                  (forward Euler)
+
+    The output is the joint reference (q_ref, qdot_ref = u).
+    """
+
+    mode = 'velocity'
+
+    def __init__(self, model: ControllerModel) -> None:
+        if model.gains.kinematic_law == 'combined':
+            raise ValueError("kinematic_law 'combined' (after (3.51)) needs mode='torque'")
+        super().__init__(model)
+
+    def step(self, state: ControllerState, x: StepInputs) -> tuple[ControllerOutput, ControllerState]:
+        md = self.model
+        c = self.kinematic_terms(state, x)
+        y = _inverse_spd_small(c.J_hat @ c.J_hat.T + md.damp_eye) @ c.vw
+        u = c.J_hat.T @ y                             # u = Ĵ†(v + w1)  (3.16)
+        b_dot = kinematic_adaptation(md, c, c.kt.W(u).T @ c.f_tilde)   # W(q, q̇ = u)
+        q_base = state.q_ref if state.q_ref is not None else x.q
+        q_ref_next = q_base + md.dt * u
+        output = dict(tau=None, q_ref=q_ref_next.copy(), qddot_r=None, sigma=None, q_tilde=None,
+                      a_hat=None, a_hat_dot=None)
+        return self.finish(state, c, b_dot, u, [q_ref_next], output, {'q_ref': q_ref_next})
+
+
+class TorqueLaw(CooperativeLaw):
+    """Dynamic cooperative control of Table 3.2 with the cascade (3.47)–(3.49), for
+    torque-controlled arms (Theorem 4); the dynamic part of the model lives here:
+
+        q̇_r = Ĵ†(v + w1)                                      (3.47)
+        σ   = q̇ − q̇_r                                         (3.38)
+        τ   = Y(q, q̇, q̇_r, q̈_r) â − K_d σ + F(q, f) b̂ + w2      (3.40), sign of (3.35)
+        â̇   = −Γ_d Yᵀ σ                                        (3.43)
+        b̂̇   = Γ_k ( γ_ε Zᵀ ε − Fᵀ σ )                           (3.42)
+
+    gravity : world gravity of the dynamic regressor Y (3.39)
+    regressor_arm : the arm whose geometry builds Y (default the nominal arm); Theorem 4 assumes
+        Y is "measured from system signals", i.e. built on the true geometry
+    a_hat0 : â(0), default the nominal arm's dynamic parameters
+    """
+
+    mode = 'torque'
+    torque = True
+    RUNTIME_GAINS = ('K_d',)
+
+    def __init__(self, model: ControllerModel, gravity=DEFAULT_GRAVITY, regressor_arm=None, a_hat0=None) -> None:
+        super().__init__(model)
+        from .dynamics import ArmDynamics, dynamic_parameters
+        g = model.gains
+        self.dyn = ArmDynamics(regressor_arm if regressor_arm is not None else model.arm, gravity=gravity)
+        if self.dyn.n != model.n:
+            raise ValueError('regressor_arm must have as many joints as nominal_arm')
+        self.K_d = _gain_matrix('K_d', g.K_d, model.n)
+        self.lambda_d = real('lambda_d', g.lambda_d, 0.0, strict=True)
+        self.Gamma_d = _gain_matrix('Gamma_d', g.Gamma_d, self.dyn.n_params)
+        self.Gd_inv = np.linalg.inv(self.Gamma_d)
+        a0 = dynamic_parameters(model.arm) if a_hat0 is None else a_hat0
+        self.a0 = _finite_vector('a_hat0', a0, (self.dyn.n_params,)).copy()
+
+    def _a_hat0(self):
+        return self.a0.copy()
+
+    def set_gain(self, name: str, value: float) -> None:
+        """K_d of (3.40) as a scalar (times the identity)."""
+        self.K_d = value * np.eye(self.model.n)
+
+    def _reference_acceleration(self, c: _KinematicTerms, A_inv, y, qdot_r, b_hat, b_dot, pddot_o_d) -> np.ndarray:
+        """q̈_r = d/dt[Ĵᵀ A⁻¹] (v + w1) + Ĵ† v̇ with A = Ĵ Ĵᵀ + μ² I, v̇ = p̈_o^d − K_v λ_k (f̃ − f̃_f)
+        from (3.20): d/dt Ĵ = Ḋ(q, q̇) b̂ + D(q) b̂̇ analytically, no force derivative (jerk)."""
+        md = self.model
+        f_tilde_f_dot = md.lambda_k * (c.f_tilde - c.f_tilde_f)           # (3.20)
+        v_dot = pddot_o_d - md.K_v @ f_tilde_f_dot
+        J_dot = c.kt.jacobian_derivative(b_hat) + c.kt.jacobian_from_parameters_only(b_dot)
+        rhs = v_dot - J_dot @ qdot_r - c.J_hat @ (J_dot.T @ y)
+        z = A_inv @ rhs
+        return J_dot.T @ y + c.J_hat.T @ z
+
+    def step(self, state: ControllerState, x: StepInputs) -> tuple[ControllerOutput, ControllerState]:
+        md = self.model
+        c = self.kinematic_terms(state, x)
+        A_inv = _inverse_spd_small(c.J_hat @ c.J_hat.T + md.damp_eye)   # (Ĵ Ĵᵀ + μ² I)⁻¹
+        y = A_inv @ c.vw
+        qdot_r = c.J_hat.T @ y                        # q̇_r = Ĵ†(v + w1)  (3.47)
+        sigma = x.qdot - qdot_r                       # σ (3.38)
+        F = c.kt.F(x.f_raw)                           # F(q, f): F b = Jᵀ f (3.34), with the full measured f
+        b_dot = kinematic_adaptation(md, c, -(F.T @ sigma))                # (3.42)
+        qddot_r = self._reference_acceleration(c, A_inv, y, qdot_r, state.b_hat, b_dot, x.pddot_o_d)
+        Y = self.dyn.slotine_li_regressor(x.q, x.qdot, qdot_r, qddot_r)
+        tau = Y @ state.a_hat - self.K_d @ sigma + F @ state.b_hat + x.w2   # (3.40), sign: see module doc
+        a_dot = (-(self.Gamma_d @ (Y.T @ sigma)) if md.gains.adapt_dynamics
+                 else np.zeros_like(state.a_hat))                          # (3.43)
+        q_d = state.q_d if state.q_d is not None else x.q
+        q_tilde = x.q - q_d
+        q_d_next = q_d + md.dt * (qdot_r + self.lambda_d * q_tilde)       # (3.49)
+        new_a = state.a_hat + md.dt * a_dot
+        output = dict(tau=tau.copy(), q_ref=None, qddot_r=qddot_r, sigma=sigma, q_tilde=q_tilde,
+                      a_hat=state.a_hat.copy(), a_hat_dot=a_dot)
+        return self.finish(state, c, b_dot, qdot_r, [tau, qddot_r, new_a], output,
+                           {'a_hat': new_a, 'q_d': q_d_next})
+
+
+# ---------------------------------------------------------------------------- controller
+class CooperativeArmController:
+    """Adaptive cooperative controller of one arm (Tables 3.1 / 3.2 + cascade): a
+    :class:`ControllerModel`, the law of its mode (:class:`TorqueLaw` or :class:`PositionLaw`)
+    and the :class:`ControllerState` it integrates.
+
+    Parameters
+    ----------
+    nominal_arm : ArmDescription of the *nominal* model (see ControllerModel)
+    gains : CooperativeGains or dict
+    mode : 'torque' (Table 3.2 + cascade, TorqueLaw) or 'velocity' (Table 3.1, PositionLaw)
+    dt : sample time [s]
+    task_axes : e.g. [0, 1] for planar arms in the horizontal plane; default x, y, z
+    gravity, regressor_arm, a_hat0 : of the dynamic regressor (torque mode, see TorqueLaw)
+    b_hat0 : initial kinematic estimate overriding the nominal arm's
+    """
+
+    def __init__(self, nominal_arm, gains=None, mode='torque', dt=1e-3, task_axes=None,
+                 gravity=DEFAULT_GRAVITY, regressor_arm=None, b_hat0=None, a_hat0=None):
+        if mode not in MODES:
+            raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
+        self.model = ControllerModel(nominal_arm, gains, dt, task_axes, b_hat0)
+        self.law = (TorqueLaw(self.model, gravity, regressor_arm, a_hat0) if mode == 'torque'
+                    else PositionLaw(self.model))
+        self.reset()
+
+    # ------------------------------------------------------------------ model and state, read-only views
+    mode = property(lambda self: self.law.mode)
+    arm = property(lambda self: self.model.arm)
+    dt = property(lambda self: self.model.dt)
+    gains = property(lambda self: self.model.gains)
+    task_axes = property(lambda self: self.model.task_axes)
+    kin = property(lambda self: self.model.kin)
+    n = property(lambda self: self.model.n)
+    m = property(lambda self: self.model.m)
+    l = property(lambda self: self.model.l)  # noqa: E741 (the thesis's ℓ)
+    K_v = property(lambda self: self.model.K_v)
+    lambda_k = property(lambda self: self.model.lambda_k)
+    Lambda_l = property(lambda self: self.model.Lambda_l)
+    dyn = property(lambda self: self.law.dyn if self.law.torque else None)
+    K_d = property(lambda self: self.law.K_d if self.law.torque else None)
+    b_hat = property(lambda self: self.state.b_hat)
+    a_hat = property(lambda self: self.state.a_hat)
+    f_tilde_f = property(lambda self: self.state.f_tilde_f)
+    q_ref = property(lambda self: self.state.q_ref)
+    q_d = property(lambda self: self.state.q_d)
+    t = property(lambda self: self.state.t)
+    steps = property(lambda self: self.state.steps)
+
+    # ------------------------------------------------------------------ run-time gains
+    @property
+    def runtime_gains(self) -> tuple[str, ...]:
+        """The gains that can change while running: K_v, λ_k, and K_d in torque mode."""
+        return ControllerModel.RUNTIME_GAINS + self.law.RUNTIME_GAINS
+
+    def check_gain(self, name: str, value) -> float:
+        """The value ``set_gain`` would take (a finite number > 0); ValueError says why not."""
+        if name not in self.runtime_gains:
+            raise ValueError(f'{name!r} is not a run-time gain of this controller')
+        return real(name, value, 0.0, strict=True)
+
+    def set_gain(self, name: str, value: float) -> None:
+        """Change one gain while running (a scalar times the identity): ``K_v`` (3.19),
+        ``lambda_k`` (3.20), ``K_d`` (3.40, torque mode). The constants derived from it follow:
+        λ_l of (3.27) (K_v = λ_l λ_k) and the filter's exact ZOH decay exp(−λ_k dt)."""
+        value = self.check_gain(name, value)
+        (self.law if name in self.law.RUNTIME_GAINS else self.model).set_gain(name, value)
+
+    # ------------------------------------------------------------------ state
+    def reset(self, q0=None, f_tilde_f0=None) -> None:
+        """Back to the initial estimates; f̃_f = f_tilde_f0 (default 0); q_ref, q_d = q0 (default: first measured q)."""
+        self.state = self.law.initial_state(q0, f_tilde_f0)
+
+    def parameter_storage(self, b_true=None, a_true=None) -> dict:
+        """½ b̃ᵀ Γ_k⁻¹ b̃ and ½ ãᵀ Γ_d⁻¹ ã of (3.27) / (3.44) for the *current* estimates
+        (call before step() to pair them with that step's output)."""
+        out = {}
+        if b_true is not None:
+            bt = np.asarray(b_true, float) - self.state.b_hat
+            out['kinematic'] = 0.5 * float(bt @ self.model.Gk_inv @ bt)
+        if a_true is not None and self.state.a_hat is not None:
+            at = np.asarray(a_true, float) - self.state.a_hat
+            out['dynamic'] = 0.5 * float(at @ self.law.Gd_inv @ at)
+        return out
 
     # ------------------------------------------------------------------ one tick
     def step(self, q, qdot, p_meas, f_meas, pdot_o_d, f_d, pddot_o_d=None, w=None) -> ControllerOutput:
@@ -420,121 +709,6 @@ class CooperativeArmController:
         Raises ValueError on non-finite or mis-sized inputs or a singular Ĵ Ĵᵀ; the
         controller state is then left unchanged.
         """
-        torque = self.mode == 'torque'
-        q = self._vec('q', q, self.n)
-        inputs = [('q', q)]
-        if torque or qdot is not None:
-            qdot = self._vec('qdot', qdot, self.n)
-            inputs.append(('qdot', qdot))
-        f_raw = np.asarray(f_meas, dtype=float) if f_meas is not None else None
-        f_task = self._task('f_meas', f_raw)
-        fd = self._task('f_d', f_d)
-        vd = self._task('pdot_o_d', pdot_o_d)
-        inputs += [('f_meas', f_raw), ('f_d', fd), ('pdot_o_d', vd)]
-        p = None
-        if p_meas is not None or self.gains.kinematic_law != 'gradient' or torque:
-            p = self._task('p_meas', p_meas)
-            inputs.append(('p_meas', p))
-        if pddot_o_d is None:
-            ad = np.zeros(self.m)
-        else:
-            ad = self._task('pddot_o_d', pddot_o_d)
-            inputs.append(('pddot_o_d', ad))
-        if torque:
-            w2 = np.zeros(self.n) if w is None else self._vec('w2', w, self.n)
-            w1 = np.zeros(self.m)
-            inputs.append(('w2', w2))
-        else:
-            w1 = np.zeros(self.m) if w is None else self._task('w1', w)
-            inputs.append(('w1', w1))
-        if not np.isfinite(np.concatenate([a for _, a in inputs])).all():
-            bad = [name for name, a in inputs if not np.isfinite(a).all()]
-            raise ValueError(f'non-finite input(s) {bad}: step rejected, state unchanged')
-
-        g = self.gains
-        kt = self.kin.terms(q, qdot if torque else None)
-        b_hat = self.b_hat
-        J_hat = kt.jacobian(b_hat)
-        f_tilde = f_task - fd                         # f̃ = f - f^d
-        f_tilde_f = self.f_tilde_f                    # f̃_f (state, (3.20))
-        v = vd - self.K_v @ f_tilde_f                 # (3.19)
-        vw = v + w1
-        p_hat = kt.position(b_hat)                    # p̂ = Z b̂ + p_known (3.11)
-        eps = (p - p_hat) if p is not None else np.zeros(self.m)   # ε (3.14)
-        law = g.kinematic_law
-        if not torque:
-            # ---------------- Table 3.1 ----------------
-            y = _inverse_spd_small(J_hat @ J_hat.T + self._damp_eye) @ vw
-            u = J_hat.T @ y                           # u = Ĵ†(v + w1)  (3.16)
-            W = kt.W(u)                               # W(q, q̇ = u)
-            if law == 'none':
-                b_dot = np.zeros(self.l)
-            elif law == 'gradient':
-                b_dot = self.Gamma_k @ (W.T @ f_tilde)                       # (3.13), sign: see module doc
-            else:
-                b_dot = self.Gamma_k @ (W.T @ f_tilde + self.gamma_eps * (kt.Z.T @ eps))   # (3.15), sign: see module doc
-            q_base = self.q_ref if self.q_ref is not None else q
-            q_ref_next = q_base + self.dt * u
-            out_tau, out_qdd, out_sigma, out_qt, a_dot = None, None, None, None, None
-            qdot_ref = u
-        else:
-            # ---------------- Table 3.2 + cascade ----------------
-            A_inv = _inverse_spd_small(J_hat @ J_hat.T + self._damp_eye)   # (Ĵ Ĵᵀ + μ² I)⁻¹
-            y = A_inv @ vw
-            qdot_r = J_hat.T @ y                      # q̇_r = Ĵ†(v + w1)  (3.47)
-            sigma = qdot - qdot_r                     # σ (3.38)
-            F = kt.F(f_raw)                           # F(q, f): F b = Jᵀ f (3.34), with the full measured f
-            if law == 'none':
-                b_dot = np.zeros(self.l)
-            elif law == 'gradient':
-                b_dot = -self.Gamma_k @ (F.T @ sigma)
-            elif law == 'composite':
-                b_dot = self.Gamma_k @ (self.gamma_eps * (kt.Z.T @ eps) - F.T @ sigma)   # (3.42)
-            else:  # combined
-                b_dot = self.Gamma_k @ (self.gamma_eps * (kt.Z.T @ eps) - F.T @ sigma + kt.W().T @ f_tilde)  # after (3.51)
-            # q̈_r = d/dt[Ĵᵀ A⁻¹] (v+w1) + Ĵ† v̇,   A = Ĵ Ĵᵀ + μ² I
-            f_tilde_f_dot = self.lambda_k * (f_tilde - f_tilde_f)          # (3.20), no force derivative
-            v_dot = ad - self.K_v @ f_tilde_f_dot
-            J_dot = kt.jacobian_derivative(b_hat) + kt.jacobian_from_parameters_only(b_dot)
-            rhs = v_dot - J_dot @ qdot_r - J_hat @ (J_dot.T @ y)
-            z = A_inv @ rhs
-            qddot_r = J_dot.T @ y + J_hat.T @ z
-            Y = self.dyn.slotine_li_regressor(q, qdot, qdot_r, qddot_r)
-            tau = Y @ self.a_hat - self.K_d @ sigma + F @ b_hat + w2       # (3.40), sign: see module doc
-            a_dot = -(self.Gamma_d @ (Y.T @ sigma)) if g.adapt_dynamics else np.zeros_like(self.a_hat)  # (3.43)
-            q_d = self.q_d if self.q_d is not None else q
-            q_tilde = q - q_d
-            q_d_next = q_d + self.dt * (qdot_r + self.lambda_d * q_tilde)  # (3.49)
-            out_tau, out_qdd, out_sigma, out_qt = tau, qddot_r, sigma, q_tilde
-            qdot_ref = qdot_r
-            q_ref_next = None
-
-        filter_storage = 0.5 * float(f_tilde_f @ self.Lambda_l @ f_tilde_f)
-        new_b = b_hat + self.dt * b_dot
-        new_ff = self._filter_decay * f_tilde_f + (1.0 - self._filter_decay) * f_tilde   # exact ZOH of (3.20)
-        new_a = (self.a_hat + self.dt * a_dot) if torque else None
-        checks = [qdot_ref, eps, new_b, new_ff, b_dot]
-        if torque:
-            checks += [out_tau, out_qdd, new_a]
-        else:
-            checks += [q_ref_next]
-        if not np.isfinite(np.concatenate(checks)).all():
-            raise ValueError('controller step produced non-finite values (gains too high for dt, or a singularity); '
-                             'state left unchanged')
-        out = ControllerOutput(
-            t=self.t, tau=None if out_tau is None else out_tau.copy(), qdot_ref=qdot_ref.copy(),
-            q_ref=None if q_ref_next is None else q_ref_next.copy(), qddot_r=out_qdd, sigma=out_sigma,
-            q_tilde=out_qt, eps=eps, p_hat=p_hat, f_tilde=f_tilde, f_tilde_f=f_tilde_f.copy(), v=v,
-            b_hat=b_hat.copy(), a_hat=None if not torque else self.a_hat.copy(), b_hat_dot=b_dot,
-            a_hat_dot=a_dot, filter_storage=filter_storage)
-        # commit the state
-        self.b_hat = new_b
-        self.f_tilde_f = new_ff
-        if torque:
-            self.a_hat = new_a
-            self.q_d = q_d_next
-        else:
-            self.q_ref = q_ref_next
-        self.t += self.dt
-        self.steps += 1
+        x = self.law.inputs(q, qdot, p_meas, f_meas, pdot_o_d, f_d, pddot_o_d, w)
+        out, self.state = self.law.step(self.state, x)
         return out
