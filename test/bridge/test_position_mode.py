@@ -11,10 +11,15 @@ from coop_teleop_msgs.convert import BadMessage, position_request_from_msg, posi
 from coop_teleop_hardware.config import BridgeConfig
 from coop_teleop_hardware.force_model import deformation_forces, object_length_from_poses
 from coop_teleop_hardware.reference import ReferenceShaper
+from coop_teleop_slave.arm_request import PositionRequest
 from coop_teleop_slave.slave_side import SlaveTankSide
 from coop_teleop_slave.transport_control import TransportArmController
 
 ARMS = ('right', 'left')
+
+
+def references(q_ref: dict) -> dict:
+    return {a: PositionRequest(r, np.zeros(len(r))) for a, r in q_ref.items()}
 
 
 @pytest.fixture(scope='module')
@@ -35,7 +40,7 @@ def test_servo_metering_is_the_work_of_the_virtual_servo_torque_and_the_tank_nev
         # requests up to 0.2 rad from the arm: big enough to drain the 2 J tank within the run
         req = {a: q[a] + rng.uniform(-0.2, 0.2, 3) for a in ARMS}
         dq = {a: rng.normal(0, 0.1, 3) for a in ARMS}
-        out = side.serve_position(k * 10_000_000, q, dq, req, {a: np.zeros(3) for a in ARMS})
+        out = side.serve_position(k * 10_000_000, q, dq, references(req), {a: np.zeros(3) for a in ARMS})
         if approved_prev is not None:
             expected += sum(K * (approved_prev[a] - q_prev[a]) @ (q[a] - q_prev[a]) for a in ARMS)   # (2.11)
         assert tank.ledger.metered == pytest.approx(expected, rel=1e-12, abs=1e-12)
@@ -62,7 +67,7 @@ def test_empty_tank_holds_the_arm_where_it_is(scenario):
     side = SlaveTankSide(s)
     q = {'right': np.array([1.0, 1.5, 0.4]), 'left': np.array([2.0, -1.5, -0.4])}
     req = {a: q[a] + 0.05 for a in ARMS}
-    out = side.serve_position(0, q, {a: np.zeros(3) for a in ARMS}, req, {a: np.zeros(3) for a in ARMS})
+    out = side.serve_position(0, q, {a: np.zeros(3) for a in ARMS}, references(req), {a: np.zeros(3) for a in ARMS})
     for a in ARMS:
         np.testing.assert_array_equal(out.commands[a], q[a])    # q_ref* = q: the analogue of Remark 4
 
@@ -73,7 +78,7 @@ def test_partly_full_tank_scales_the_reference_offset_by_k_s(scenario):
     side = SlaveTankSide(s)
     q = {'right': np.array([1.0, 1.5, 0.4]), 'left': np.array([2.0, -1.5, -0.4])}
     req = {a: q[a] + np.array([0.001, -0.002, 0.0005]) for a in ARMS}
-    out = side.serve_position(0, q, {a: np.zeros(3) for a in ARMS}, req, {a: np.zeros(3) for a in ARMS})
+    out = side.serve_position(0, q, {a: np.zeros(3) for a in ARMS}, references(req), {a: np.zeros(3) for a in ARMS})
     k_s = 0.5 / 2.0                                                          # (2.15b): E / E_d
     for a in ARMS:
         np.testing.assert_allclose(out.commands[a], q[a] + k_s * (req[a] - q[a]), rtol=0, atol=1e-15)

@@ -29,15 +29,15 @@ from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 
 from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
-from coop_teleop_msgs.convert import (BadMessage, array_msg, effort_request_msg, force_from_msg, joints_from_msg,
-                                      linear_from_twist, position_from_point, position_from_pose,
-                                      position_request_msg, time_ns)
+from coop_teleop_msgs.convert import (BadMessage, array_msg, force_from_msg, joints_from_msg, linear_from_twist,
+                                      position_from_point, position_from_pose, time_ns)
 from coop_teleop_msgs.lockstep import DeliveryGate
 from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, announce_ready_when_matched,
                                            declare_runtime_parameters, declare_scenario_parameters, guard_untrusted,
                                            guarded_subscription, report_safe_states, run_node)
 
-from .arm_control import MasterCommand, build_arm_controller
+from .arm_control import ArmController, MasterCommand, build_arm_controller
+from .request_wire import TOPIC, request_msg
 
 
 class ArmControllerNode(Node):
@@ -48,11 +48,12 @@ class ArmControllerNode(Node):
         if not self.arm:
             raise SystemExit('arm_controller_node: parameter arm is required (-p arm:=<name>)')
         self.scenario = load_scenario(path, overrides)
-        self.controller = build_arm_controller(self.scenario, self.arm)
+        self.controller: ArmController = build_arm_controller(self.scenario, self.arm)
         self.n = self.controller.n
         self.rejections = RejectionCounter(self)
-        if hasattr(self.controller, 'runtime_parameters'):
-            declare_runtime_parameters(self, self.controller.runtime_parameters(), self.controller.set_parameter)
+        params = self.controller.runtime_parameters()
+        if params:
+            declare_runtime_parameters(self, params, self.controller.set_parameter)
         self.command = MasterCommand()
         self._force = (-1, np.zeros(3))        # (stamp, f_i) of the newest good reading
         self._ee = (-1, None)                   # (stamp, p_i)
@@ -60,11 +61,8 @@ class ArmControllerNode(Node):
         self._last_t = -1
         q = topics.CONTROL_QOS
         a = self.arm
-        self.position_mode = bool(getattr(self.controller, 'position_mode', False))
-        self._request_msg = position_request_msg if self.position_mode else effort_request_msg
         self.pub_request = self.create_publisher(
-            Float64MultiArray, topics.arm_topic(a, 'position_request' if self.position_mode else 'effort_request'),
-            topics.PUBLISH_QOS)
+            Float64MultiArray, topics.arm_topic(a, TOPIC[self.controller.request_type]), topics.PUBLISH_QOS)
         self.pub_diag = self.create_publisher(Float64MultiArray, topics.arm_topic(a, 'diagnostics'),
                                               topics.PUBLISH_QOS)
         self.create_subscription(WrenchStamped, topics.arm_topic(a, 'wrench'), self._on_wrench, q)
@@ -81,12 +79,12 @@ class ArmControllerNode(Node):
         self.peers = PeerWatch(self, on_change=self._on_peer)
         self.peers.probe('master', topics.channel_topic(topics.MASTER_TX, 'energy'), UInt8MultiArray)
         self.create_subscription(JointState, topics.arm_topic(a, 'joint_states'), self._on_joints, q)
-        if getattr(self.controller, 'state', None) is not None:
+        if self.controller.state is not None:
             report_safe_states(self, self.controller.state)
         announce_ready_when_matched(self, f'arm_{self.arm}', self.scenario)
 
     def _on_peer(self, label: str, alive: bool) -> None:
-        if not alive and hasattr(self.controller, 'master_lost'):
+        if not alive:
             self.controller.master_lost(self.command)      # hold: the velocity command falls to zero
 
     # ------------------------------------------------------------------ inputs
@@ -139,20 +137,20 @@ class ArmControllerNode(Node):
         if t <= self._last_t or self._force[0] != t or self._ee[0] != t \
                 or not self.gate.ready(t, skip=lambda topic: guard_untrusted(self, topic)):
             return
-        if self._last_t < 0 and t > topics.JOIN_AFTER_NS and hasattr(self.controller, 'join_running') \
-                and self.get_parameter('use_sim_time').value:
+        if self._last_t < 0 and t > topics.JOIN_AFTER_NS and self.get_parameter('use_sim_time').value:
             # a lockstep loop already running (this node was restarted): blend in, do not switch on
-            self.controller.join_running()
-            self.get_logger().warning(f'joined a running loop at t = {t * 1e-9:.3f} s: blending the control in')
+            if self.controller.join_running():
+                self.get_logger().warning(f'joined a running loop at t = {t * 1e-9:.3f} s: '
+                                          'blending the control in')
         self._last_t = t
         self.gate.ran(t)
         _, q, dq = self._joints
         try:
-            metered, gravity, diag = self.controller.step(t, q, dq, self._force[1], self._ee[1], self.command)
+            request, diag = self.controller.request(t, q, dq, self._force[1], self._ee[1], self.command)
         except ValueError as exc:
             self.rejections.reject('controller_input', str(exc))
-            metered, gravity, diag = self.controller.hold(q, dq)
-        self.pub_request.publish(self._request_msg(t, metered, gravity))
+            request, diag = self.controller.hold_request(q, dq), None
+        self.pub_request.publish(request_msg(t, request))
         if diag is not None:
             self.pub_diag.publish(array_msg(np.concatenate([[t * 1e-9], diag])))
 

@@ -1,7 +1,10 @@
 """One sample of the shared slave tank (Remark 2), ROS-free.
 
 The slave tank node and the ROS-free reference loop both call
-:meth:`SlaveTankSide.serve` once per sample with every arm's request.
+:meth:`SlaveTankSide.serve` once per sample with every arm's request, a
+:class:`~coop_teleop_slave.arm_request.TorqueRequest` (position mode:
+:meth:`SlaveTankSide.serve_position` with :class:`~coop_teleop_slave.arm_request.PositionRequest`);
+a request of the other mode is refused with a TypeError.
 
 Position-controlled arms (``controller.mode: velocity``; the hardware bridge)
 ---------------------------------------------------------------------------
@@ -41,6 +44,7 @@ from coop_teleop_description.scenario_model import typed_scenario
 from coop_teleop_msgs.safe_state import Ramp, SafeState, SafeStateMachine
 from coop_teleop_msgs.tunable import Prefixed
 
+from .arm_request import ArmRequest, PositionRequest, TorqueRequest, position_request, torque_request
 from .reflection import ForceReflection, slave_arms
 from .step_model import NextStepModel
 
@@ -79,6 +83,7 @@ class SlaveTankSide:
         # the arms' nominal dynamics, so the budget guard sees the next sample's acceleration (step_model)
         self.step_model = NextStepModel.from_scenario(sc, self.port.tank.config.mobility_margin)
         self.position_mode = sc.kind == 'transport' and sc.controller.position_mode
+        self.request_type = PositionRequest if self.position_mode else TorqueRequest
         self.servo_stiffness, self.servo_time_constant_s = servo_model(sc) if self.position_mode \
             else (None, None)
         self._brakes: dict[str, tuple] = {}    # arm -> (q0, tau0) of its brake (hold_request)
@@ -87,22 +92,22 @@ class SlaveTankSide:
         self.state = SafeStateMachine('slave_tank')
         self._rejoin_ramp = Ramp(REJOIN_BLEND_S, self.dt)
 
-    def hold_request(self, arm: str, q, dq, applied=None, force=None):
+    def hold_request(self, arm: str, q, dq, applied=None, force=None) -> ArmRequest:
         """What to serve for an arm whose controller is gone: in torque mode the brake hold
         (step_model.NextStepModel.brake), latched on the first tick of a run of holds at the
         arm's q with the torque ``applied`` to it over the last sample (joint state effort; else
-        the measured contact ``force`` sets the preload), as a 2 x n request whose whole torque
-        is in the unmetered row (it is passive on its own and must work with an empty tank); in
-        position mode the reference q (stay where it is)."""
+        the measured contact ``force`` sets the preload), as a TorqueRequest whose whole torque
+        is in the unmetered gravity part (it is passive on its own and must work with an empty
+        tank); in position mode the reference q (stay where it is)."""
         if self.position_mode:
-            return np.array(q, dtype=float)
+            return PositionRequest(q, np.zeros(len(q)))
         if self.step_model is None:                     # the 1-DOF testbed: no force at all
-            return np.zeros((2, len(q)))
+            return TorqueRequest(np.zeros(len(q)), np.zeros(len(q)))
         if arm not in self._brakes:
             self._brakes[arm] = (np.array(q, dtype=float), self.step_model.brake_preload(arm, q, applied, force))
         self._braked_now.add(arm)
         q0, tau0 = self._brakes[arm]
-        return np.vstack([np.zeros(len(q)), self.step_model.brake(arm, q, dq, q0, tau0)])
+        return TorqueRequest(np.zeros(len(q)), self.step_model.brake(arm, q, dq, q0, tau0))
 
     def rejoin(self, t_ns: int) -> None:
         """This tank joins a loop already running (a restarted node): it starts empty (a restart
@@ -120,15 +125,16 @@ class SlaveTankSide:
     def serve_position(self, t_ns: int, q: dict, dq: dict, requests: dict, forces: dict) -> SlaveTankOutput:
         """Position mode: meter (2.11) with the servo torque, exchange, saturate the reference offset.
 
-        ``requests[arm]`` is the requested joint reference q_ref (n); ``commands`` of
+        ``requests[arm]`` is the arm's PositionRequest (its q_ref is metered); ``commands`` of
         the output are the approved references q + k_s (q_ref - q) (module docstring).
         """
+        requests = {a: position_request(a, requests[a], n) for a, n in self.arms}
         tank = self.port.tank
         K = self.servo_stiffness
         packet = self._meter_and_exchange(t_ns, q)                                  # (2.11) with tau_p
         reflected = self.reflection.force(forces)
         names = [a for a, _ in self.arms]
-        offset = np.concatenate([np.asarray(requests[a], dtype=float).ravel() - q[a] for a in names])
+        offset = np.concatenate([requests[a].q_ref - q[a] for a in names])
         response = 1.0 - np.exp(-self.dt / self.servo_time_constant_s)
         velocity = np.concatenate([dq[a] for a in names]) + offset * (response / self.dt)
         approved = self._split(tank.saturate(K * offset, velocity, self.dt))        # (2.15)-(2.17) on tau_p
@@ -158,11 +164,12 @@ class SlaveTankSide:
               applied: dict | None = None) -> SlaveTankOutput:
         """Meter (2.11) over all arms, exchange (2.12)/(2.13), saturate (2.15)-(2.17) with one k_s.
 
-        ``requests[arm]`` is the 2 x n request: row 0 metered torque, row 1
-        gravity compensation, which is added after the saturation (Remark 4).
+        ``requests[arm]`` is the arm's TorqueRequest: the metered torque, and the gravity
+        compensation, which is added after the saturation (Remark 4).
         ``applied[arm]`` (optional) is the torque the arm had over the last sample (its
         joint state's effort), for the brake of a rejoining tank (:meth:`rejoin`).
         """
+        requests = {a: torque_request(a, requests[a], n) for a, n in self.arms}
         applied = applied or {}
         tank = self.port.tank
         packet = self._meter_and_exchange(t_ns, q)                                  # (2.11)-(2.13)
@@ -171,19 +178,19 @@ class SlaveTankSide:
         blend = self._rejoin_step(t_ns, tank)
         if blend == 0.0:                        # rejoining, tank still filling: brake every arm
             requests = {a: self.hold_request(a, q[a], dq[a], applied.get(a), forces.get(a)) for a in names}
-        requested = np.concatenate([requests[a][0] for a in names])
+        requested = np.concatenate([requests[a].metered for a in names])
         velocity = np.concatenate([dq[a] for a in names])
         model = {}
         if self.step_model is not None and tank.config.enabled:
-            mobility, drift = self.step_model.terms(q, dq, {a: requests[a][1] for a in names}, forces)
+            mobility, drift = self.step_model.terms(q, dq, {a: requests[a].gravity for a in names}, forces)
             model = {'mobility': mobility, 'drift': drift}
         approved = tank.saturate(requested, velocity, self.dt, **model)             # (2.15)-(2.17)
         if 0.0 < blend < 1.0:                   # rejoining: brake -> approved commands
-            brakes = {a: self.hold_request(a, q[a], dq[a], applied.get(a), forces.get(a))[1] for a in names}
+            brakes = {a: self.hold_request(a, q[a], dq[a], applied.get(a), forces.get(a)).gravity for a in names}
             parts = self._split(blend * approved)
-            commands = {a: parts[a] + blend * requests[a][1] + (1.0 - blend) * brakes[a] for a in names}
+            commands = {a: parts[a] + blend * requests[a].gravity + (1.0 - blend) * brakes[a] for a in names}
         else:
-            commands = {a: part + requests[a][1] for a, part in self._split(approved).items()}  # Remark 4
+            commands = {a: part + requests[a].gravity for a, part in self._split(approved).items()}  # Remark 4
         self._brakes = {a: b for a, b in self._brakes.items() if a in self._braked_now}
         self._braked_now = set()
         return SlaveTankOutput(packet, reflected, commands, self.port.telemetry(t_ns))

@@ -49,14 +49,14 @@ from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 from coop_teleop_channel.tank_port import EnergyPacketError
 from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
-from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, bytes_msg, effort_request_from_msg,
-                                      force_from_msg, joints_from_msg, position_request_from_msg, time_ns,
-                                      wrench_msg)
+from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, bytes_msg, force_from_msg,
+                                      joints_from_msg, time_ns, wrench_msg)
 from coop_teleop_msgs.lockstep import DeliveryGate, manifest_msg, publish_counted, wall_timer
 from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, announce_ready_when_matched,
                                            declare_runtime_parameters, declare_scenario_parameters, guard_untrusted,
                                            guarded_subscription, report_safe_states, run_node)
 
+from .request_wire import COMMAND_TOPIC, TOPIC, request_from_msg
 from .slave_side import SlaveTankSide
 
 
@@ -71,7 +71,7 @@ class SlaveTankNode(Node):
         self.rejections = RejectionCounter(self)
         declare_runtime_parameters(self, self.side, descriptions=self.side.RUNTIME)
         self._states: dict[int, dict] = {}      # tick -> arm -> (q, qdot)
-        self._requests: dict[int, dict] = {}    # tick -> arm -> 2 x n request
+        self._requests: dict[int, dict] = {}    # tick -> arm -> TorqueRequest / PositionRequest
         self._force = {a: np.zeros(3) for a, _ in self.arms}
         self._last_t = -1
         self.peers = PeerWatch(self)
@@ -80,8 +80,8 @@ class SlaveTankNode(Node):
         self._complete_at: dict[int, float] = {}   # tick -> wall time all joint states of it were in
         q, pq = topics.CONTROL_QOS, topics.PUBLISH_QOS
         self.position_mode = self.side.position_mode
-        request_topic, command_topic = (('position_request', 'position_command') if self.position_mode
-                                        else ('effort_request', 'effort_command'))
+        request_topic, command_topic = TOPIC[self.side.request_type], COMMAND_TOPIC[self.side.request_type]
+        self._bad_request = f'bad_{request_topic}'
         self.pub_cmd = {}
         self._request_topics = {a: topics.arm_topic(a, request_topic) for a, _ in self.arms}
         for a, n in self.arms:
@@ -136,15 +136,9 @@ class SlaveTankNode(Node):
 
     def _on_request(self, arm: str, n: int, msg: Float64MultiArray) -> None:
         try:
-            if self.position_mode:
-                t, q_ref, _ = position_request_from_msg(msg, n)
-                request = q_ref
-            else:
-                t, metered, gravity = effort_request_from_msg(msg, n)
-                request = np.vstack([metered, gravity])
+            t, request = request_from_msg(msg, n, self.side.request_type)
         except BadMessage as exc:
-            self.rejections.reject('bad_position_request' if self.position_mode else 'bad_effort_request',
-                                   f'{arm}: {exc}')
+            self.rejections.reject(self._bad_request, f'{arm}: {exc}')
             return
         if t > self._last_t:
             self._requests.setdefault(t, {}).setdefault(arm, request)

@@ -18,13 +18,13 @@ what the node graph adds around the control law:
 * the torque split of Remark 4: the estimated gravity torque g^(q) = Y(q,0,0,0) a^
   goes around the slave tank, the rest through it.
 
-Position-controlled arms (``controller.mode: velocity``, the hardware bridge): the
-controller runs the kinematic cooperative control of Table 3.1 / Theorem 2 and
-:meth:`TransportArmController.step` returns the position request
-``(q_ref, qdot_ref, diagnostics)`` with qdot_ref = u (3.16) and q_ref = integral of u dt,
-which the slave tank meters and saturates as a servo spring (``slave_side``); the
-hold request is then q_ref = q (stay in place), the position-mode analogue of the
-damping-plus-gravity hold of torque mode.
+Requests (:mod:`coop_teleop_slave.arm_request`): a torque-controlled arm asks for a
+:class:`TorqueRequest` (the torque the slave tank meters, the gravity compensation around
+it); a position-controlled arm (``controller.mode: velocity``, the hardware bridge) runs the
+kinematic cooperative control of Table 3.1 / Theorem 2 and asks for a :class:`PositionRequest`
+with qdot_ref = u (3.16) and q_ref = integral of u dt, which the slave tank meters and saturates
+as a servo spring (``slave_side``); its hold request is q_ref = q (stay in place), the
+position-mode analogue of the damping-plus-gravity hold of torque mode.
 """
 
 from __future__ import annotations
@@ -36,7 +36,9 @@ from coop_teleop_description.scenario import ScenarioError
 from coop_teleop_description.scenario_model import typed_scenario
 from coop_teleop_msgs.safe_state import Ramp, SafeState, SafeStateMachine
 
+from .arm_request import ArmRequest, PositionRequest, TorqueRequest
 from .cooperative import CooperativeArmController, CooperativeGains, desired_contact_forces
+
 
 def diagnostics_layout(n: int, m: int, n_b: int, n_a: int) -> list[tuple[str, int]]:
     """Names and sizes of the blocks of an arm's diagnostics array (after the stamp)."""
@@ -80,6 +82,7 @@ class TransportArmController:
         self._master_lost_at = -1              # newest command stamp when the master was reported gone
         self.last_output = None
         self.position_mode = controller.mode == 'velocity'     # position-controlled arm (hardware bridge)
+        self.request_type = PositionRequest if self.position_mode else TorqueRequest
         n_a = 0 if controller.a_hat is None else controller.a_hat.size
         self.layout = diagnostics_layout(self.n, controller.m, controller.l, n_a)
 
@@ -136,13 +139,13 @@ class TransportArmController:
         return self.ctrl.dyn.torque_regressor(q, z, z) @ self.ctrl.a_hat
 
     # ------------------------------------------------------------------ one tick
-    def step(self, t_ns, q, dq, force, ee, command):
-        """One tick: torque mode -> (metered torque, gravity, diag); velocity mode -> (q_ref, qdot_ref, diag)."""
+    def request(self, t_ns, q, dq, force, ee, command) -> tuple[ArmRequest, np.ndarray | None]:
+        """One tick: (TorqueRequest or, in position mode, PositionRequest; diagnostics)."""
         if ee is None:
             raise ValueError('no end-effector position measured yet')
         if command.stamp_ns < 0:
             # nothing from the master yet: hold, do not squeeze or let go on a guess
-            return self.hold(q, dq, force)
+            return self.hold_request(q, dq, force), None
         v, grasp, age = self.desired(t_ns, command)
         f_d = desired_contact_forces(self.normals, grasp, self.object_mass, None, self.gravity)[self.index]
         gravity = self.gravity_torque(q)
@@ -154,14 +157,20 @@ class TransportArmController:
                                out.a_hat if out.a_hat is not None else [], [age]])
         if self.position_mode:
             self._running_when_blended(t_ns)
-            return out.q_ref, out.qdot_ref, diag            # Theorem 2: q_ref = integral of u, qdot_ref = u (3.16)
+            return PositionRequest(out.q_ref, out.qdot_ref), diag   # Theorem 2: q_ref = integral of u, qdot_ref = u (3.16)
         metered = out.tau - gravity
         if not self._join.done:
             # joined a running loop (restarted): blend from the grasp-keeping hold into the law
             s = self._join.advance()
-            metered = s * metered + (1.0 - s) * self.hold(q, dq, force)[0]
+            metered = s * metered + (1.0 - s) * self.hold_request(q, dq, force).metered
         self._running_when_blended(t_ns)
-        return metered, gravity, diag
+        return TorqueRequest(metered, gravity), diag
+
+    def step(self, t_ns, q, dq, force, ee, command):
+        """:meth:`request` as the tuple the plain loop (bringup.floor) unpacks: (metered, gravity, diag)
+        in torque mode, (q_ref, qdot_ref, diag) in position mode."""
+        request, diag = self.request(t_ns, q, dq, force, ee, command)
+        return (*request.arrays(), diag)
 
     def _running_when_blended(self, t_ns: int) -> None:
         if self._resume.done and self._join.done:
@@ -172,43 +181,66 @@ class TransportArmController:
         after this (a restarted master) are blended in again like after a lost link."""
         self._master_lost_at = max(command.stamp_ns, 0)
 
-    def join_running(self) -> None:
+    def join_running(self) -> bool:
         """This controller starts inside a loop that is already running (a restarted node): its
         estimates start again from the nominal model, so its torque is blended in from the
         grasp-keeping hold over ``resume_ramp_s`` (smooth step) instead of switched on."""
         self._join.restart()
+        return True
 
-    # ------------------------------------------------------------------ run-time settings
-    SCALARS = ('velocity_scale', 'grasp_scale', 'max_velocity', 'max_grasp_force_N')
-    GAINS = ('K_v', 'lambda_k', 'K_d')
+    # ------------------------------------------------------------------ run-time parameters
+    SCALARS = {'velocity_scale': 'velocity_scale', 'grasp_scale': 'grasp_scale', 'max_velocity': 'max_velocity',
+               'max_grasp_force_N': 'max_grasp'}       # parameter -> attribute
+    GAIN_PREFIX = 'gains.'
 
-    def runtime_parameters(self) -> dict:
-        out = {name: float(getattr(self, name if name != 'max_grasp_force_N' else 'max_grasp'))
-               for name in self.SCALARS}
+    def runtime_parameters(self) -> dict[str, float]:
+        """Name -> current value: the operator scaling, the bounds, and the controller's run-time
+        gains (``gains.K_v`` (3.19), ``gains.lambda_k`` (3.20), ``gains.K_d`` (3.40) in torque mode)."""
+        out = {name: float(getattr(self, attr)) for name, attr in self.SCALARS.items()}
         c = self.ctrl
-        out['gains.K_v'] = float(c.K_v[0, 0])
-        out['gains.lambda_k'] = float(c.lambda_k)
-        if c.dyn is not None:
-            out['gains.K_d'] = float(c.K_d[0, 0])
+        values = {'K_v': c.K_v[0, 0], 'lambda_k': c.lambda_k, 'K_d': None if c.K_d is None else c.K_d[0, 0]}
+        out.update({self.GAIN_PREFIX + g: float(values[g]) for g in c.runtime_gains})
         return out
 
-    def set_parameter(self, name: str, value, dry_run: bool = False) -> None:
-        """Validate (and unless dry_run apply) one run-time parameter; ValueError says why not."""
-        value = float(value)
-        if name not in self.runtime_parameters():
+    def _checked(self, name: str, value) -> float:
+        """The value ``name`` would take; ValueError (without the name) says why not."""
+        if name not in self.SCALARS and not (name.startswith(self.GAIN_PREFIX)
+                                             and name[len(self.GAIN_PREFIX):] in self.ctrl.runtime_gains):
             raise ValueError(f'unknown parameter {name!r}')
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            raise ValueError(f'must be a finite number > 0, got {value!r}') from None
         if not np.isfinite(value) or value < 0.0 or (value == 0.0 and name != 'max_velocity'):
             raise ValueError(f'must be a finite number > 0, got {value!r}')
-        if dry_run:
-            return
-        if name.startswith('gains.'):
-            self.ctrl.set_gain(name[len('gains.'):], value)
-        elif name == 'max_grasp_force_N':
-            self.max_grasp = value
-        else:
-            setattr(self, name, value)
+        return value
 
-    def hold(self, q, dq, force=None):
+    def check_parameters(self, changes: dict[str, float]) -> None:
+        """ValueError naming the first key that cannot take its value, and why; changes nothing."""
+        for name, value in changes.items():
+            try:
+                self._checked(name, value)
+            except ValueError as exc:
+                raise ValueError(f'{name}: {exc}') from None
+
+    def apply_parameters(self, changes: dict[str, float]) -> None:
+        """Check every change, then apply them all (or, if one is refused, none)."""
+        self.check_parameters(changes)
+        for name, value in changes.items():
+            value = self._checked(name, value)
+            if name in self.SCALARS:
+                setattr(self, self.SCALARS[name], value)
+            else:
+                self.ctrl.set_gain(name[len(self.GAIN_PREFIX):], value)
+
+    def set_parameter(self, name: str, value, dry_run: bool = False) -> None:
+        """One parameter in the form ``node_support.declare_runtime_parameters`` calls:
+        check (dry_run) or check and apply; the ValueError says why not."""
+        value = self._checked(name, value)
+        if not dry_run:
+            self.apply_parameters({name: value})
+
+    def hold_request(self, q, dq, force=None) -> ArmRequest:
         """Safe request when this tick's inputs cannot be used: damping plus gravity compensation
         (torque mode), or stay where the arm is, q_ref = q and qdot_ref = 0 (position mode).
 
@@ -218,11 +250,14 @@ class TransportArmController:
         has instead of relaxing onto the object's spring (with 200 ms of delay that relaxation
         would open a contact before the first command arrives)."""
         if self.position_mode:
-            q = np.asarray(q, dtype=float)
-            return q.copy(), np.zeros(self.n), None
+            return PositionRequest(q, np.zeros(self.n))
         metered = -self.hold_damping * np.asarray(dq, dtype=float)
         if force is not None:
             f = np.asarray(force, dtype=float)
             if f.shape == (3,) and np.all(np.isfinite(f)):
                 metered = metered + self.ctrl.kin.terms(np.asarray(q, float), None).F(f) @ self.ctrl.b_hat
-        return metered, self.gravity_torque(q), None
+        return TorqueRequest(metered, self.gravity_torque(q))
+
+    def hold(self, q, dq, force=None):
+        """:meth:`hold_request` as the tuple the plain loop unpacks (see :meth:`step`)."""
+        return (*self.hold_request(q, dq, force).arrays(), None)

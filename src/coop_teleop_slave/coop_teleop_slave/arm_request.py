@@ -1,0 +1,108 @@
+"""What an arm controller asks the shared slave tank for, one type per mode (ROS-free).
+
+* :class:`TorqueRequest` (torque-controlled arms, Table 3.2): the torque the tank meters
+  (2.11) and saturates (2.15)-(2.17), and the gravity compensation that passes the tank
+  (Remark 4: an empty tank leaves the arm holding its pose).
+* :class:`PositionRequest` (position-controlled arms, Table 3.1 / Theorem 2): the joint
+  reference q_ref and its rate qdot_ref; the tank meters it as a servo spring
+  (:mod:`coop_teleop_slave.slave_side`).
+
+The tank side takes only the type of its mode (:func:`torque_request`,
+:func:`position_request`) and refuses the other with a TypeError that names the arm. On
+the ROS topics the requests travel as the standard messages of
+:mod:`coop_teleop_msgs.convert`; :mod:`coop_teleop_slave.request_wire` converts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ['TorqueRequest', 'PositionRequest', 'ArmRequest', 'torque_request', 'position_request']
+
+
+def _joint_vectors(kind: str, names: tuple[str, str], a, b) -> tuple[np.ndarray, np.ndarray]:
+    """Two finite joint vectors of one length, as read-only float arrays."""
+    out = []
+    for name, x in zip(names, (a, b)):
+        v = np.array(x, dtype=float)
+        if v.ndim != 1:
+            raise ValueError(f'{kind}.{name} must be a joint vector, got shape {v.shape}')
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f'{kind}.{name} is not finite: {v}')
+        v.setflags(write=False)
+        out.append(v)
+    if out[0].shape != out[1].shape:
+        raise ValueError(f'{kind}: {names[0]} has {out[0].size} joints, {names[1]} {out[1].size}')
+    return out[0], out[1]
+
+
+@dataclass(frozen=True, eq=False)
+class TorqueRequest:
+    """Torque mode: ``metered`` [N m] goes through the slave tank, ``gravity`` [N m] around it."""
+
+    metered: np.ndarray
+    gravity: np.ndarray
+
+    def __post_init__(self) -> None:
+        m, g = _joint_vectors('TorqueRequest', ('metered', 'gravity'), self.metered, self.gravity)
+        object.__setattr__(self, 'metered', m)
+        object.__setattr__(self, 'gravity', g)
+
+    @property
+    def n(self) -> int:
+        return self.metered.size
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """(metered, gravity)."""
+        return self.metered, self.gravity
+
+
+@dataclass(frozen=True, eq=False)
+class PositionRequest:
+    """Position mode: the joint reference ``q_ref`` [rad] and its rate ``qdot_ref`` [rad/s]."""
+
+    q_ref: np.ndarray
+    qdot_ref: np.ndarray
+
+    def __post_init__(self) -> None:
+        q, dq = _joint_vectors('PositionRequest', ('q_ref', 'qdot_ref'), self.q_ref, self.qdot_ref)
+        object.__setattr__(self, 'q_ref', q)
+        object.__setattr__(self, 'qdot_ref', dq)
+
+    @property
+    def n(self) -> int:
+        return self.q_ref.size
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q_ref, qdot_ref)."""
+        return self.q_ref, self.qdot_ref
+
+
+ArmRequest = TorqueRequest | PositionRequest
+
+
+def _refuse(arm: str, wanted: type, request, n: int | None):
+    got = type(request).__name__
+    raise TypeError(f'arm {arm}: this slave tank serves {wanted.__name__}s'
+                    + (f' of {n} joints' if n is not None else '') + f', got {got}'
+                    + (f' of {request.n} joints' if isinstance(request, (TorqueRequest, PositionRequest)) else ''))
+
+
+def torque_request(arm: str, request, n: int | None = None) -> TorqueRequest:
+    """``request`` as the TorqueRequest of ``arm`` (of ``n`` joints if given); TypeError otherwise.
+
+    The stacked array [metered; gravity] (2 x n, the plain loop's form) is read as a TorqueRequest."""
+    if isinstance(request, np.ndarray) and request.ndim == 2 and request.shape[0] == 2:
+        request = TorqueRequest(request[0], request[1])
+    if not isinstance(request, TorqueRequest) or (n is not None and request.n != n):
+        _refuse(arm, TorqueRequest, request, n)
+    return request
+
+
+def position_request(arm: str, request, n: int | None = None) -> PositionRequest:
+    """``request`` as the PositionRequest of ``arm`` (of ``n`` joints if given); TypeError otherwise."""
+    if not isinstance(request, PositionRequest) or (n is not None and request.n != n):
+        _refuse(arm, PositionRequest, request, n)
+    return request
