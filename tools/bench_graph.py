@@ -142,7 +142,7 @@ def core_methods():
     return [(Link, 'poll', 'relay'), (Link, 'send', 'relay'),
             (MasterSide, 'tick', 'master'), (MasterSide, 'advance', 'master'),
             (SlaveTankSide, 'serve', 'slave_tank'),
-            (TransportArmController, 'step', 'arm'), (OneDofArmController, 'step', 'arm'),
+            (TransportArmController, 'request', 'arm'), (OneDofArmController, 'request', 'arm'),
             (TransportWorld, 'sensors', 'plant'), (TransportWorld, 'step', 'plant'),
             (TransportWorld, 'object_state', 'plant'),
             (OneDofWorld, 'sensors', 'plant'), (OneDofWorld, 'step', 'plant')]

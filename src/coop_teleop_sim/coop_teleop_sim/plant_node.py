@@ -163,7 +163,7 @@ class PlantNode(Node):
                                  lambda m, a=arm: self._on_command(a, m), topics.CONTROL_QOS,
                                  event_callbacks=self.peers.callbacks(f'effort_command/{arm}'))
         self.object_pubs = None
-        if hasattr(self.world, 'object_state'):
+        if self.world.object_state() is not None:
             self.object_pubs = (self.create_publisher(PoseStamped, topics.OBJECT_POSE, topics.PUBLISH_QOS),
                                 self.create_publisher(TwistStamped, topics.OBJECT_TWIST, topics.PUBLISH_QOS))
         self.create_subscription(Clock, topics.RELAY_DONE, self._on_relay_done, topics.CONTROL_QOS)
@@ -385,9 +385,10 @@ class PlantNode(Node):
         blocking the executor that long mid-run would stall every node in the process
         (liveliness leases, watchdogs). At 'end', after the last tick, the three pictures
         are drawn and written."""
-        if not self.snapshot_dir or not hasattr(self.world, 'capture'):
+        state = self.world.capture() if self.snapshot_dir else None
+        if state is None:
             return
-        self._captured[label] = self.world.capture()
+        self._captured[label] = state
         if label != 'end':
             return
         from pathlib import Path

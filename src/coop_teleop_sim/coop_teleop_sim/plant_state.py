@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from coop_teleop_description.arm import ArmDescription
+
 __all__ = ['PlantState', 'PlantEnergy', 'check_torques', 'check_joint_vectors',
            'check_dt', 'check_nonneg', 'check_gravity', 'check_arms']
 
@@ -78,7 +80,7 @@ class PlantEnergy:
 
 
 def check_arms(arms) -> list:
-    """A non-empty list of arm descriptions (objects with n, urdf(), joint_names, ee_link_name)."""
+    """A non-empty list of ArmDescription objects."""
     if arms is None or isinstance(arms, (str, bytes)):
         raise ValueError('arms must be a non-empty list of ArmDescription objects')
     try:
@@ -88,9 +90,8 @@ def check_arms(arms) -> list:
     if not arms:
         raise ValueError('need at least one arm')
     for i, a in enumerate(arms):
-        for attr in ('n', 'urdf', 'joint_names', 'ee_link_name'):
-            if not hasattr(a, attr):
-                raise ValueError(f'arms[{i}] is not an ArmDescription (no {attr!r})')
+        if not isinstance(a, ArmDescription):
+            raise ValueError(f'arms[{i}] is not an ArmDescription (got {type(a).__name__})')
     return arms
 
 

@@ -1,14 +1,17 @@
 """The simulated world of a scenario, behind one small interface (ROS-free).
 
 The plant node, the ROS-free loop of the benchmarks and the tests all drive a
-world the same way: ``sensors()`` gives what each arm's sensors read at the
-current tick, ``step(commands)`` applies one torque vector per arm for one
-sample. Each world owns its PyBullet client.
+world the same way (:class:`World`): ``sensors()`` gives what each arm's sensors
+read at the current tick, ``step(commands)`` applies one torque vector per arm for
+one sample. What only some worlds have is part of the interface too, as a method
+that returns None where the world lacks it: ``object_state()`` (no grasped
+object) and ``capture()`` (nothing to draw). Each world owns its PyBullet client.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -25,6 +28,37 @@ class ArmReading:
     effort: np.ndarray          # torque applied over the last sample
     force: np.ndarray           # measured contact force f_i (3,)
     ee_position: np.ndarray     # measured end-effector position p_i (3,)
+
+
+@runtime_checkable
+class World(Protocol):
+    """What the plant node and the plain loop need of a simulated world."""
+
+    dt: float                              # sample time [s]
+    t: float                               # simulated time [s]
+    arm_names: list[str]
+    joint_names: dict[str, list[str]]      # arm -> its joint names
+
+    def sensors(self) -> dict[str, ArmReading]:
+        """What each arm's sensors read at the current tick."""
+
+    def hold_command(self, arm: str) -> np.ndarray:
+        """The safe command for ``arm`` when no approved command arrives."""
+
+    def step(self, commands: dict[str, np.ndarray]) -> None:
+        """Apply one torque vector per arm for one sample."""
+
+    def object_state(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(p_o, ṗ_o) of the grasped object, world frame; None: this world has no object."""
+
+    def capture(self) -> Any | None:
+        """A copy of the state to draw later (transport_world.save_snapshot); None: nothing to draw."""
+
+    def ground_truth(self) -> dict:
+        """The true quantities, for recording and checks."""
+
+    def close(self) -> None:
+        """Release the physics client."""
 
 
 class OneDofWorld:
@@ -58,6 +92,14 @@ class OneDofWorld:
         self._last_command = cmd
         self.t = self._state.t
 
+    def object_state(self) -> None:
+        """None: the 1-DOF slave pushes a wall, it grasps no object."""
+        return None
+
+    def capture(self) -> None:
+        """None: the 1-DOF testbed has no picture."""
+        return None
+
     def ground_truth(self) -> dict:
         s = self._state
         return {'slave_position': s.p, 'slave_velocity': s.v, 'wall_force_true': s.f_e_true}
@@ -66,7 +108,7 @@ class OneDofWorld:
         self.plant.close()
 
 
-def build_world(scenario):
+def build_world(scenario) -> World:
     """The world a scenario asks for."""
     sc = typed_scenario(scenario)
     if sc.kind == 'onedof':
