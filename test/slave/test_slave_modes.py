@@ -198,14 +198,13 @@ def test_both_worlds_are_worlds_and_say_what_they_lack():
 def test_parameters_are_checked_and_applied_all_or_none():
     c = build_arm_controller(load_scenario('transport_base'), 'right')
     before = c.runtime_parameters()
-    assert set(before) == {'velocity_scale', 'grasp_scale', 'max_velocity', 'max_grasp_force_N',
-                           'gains.K_v', 'gains.lambda_k', 'gains.K_d'}
+    assert list(before) == list(c.RUNTIME)
     c.check_parameters({'gains.K_v': 0.02, 'max_velocity': 0.0})
     assert c.runtime_parameters() == before                          # checking changes nothing
-    for changes, words in (({'gains.K_v': 0.02, 'velocity_scale': -1.0}, 'velocity_scale: must be a finite number > 0'),
-                           ({'gains.Gamma_k': 1.0}, "gains.Gamma_k: unknown parameter"),
-                           ({'grasp_scale': float('nan')}, 'grasp_scale: must be'),
-                           ({'max_grasp_force_N': 'ten'}, 'max_grasp_force_N: must be')):
+    for changes, words in (({'gains.K_v': 0.02, 'velocity_scale': -1.0}, 'velocity_scale: must be > 0'),
+                           ({'gains.Gamma_k': 1.0}, 'gains.Gamma_k: not a run-time parameter'),
+                           ({'grasp_scale': float('nan')}, 'grasp_scale: must be finite'),
+                           ({'max_grasp_force_N': 'ten'}, 'max_grasp_force_N: expected a number')):
         with pytest.raises(ValueError, match=words):
             c.apply_parameters(changes)
         assert c.runtime_parameters() == before                      # none applied
@@ -215,9 +214,9 @@ def test_parameters_are_checked_and_applied_all_or_none():
     assert c.max_grasp == 30.0 and c.ctrl.model.filter_decay == np.exp(-7.0 * c.ctrl.dt)
     position = build_arm_controller(load_scenario('transport_rr_planar'), 'right')
     assert 'gains.K_d' not in position.runtime_parameters()
-    with pytest.raises(ValueError, match='gains.K_d: unknown parameter'):
+    with pytest.raises(ValueError, match='gains.K_d: not a run-time parameter'):
         position.check_parameters({'gains.K_d': 1.0})
     onedof = build_arm_controller(load_scenario('onedof_case2'), 'slave')
     assert onedof.runtime_parameters() == {}
-    with pytest.raises(ValueError, match='k_p: unknown parameter'):
+    with pytest.raises(ValueError, match='k_p: not a run-time parameter'):
         onedof.apply_parameters({'k_p': 1.0})

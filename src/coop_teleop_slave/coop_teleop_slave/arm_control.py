@@ -18,6 +18,7 @@ from coop_teleop_description.scenario import ScenarioError
 from coop_teleop_description.scenario_model import typed_scenario
 
 from coop_teleop_msgs.safe_state import SafeStateMachine
+from coop_teleop_msgs.tunable import refuse_unknown
 
 from .arm_request import ArmRequest, TorqueRequest
 from .onedof import onedof_slave_force
@@ -54,6 +55,7 @@ class ArmController(Protocol):
     n: int                                   # joints
     request_type: type                       # TorqueRequest or PositionRequest: the mode
     state: SafeStateMachine | None           # its safe states, reported on /diagnostics; None: has none
+    RUNTIME: dict[str, str]                  # run-time parameter -> description (coop_teleop_msgs.tunable)
 
     def request(self, t_ns: int, q, dq, force, ee, command: MasterCommand) -> tuple[ArmRequest, np.ndarray | None]:
         """This tick's request and diagnostics (None: nothing to record); ValueError on unusable inputs."""
@@ -90,6 +92,7 @@ class OneDofArmController:
 
     request_type = TorqueRequest
     state = None
+    RUNTIME: dict[str, str] = {}
 
     def request(self, t_ns, q, dq, force, ee, command: MasterCommand) -> tuple[TorqueRequest, np.ndarray]:
         p_m = float(command.position[0]) if command.stamp_ns >= 0 else float(q[0])
@@ -120,8 +123,7 @@ class OneDofArmController:
         return {}
 
     def check_parameters(self, changes: dict[str, float]) -> None:
-        for name in changes:
-            raise ValueError(f'{name}: unknown parameter (the 1-DOF slave controller has none)')
+        refuse_unknown(changes, self.RUNTIME)
 
     def apply_parameters(self, changes: dict[str, float]) -> None:
         self.check_parameters(changes)

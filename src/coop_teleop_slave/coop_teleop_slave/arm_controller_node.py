@@ -51,9 +51,7 @@ class ArmControllerNode(Node):
         self.controller: ArmController = build_arm_controller(self.scenario, self.arm)
         self.n = self.controller.n
         self.rejections = RejectionCounter(self)
-        params = self.controller.runtime_parameters()
-        if params:
-            declare_runtime_parameters(self, params, self.controller.set_parameter)
+        declare_runtime_parameters(self, self.controller, descriptions=self.controller.RUNTIME)
         self.command = MasterCommand()
         self._force = (-1, np.zeros(3))        # (stamp, f_i) of the newest good reading
         self._ee = (-1, None)                   # (stamp, p_i)

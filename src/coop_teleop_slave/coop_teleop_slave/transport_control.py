@@ -32,9 +32,11 @@ from __future__ import annotations
 import numpy as np
 
 from coop_teleop_description import load_arm
+from coop_teleop_description.checks import real
 from coop_teleop_description.scenario import ScenarioError
 from coop_teleop_description.scenario_model import typed_scenario
 from coop_teleop_msgs.safe_state import Ramp, SafeState, SafeStateMachine
+from coop_teleop_msgs.tunable import refuse_unknown
 
 from .arm_request import ArmRequest, PositionRequest, TorqueRequest
 from .cooperative import CooperativeArmController, CooperativeGains, desired_contact_forces
@@ -189,56 +191,45 @@ class TransportArmController:
         return True
 
     # ------------------------------------------------------------------ run-time parameters
-    SCALARS = {'velocity_scale': 'velocity_scale', 'grasp_scale': 'grasp_scale', 'max_velocity': 'max_velocity',
-               'max_grasp_force_N': 'max_grasp'}       # parameter -> attribute
     GAIN_PREFIX = 'gains.'
+    RUNTIME = {     # name -> description (the controller's run-time gains, then this wrapper's settings)
+        'gains.K_v': 'K_v of (3.19), times the identity; > 0',
+        'gains.lambda_k': 'lambda_k of (3.20); > 0',
+        'gains.K_d': 'K_d of (3.40), times the identity; > 0 (torque mode)',
+        'velocity_scale': 'the received master velocity is scaled by this; > 0',
+        'grasp_scale': 'the received grasp force is scaled by this; > 0',
+        'max_velocity': 'limit of the desired object speed [m/s]; >= 0',
+        'max_grasp_force_N': 'limit of the desired grasp force [N]; > 0',
+    }
+    _ATTRIBUTE = {'velocity_scale': 'velocity_scale', 'grasp_scale': 'grasp_scale', 'max_velocity': 'max_velocity',
+                  'max_grasp_force_N': 'max_grasp'}        # setting -> attribute
 
     def runtime_parameters(self) -> dict[str, float]:
-        """Name -> current value: the operator scaling, the bounds, and the controller's run-time
-        gains (``gains.K_v`` (3.19), ``gains.lambda_k`` (3.20), ``gains.K_d`` (3.40) in torque mode)."""
-        out = {name: float(getattr(self, attr)) for name, attr in self.SCALARS.items()}
+        """Name -> current value, in the order of RUNTIME (``gains.K_d`` in torque mode only)."""
         c = self.ctrl
-        values = {'K_v': c.K_v[0, 0], 'lambda_k': c.lambda_k, 'K_d': None if c.K_d is None else c.K_d[0, 0]}
-        out.update({self.GAIN_PREFIX + g: float(values[g]) for g in c.runtime_gains})
+        gains = {'K_v': c.K_v[0, 0], 'lambda_k': c.lambda_k, 'K_d': None if c.K_d is None else c.K_d[0, 0]}
+        out = {self.GAIN_PREFIX + g: float(gains[g]) for g in c.runtime_gains}
+        out.update({name: float(getattr(self, attr)) for name, attr in self._ATTRIBUTE.items()})
         return out
 
-    def _checked(self, name: str, value) -> float:
-        """The value ``name`` would take; ValueError (without the name) says why not."""
-        if name not in self.SCALARS and not (name.startswith(self.GAIN_PREFIX)
-                                             and name[len(self.GAIN_PREFIX):] in self.ctrl.runtime_gains):
-            raise ValueError(f'unknown parameter {name!r}')
-        try:
-            value = float(value)
-        except (TypeError, ValueError):
-            raise ValueError(f'must be a finite number > 0, got {value!r}') from None
-        if not np.isfinite(value) or value < 0.0 or (value == 0.0 and name != 'max_velocity'):
-            raise ValueError(f'must be a finite number > 0, got {value!r}')
-        return value
+    def _checked(self, changes: dict[str, float]) -> dict[str, float]:
+        """The values ``changes`` would set; ValueError naming the first refused key and why."""
+        refuse_unknown(changes, self.runtime_parameters())
+        out = {}
+        for name, value in changes.items():
+            out[name] = real(name, value, 0.0, strict=name != 'max_velocity')
+        return out
 
     def check_parameters(self, changes: dict[str, float]) -> None:
-        """ValueError naming the first key that cannot take its value, and why; changes nothing."""
-        for name, value in changes.items():
-            try:
-                self._checked(name, value)
-            except ValueError as exc:
-                raise ValueError(f'{name}: {exc}') from None
+        self._checked(changes)
 
     def apply_parameters(self, changes: dict[str, float]) -> None:
-        """Check every change, then apply them all (or, if one is refused, none)."""
-        self.check_parameters(changes)
-        for name, value in changes.items():
-            value = self._checked(name, value)
-            if name in self.SCALARS:
-                setattr(self, self.SCALARS[name], value)
-            else:
+        """All of ``changes`` or none (ValueError); a gain takes its derived constants along."""
+        for name, value in self._checked(changes).items():
+            if name.startswith(self.GAIN_PREFIX):
                 self.ctrl.set_gain(name[len(self.GAIN_PREFIX):], value)
-
-    def set_parameter(self, name: str, value, dry_run: bool = False) -> None:
-        """One parameter in the form ``node_support.declare_runtime_parameters`` calls:
-        check (dry_run) or check and apply; the ValueError says why not."""
-        value = self._checked(name, value)
-        if not dry_run:
-            self.apply_parameters({name: value})
+            else:
+                setattr(self, self._ATTRIBUTE[name], value)
 
     def hold_request(self, q, dq, force=None) -> ArmRequest:
         """Safe request when this tick's inputs cannot be used: damping plus gravity compensation
