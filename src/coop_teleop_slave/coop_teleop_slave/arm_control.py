@@ -16,7 +16,6 @@ import numpy as np
 
 from coop_teleop_description.scenario import ScenarioError
 from coop_teleop_description.scenario_model import typed_scenario
-
 from coop_teleop_msgs.safe_state import SafeStateMachine
 from coop_teleop_msgs.tunable import refuse_unknown
 

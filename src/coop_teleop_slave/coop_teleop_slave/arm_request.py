@@ -15,7 +15,7 @@ the ROS topics the requests travel as the standard messages of
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -38,46 +38,37 @@ def _joint_vectors(kind: str, names: tuple[str, str], a, b) -> tuple[np.ndarray,
     return out[0], out[1]
 
 
+class _JointPair:
+    """Two finite joint vectors of one length (the dataclass's two fields), read-only."""
+
+    def __post_init__(self) -> None:
+        names = tuple(f.name for f in fields(self))
+        for name, v in zip(names, _joint_vectors(type(self).__name__, names, *(getattr(self, f) for f in names))):
+            object.__setattr__(self, name, v)
+
+    @property
+    def n(self) -> int:
+        return self.arrays()[0].size
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """The two vectors in field order."""
+        return tuple(getattr(self, f.name) for f in fields(self))
+
+
 @dataclass(frozen=True, eq=False)
-class TorqueRequest:
+class TorqueRequest(_JointPair):
     """Torque mode: ``metered`` [N m] goes through the slave tank, ``gravity`` [N m] around it."""
 
     metered: np.ndarray
     gravity: np.ndarray
 
-    def __post_init__(self) -> None:
-        m, g = _joint_vectors('TorqueRequest', ('metered', 'gravity'), self.metered, self.gravity)
-        object.__setattr__(self, 'metered', m)
-        object.__setattr__(self, 'gravity', g)
-
-    @property
-    def n(self) -> int:
-        return self.metered.size
-
-    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        """(metered, gravity)."""
-        return self.metered, self.gravity
-
 
 @dataclass(frozen=True, eq=False)
-class PositionRequest:
+class PositionRequest(_JointPair):
     """Position mode: the joint reference ``q_ref`` [rad] and its rate ``qdot_ref`` [rad/s]."""
 
     q_ref: np.ndarray
     qdot_ref: np.ndarray
-
-    def __post_init__(self) -> None:
-        q, dq = _joint_vectors('PositionRequest', ('q_ref', 'qdot_ref'), self.q_ref, self.qdot_ref)
-        object.__setattr__(self, 'q_ref', q)
-        object.__setattr__(self, 'qdot_ref', dq)
-
-    @property
-    def n(self) -> int:
-        return self.q_ref.size
-
-    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        """(q_ref, qdot_ref)."""
-        return self.q_ref, self.qdot_ref
 
 
 ArmRequest = TorqueRequest | PositionRequest
