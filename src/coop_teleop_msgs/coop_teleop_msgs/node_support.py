@@ -10,7 +10,7 @@ from collections.abc import Mapping
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
-from .tunable import Tunable, refuse_unknown
+from .tunable import Tunable
 
 
 def declare_scenario_parameters(node: Node) -> tuple[str, list[str]]:
@@ -178,7 +178,7 @@ def _config_error(argv, message: str) -> None:
     raise SystemExit(EXIT_CONFIG_ERROR)
 
 
-def declare_runtime_parameters(node: Node, core: Tunable, *dry_run_form,
+def declare_runtime_parameters(node: Node, core: Tunable,
                                descriptions: Mapping[str, str] | None = None) -> None:
     """Declare the run-time parameters of a :class:`~coop_teleop_msgs.tunable.Tunable` core:
     every set is validated by the core before rclpy stores it and applied after.
@@ -199,14 +199,9 @@ def declare_runtime_parameters(node: Node, core: Tunable, *dry_run_form,
     all or none; rclpy's ``set_parameters`` (and its service) makes each parameter a request of
     its own. A value given at start (``-p name:=value``) is checked and applied the same way;
     one that is refused stops the node with its reason (ValueError).
-
-    ``dry_run_form`` is the form ``(values, apply(name, value, dry_run))`` of a core without the
-    Tunable methods: ``declare_runtime_parameters(node, values, apply)``.
     """
     from rcl_interfaces.msg import SetParametersResult
     from rclpy.parameter import Parameter
-    if dry_run_form:
-        core = _DryRunCore(core, *dry_run_form)
     descriptions = descriptions or {}
     values = core.runtime_parameters()
     double, integer = Parameter.Type.DOUBLE, Parameter.Type.INTEGER
@@ -256,33 +251,6 @@ def declare_runtime_parameters(node: Node, core: Tunable, *dry_run_form,
     node.add_pre_set_parameters_callback(lambda params: [coerced(p) for p in params])
     node.add_on_set_parameters_callback(on_set)
     node.add_post_set_parameters_callback(post_set)
-
-
-class _DryRunCore:
-    """A :class:`~coop_teleop_msgs.tunable.Tunable` over a core that lists its run-time
-    parameters in ``values`` and checks (``dry_run=True``) or applies one with
-    ``apply(name, value, dry_run)``, raising ValueError to refuse it."""
-
-    def __init__(self, values: Mapping[str, float], apply) -> None:
-        self._values = {k: float(v) for k, v in values.items()}
-        self._apply = apply
-
-    def runtime_parameters(self) -> dict[str, float]:
-        return dict(self._values)
-
-    def check_parameters(self, changes: dict[str, float]) -> None:
-        refuse_unknown(changes, self._values)
-        for name, value in changes.items():
-            try:
-                self._apply(name, value, dry_run=True)
-            except ValueError as exc:
-                raise ValueError(f'{name}: {exc}') from None
-
-    def apply_parameters(self, changes: dict[str, float]) -> None:
-        self.check_parameters(changes)
-        for name, value in changes.items():
-            self._apply(name, value, dry_run=False)
-            self._values[name] = float(value)
 
 
 class PeerWatch:
