@@ -99,14 +99,15 @@ def test_velocity_mode_controller_returns_the_integrated_reference_and_holds_in_
     c = TransportArmController.from_scenario(scenario, 'right')
     assert c.position_mode
     q = np.array(scenario['arms'][0]['q0'])
-    q_ref, qdot_ref, _ = c.hold(q, np.zeros(3))
+    q_ref, qdot_ref = c.hold_request(q, np.zeros(3)).arrays()
     np.testing.assert_array_equal(q_ref, q)
     assert not np.any(qdot_ref)
     cmd = MasterCommand()
     cmd.update('velocity', np.array([0.0, 0.01, 0.0]), 0)
     cmd.update('grasp_force', 10.0, 0)
     ee = c.ctrl.arm.ee_position(q)
-    q_ref, qdot_ref, diag = c.step(1_000_000, q, np.zeros(3), np.array([-2.0, 0, 0]), ee, cmd)
+    request, diag = c.request(1_000_000, q, np.zeros(3), np.array([-2.0, 0, 0]), ee, cmd)
+    q_ref, qdot_ref = request.arrays()
     np.testing.assert_allclose(q_ref, q + scenario['dt_s'] * qdot_ref, atol=1e-15)   # q_ref = integral of u
     assert np.linalg.norm(qdot_ref) > 0 and diag is not None
 

@@ -120,3 +120,9 @@ def test_a_tank_death_that_does_not_end_before_it_starts_is_refused():
     sc = load_scenario('transport_base', ['duration_s=0.1'])
     with pytest.raises(ValueError, match='dies_s < restarts_s'):
         run_floor(sc, tank_death=(0.5, 0.5))
+
+
+def test_the_plain_loop_refuses_a_position_mode_scenario():
+    """Position mode drives real arms through the bridge; the plain loop has no servo to model it."""
+    with pytest.raises(ValueError, match='position mode'):
+        run_floor(load_scenario('transport_rr_planar', ['duration_s=0.01']))

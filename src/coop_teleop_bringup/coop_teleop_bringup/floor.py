@@ -22,6 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from coop_teleop_description.scenario_model import typed_scenario
 from coop_teleop_channel.relay_node import links_from_scenario
 from coop_teleop_channel.tank_port import EnergyPacketError
 from coop_teleop_master.master_side import MasterSide
@@ -50,8 +51,9 @@ class FloorObserver:
         """The plant's sensors were read at ``t_ns`` (``world.ground_truth()`` is that instant)."""
 
     def after_control(self, t_ns: int, arm: str, result: tuple | None) -> None:
-        """``arm``'s controller ran: ``result = (metered, gravity, diagnostics)`` of its
-        ``step``, or None when it rejected the input and held the arm instead."""
+        """``arm``'s controller ran: ``result = (request, diagnostics)`` of its ``request``
+        (a TorqueRequest; diagnostics None while it holds), or None when it rejected the input
+        and held the arm instead."""
 
     def after_plant_step(self, t_ns: int, world) -> None:
         """The plant stepped from ``t_ns`` to ``t_ns + dt`` (``world`` is in the new state)."""
@@ -91,6 +93,10 @@ def run_floor(scenario: dict, tank_death: TankDeath | tuple[float, float] | None
         tank_death = TankDeath(*tank_death)
         if not 0.0 <= tank_death.dies_s < tank_death.restarts_s:
             raise ValueError(f'tank_death {tuple(tank_death)}: need 0 <= dies_s < restarts_s')
+    sc = typed_scenario(scenario)
+    if sc.kind == 'transport' and sc.controller.position_mode:
+        raise ValueError('the plain loop runs torque-mode scenarios: position mode (controller.position_mode) '
+                         'drives position-controlled arms through the hardware bridge (docs/hardware.md)')
     objects = _ObjectRecorder(float(scenario['dt_s'])) if record_object else None
     floor = _Floor(scenario, tank_death, tuple(observers) + ((objects,) if objects else ()))
     dt_ns = int(round(scenario['dt_s'] * 1e9))
@@ -199,15 +205,14 @@ class _Floor:
         for a, ctrl in self.controllers.items():
             r = readings[a]
             try:
-                result = ctrl.step(t, r.q, r.dq, r.force, r.ee_position, self.command)
-                metered, gravity, _ = result
+                result = ctrl.request(t, r.q, r.dq, r.force, r.ee_position, self.command)
+                requests[a] = result[0]
             except ValueError:                               # as the node: count, hold
                 result = None
                 self._reject(f'arm_{a}', 'controller_input')
-                metered, gravity, _ = ctrl.hold(r.q, r.dq)
+                requests[a] = ctrl.hold_request(r.q, r.dq)
             for o in self.observers:
                 o.after_control(t, a, result)
-            requests[a] = np.vstack([metered, gravity])
             q[a], dq[a], forces[a] = r.q, r.dq, r.force
             self.rec['joints'][a].append(np.concatenate([[t * 1e-9], r.q, r.dq, r.effort]))
         return readings, requests, q, dq, forces

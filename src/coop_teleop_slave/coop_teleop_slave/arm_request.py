@@ -82,11 +82,7 @@ def _refuse(arm: str, wanted: type, request, n: int | None):
 
 
 def torque_request(arm: str, request, n: int | None = None) -> TorqueRequest:
-    """``request`` as the TorqueRequest of ``arm`` (of ``n`` joints if given); TypeError otherwise.
-
-    The stacked array [metered; gravity] (2 x n, the plain loop's form) is read as a TorqueRequest."""
-    if isinstance(request, np.ndarray) and request.ndim == 2 and request.shape[0] == 2:
-        request = TorqueRequest(request[0], request[1])
+    """``request`` as the TorqueRequest of ``arm`` (of ``n`` joints if given); TypeError otherwise."""
     if not isinstance(request, TorqueRequest) or (n is not None and request.n != n):
         _refuse(arm, TorqueRequest, request, n)
     return request

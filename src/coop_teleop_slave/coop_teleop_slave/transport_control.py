@@ -168,12 +168,6 @@ class TransportArmController:
         self._running_when_blended(t_ns)
         return TorqueRequest(metered, gravity), diag
 
-    def step(self, t_ns, q, dq, force, ee, command):
-        """:meth:`request` as the tuple the plain loop (bringup.floor) unpacks: (metered, gravity, diag)
-        in torque mode, (q_ref, qdot_ref, diag) in position mode."""
-        request, diag = self.request(t_ns, q, dq, force, ee, command)
-        return (*request.arrays(), diag)
-
     def _running_when_blended(self, t_ns: int) -> None:
         if self._resume.done and self._join.done:
             self.state.to(SafeState.RUNNING, t_ns, 'the control law is in charge')
@@ -248,7 +242,3 @@ class TransportArmController:
             if f.shape == (3,) and np.all(np.isfinite(f)):
                 metered = metered + self.ctrl.kin.terms(np.asarray(q, float), None).F(f) @ self.ctrl.b_hat
         return TorqueRequest(metered, self.gravity_torque(q))
-
-    def hold(self, q, dq, force=None):
-        """:meth:`hold_request` as the tuple the plain loop unpacks (see :meth:`step`)."""
-        return (*self.hold_request(q, dq, force).arrays(), None)

@@ -43,8 +43,8 @@ class FloorRecorder(FloorObserver):
                            'released': any(g['released'].values()) or any(g['ever_released'].values())})
 
     def after_control(self, t_ns, arm, result) -> None:
-        if result is not None and result[2] is not None:    # a held arm has no diagnostics
-            self.diag.setdefault(arm, []).append(np.concatenate([[t_ns * 1e-9], result[2]]))
+        if result is not None and result[1] is not None:    # a held arm has no diagnostics
+            self.diag.setdefault(arm, []).append(np.concatenate([[t_ns * 1e-9], result[1]]))
 
     def on_rejection(self, who, reason) -> None:
         counts = self.rejections.setdefault(who, {})
