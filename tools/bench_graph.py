@@ -22,6 +22,15 @@ computes the same ticks):
    per-part accounting (``cost_per_tick_us``), and the remainder of the graph's
    wall time per tick ("executor + messaging").
 
+3. the headline figures (``"rtf"`` in ``--json``): the real-time factor of every mode from
+   runs without any instrumentation (the timed run of 2. carries the wrappers' cost), the
+   in-process graph's callbacks and messages per tick, the load average and the CPU
+   calibration (tools/calibration.py) before and after; with ``--baseline DIR|REV`` the same
+   real-time factors of another checkout of the code (a directory, or a git revision checked
+   out for the run in a temporary ``git worktree``), measured in a subprocess with that
+   checkout's packages first on the Python path (its node processes too), and the speedup
+   (this code's RTF over the baseline's, per mode).
+
 Wall times: floor = its loop; in-process graph = the plant's lockstep window
 (first tick published -> last command applied); multi-process graph = the same
 window, read from the plant process's log ("plant stats"), since the runner's own
@@ -34,6 +43,7 @@ processes that happened inside the timed call.
 Usage:
     python tools/bench_graph.py [--scenario transport_base] [--duration 5]
                                 [--skip-processes] [--json out.json] [--set key=value ...]
+                                [--baseline DIR|REV]
 Needs the node console scripts on PATH for the multi-process run.
 """
 
@@ -41,20 +51,34 @@ from __future__ import annotations
 
 import argparse
 import ast
+import contextlib
 import json
 import os
 import platform
 import re
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-for _pkg in sorted((ROOT / 'src').glob('coop_teleop_*')):
-    if str(_pkg) not in sys.path:
-        sys.path.insert(0, str(_pkg))
+# the packages measured: this checkout's, or a baseline's (set by --baseline for its subprocess)
+SRC_ENV = 'COOP_TELEOP_BENCH_SRC'
+SRC = Path(os.environ.get(SRC_ENV) or ROOT / 'src')
+
+
+def package_dirs(src: Path) -> list[str]:
+    return [str(p) for p in sorted(src.glob('coop_teleop_*'))]
+
+
+for _pkg in package_dirs(SRC):
+    if _pkg in sys.path:
+        sys.path.remove(_pkg)
+    sys.path.insert(0, _pkg)
+sys.path.insert(0, str(ROOT / 'tools'))
+from calibration import calibration_s  # noqa: E402
 
 PC = time.perf_counter
 
@@ -284,6 +308,20 @@ def run_graph_in_process(scenario_name: str, overrides: list[str], out_dir: Path
             'loadavg_before': la0, 'loadavg_after': loadavg()}
 
 
+def run_graph_plain(scenario_name: str, overrides: list[str], out_dir: Path) -> dict:
+    """The in-process graph as ``coop-teleop run`` runs it (no wrappers): its real-time factor
+    and the messages per tick on the graph's topics (every one is recorded once)."""
+    from coop_teleop_bringup import runner
+    la0 = loadavg()
+    summary = runner.run(scenario_name, out_dir, overrides, processes=False, progress=False,
+                         plots=False, bag=False, snapshots=False)
+    ticks = (summary.get('plant') or {}).get('ticks')
+    messages = sum((summary.get('messages_recorded') or {}).values())
+    return {'wall_time_s': summary['wall_time_s'], 'real_time_factor': summary['real_time_factor'],
+            'ticks': ticks, 'messages_per_tick': messages / ticks if ticks else None,
+            'loadavg_before': la0, 'loadavg_after': loadavg()}
+
+
 def plant_stats_from_log(path: Path) -> dict | None:
     if not path.exists():
         return None
@@ -477,6 +515,78 @@ def print_report(res: dict) -> None:
     p('of DDS delivery and dispatch is inside "outside any Python callback". Multi-process figures: RTF only.')
 
 
+def rtf_runs(scenario_name: str, overrides: list[str], work: Path, processes: bool) -> dict:
+    """Uninstrumented runs of every mode: {'floor': …, 'in_process': …, 'processes': …}."""
+    log('floor (uninstrumented) ...')
+    out = {'floor': run_floor(scenario_name, overrides, instrumented=False)}
+    log('in-process graph (uninstrumented) ...')
+    out['in_process'] = run_graph_plain(scenario_name, overrides, work / 'in_process_plain')
+    if processes:
+        log('multi-process graph ...')
+        out['processes'] = run_graph_processes(scenario_name, overrides, work / 'processes')
+    return out
+
+
+def rtf_of(runs: dict) -> dict:
+    return {mode: (r or {}).get('real_time_factor') for mode, r in runs.items()}
+
+
+def speedup(rtf: dict, baseline_rtf: dict) -> dict:
+    """Per mode: this code's real-time factor over the baseline's (None where one is missing)."""
+    return {m: (v / baseline_rtf[m] if v and baseline_rtf.get(m) else None) for m, v in rtf.items()}
+
+
+def baseline_checkout(spec: str, stack: contextlib.ExitStack) -> Path:
+    """``spec``: a directory with the baseline's src/ (used as it is), or a git revision of this
+    repository, checked out into a temporary worktree that is removed when ``stack`` closes."""
+    path = Path(spec)
+    if path.is_dir():
+        if not (path / 'src').is_dir():
+            raise SystemExit(f'--baseline {spec}: no src/ in that directory')
+        return path.resolve()
+    tmp = Path(tempfile.mkdtemp(prefix='bench_baseline-'))
+    tree = tmp / 'tree'
+    subprocess.run(['git', '-C', str(ROOT), 'worktree', 'add', '--detach', str(tree), spec], check=True,
+                   stdout=subprocess.DEVNULL)
+
+    def remove():
+        subprocess.run(['git', '-C', str(ROOT), 'worktree', 'remove', '--force', str(tree)], check=False)
+        shutil.rmtree(tmp, ignore_errors=True)
+    stack.callback(remove)
+    return tree
+
+
+def baseline_runs(tree: Path, scenario: str, duration: float, overrides: list[str], processes: bool) -> dict:
+    """:func:`rtf_runs` of the baseline checkout ``tree``, in a subprocess of this script whose
+    imports, and whose node processes' imports, find that checkout's packages first."""
+    dirs = package_dirs(tree / 'src')
+    env = dict(os.environ, **{SRC_ENV: str(tree / 'src')},
+               PYTHONPATH=os.pathsep.join(dirs + [p for p in [os.environ.get('PYTHONPATH')] if p]))
+    cmd = [sys.executable, str(Path(__file__).resolve()), '--rtf-only', '--scenario', scenario,
+           '--duration', repr(duration)] + [f'--set={o}' for o in overrides]
+    if not processes:
+        cmd.append('--skip-processes')
+    log(f'baseline {tree} ...')
+    out = subprocess.run(cmd, env=env, stdout=subprocess.PIPE, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])   # the last line: the JSON
+
+
+def print_rtf_table(res: dict) -> None:
+    p = print
+    rtf, base, speedup = res['rtf'], res.get('baseline_rtf') or {}, res.get('speedup') or {}
+    p('')
+    p('3. Real-time factor of uninstrumented runs' + (f' against the baseline {res["meta"]["baseline"]}'
+                                                       if base else ''))
+    p(f'   {"mode":<14}{"RTF":>8}{"baseline":>10}{"speedup":>9}')
+    for mode, value in rtf.items():
+        p(f'   {mode:<14}{fmt(value, 8, 3)}{fmt(base.get(mode), 10, 3)}{fmt(speedup.get(mode), 9, 2)}')
+    p(f'   in-process graph: {res["callbacks_per_tick"]:.1f} Python callbacks and '
+      f'{res["messages_per_tick"]:.1f} messages per tick')
+    cal, load = res['calibration_s'], res['load']
+    p(f'   calibration (tools/calibration.py) {cal["start"]:.2f} s at start, {cal["end"]:.2f} s at end; '
+      f'load average {load["start"]} -> {load["end"]}')
+
+
 def to_jsonable(obj):
     if isinstance(obj, dict):
         return {(':'.join(map(str, k)) if isinstance(k, tuple) else str(k)): to_jsonable(v) for k, v in obj.items()}
@@ -495,7 +605,13 @@ def main(argv=None) -> int:
     ap.add_argument('--skip-processes', action='store_true', help='skip the multi-process graph run')
     ap.add_argument('--json', metavar='PATH', help='also write the figures as JSON')
     ap.add_argument('--keep-runs', metavar='DIR', help='keep the runner outputs (logs, CSVs) in DIR')
+    ap.add_argument('--baseline', metavar='DIR|REV',
+                    help='also measure the real-time factors of this checkout (a directory) or git revision')
+    ap.add_argument('--rtf-only', action='store_true',
+                    help='only the uninstrumented runs; print them as JSON on stdout (the baseline subprocess)')
     args = ap.parse_args(argv)
+    if args.rtf_only:
+        return _rtf_only(args)
 
     from coop_teleop_description.scenario import load_scenario
     from coop_teleop_slave.reflection import slave_arms
@@ -508,31 +624,58 @@ def main(argv=None) -> int:
                     'duration_s': scenario['duration_s'], 'dt_s': scenario['dt_s'], 'arms': arms,
                     'overrides': overrides, 'cpus': os.cpu_count(), 'python': platform.python_version(),
                     'loadavg_start': loadavg()}}
+    cal0 = calibration_s()
     try:
-        overhead = wrapper_overhead_us()
-        log('floor (uninstrumented) ...')
-        res['floor'] = run_floor(args.scenario, overrides, instrumented=False)
-        log('floor (core methods timed) ...')
-        floor_cores = run_floor(args.scenario, overrides, instrumented=True)
-        res['floor_instrumented'] = floor_cores
-        log('in-process graph (cores and callbacks timed) ...')
-        res['in_process'] = run_graph_in_process(args.scenario, overrides, work / 'in_process')
-        if not args.skip_processes:
-            log('multi-process graph ...')
-            res['processes'] = run_graph_processes(args.scenario, overrides, work / 'processes')
+        with contextlib.ExitStack() as stack:
+            overhead = wrapper_overhead_us()
+            plain = rtf_runs(args.scenario, overrides, work, processes=not args.skip_processes)
+            res['floor'] = plain['floor']
+            if plain.get('processes'):
+                res['processes'] = plain['processes']
+            res['in_process_plain'] = plain['in_process']
+            log('floor (core methods timed) ...')
+            floor_cores = run_floor(args.scenario, overrides, instrumented=True)
+            res['floor_instrumented'] = floor_cores
+            log('in-process graph (cores and callbacks timed) ...')
+            res['in_process'] = run_graph_in_process(args.scenario, overrides, work / 'in_process')
+            if args.baseline:
+                res['meta']['baseline'] = args.baseline
+                base = baseline_runs(baseline_checkout(args.baseline, stack), args.scenario, args.duration,
+                                     args.overrides, processes=not args.skip_processes)
+                res['baseline'] = base
+                res['baseline_rtf'] = rtf_of(base)
         res['meta']['loadavg_end'] = loadavg()
         floor_wall = res['floor']['wall_time_s']
         res['ratios'] = {'in_process': res['in_process']['wall_time_s'] / floor_wall}
         if res.get('processes'):
             res['ratios']['processes'] = res['processes']['wall_time_s'] / floor_wall
         res['breakdown'] = breakdown(res['in_process'], res['floor'], floor_cores, arms, overhead)
+        res['rtf'] = rtf_of(plain)
+        if res.get('baseline_rtf'):
+            res['speedup'] = speedup(res['rtf'], res['baseline_rtf'])
+        res['callbacks_per_tick'] = res['breakdown']['callbacks_per_tick']
+        res['messages_per_tick'] = plain['in_process']['messages_per_tick']
+        res['load'] = {'start': res['meta']['loadavg_start'], 'end': res['meta']['loadavg_end']}
+        res['calibration_s'] = {'start': cal0, 'end': calibration_s()}
     finally:
         if not args.keep_runs:
             shutil.rmtree(work, ignore_errors=True)
     print_report(res)
+    print_rtf_table(res)
     if args.json:
         Path(args.json).write_text(json.dumps(to_jsonable(res), indent=2, default=float) + '\n')
         log(f'wrote {args.json}')
+    return 0
+
+
+def _rtf_only(args) -> int:
+    overrides = list(args.overrides) + [f'duration_s={args.duration!r}']
+    work = Path(tempfile.mkdtemp(prefix='bench_graph-'))
+    try:
+        runs = rtf_runs(args.scenario, overrides, work, processes=not args.skip_processes)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    print(json.dumps(to_jsonable(runs), default=float))
     return 0
 
 

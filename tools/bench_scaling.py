@@ -18,17 +18,22 @@ prints the fit's worst relative residual and the ratio of the slopes
 configuration is run ``--repeat`` times and the fastest run is kept (the machine is
 shared: the minimum is the least disturbed measurement).
 ``--dia10 SCENARIO`` adds one more run of that scenario (e.g. the DIA10 transport).
+Each configuration's ``"rtf"`` (floor and in-process graph) comes from runs without
+instrumentation, next to its callbacks and messages per tick; ``--baseline DIR|REV``
+adds ``"baseline_rtf"`` and ``"speedup"`` as in bench_graph.
 
 The machine is shared: the load average is printed with the figures.
 
 Usage:
     python tools/bench_scaling.py [--arms 2 4 8] [--duration 3] [--repeat 1] [--scenario transport_4arms]
                                   [--dia10 transport_dia10] [--json out.json] [--set key=value ...]
+                                  [--baseline DIR|REV]
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import platform
@@ -49,7 +54,9 @@ def measure(scenario: str, overrides: list[str], work: Path, overhead_us: float)
     arms = [a for a, _ in slave_arms(sc)]
     bg.log(f'{scenario} {overrides}: floor ...')
     floor = bg.run_floor(scenario, overrides, instrumented=False)
-    bg.log(f'{scenario} {overrides}: in-process graph ...')
+    bg.log(f'{scenario} {overrides}: in-process graph (uninstrumented) ...')
+    plain = bg.run_graph_plain(scenario, overrides, work / f'{sc["scenario"]}-{len(arms)}-plain')
+    bg.log(f'{scenario} {overrides}: in-process graph (timed) ...')
     graph = bg.run_graph_in_process(scenario, overrides, work / f'{sc["scenario"]}-{len(arms)}')
     b = bg.breakdown(graph, floor, None, arms, overhead_us)
     rows = {r['node']: r for r in b['rows']}
@@ -58,6 +65,8 @@ def measure(scenario: str, overrides: list[str], work: Path, overhead_us: float)
             'rtf_graph': graph['real_time_factor'], 'rtf_floor': floor['real_time_factor'],
             'graph_us_per_tick': b['graph_wall_per_tick_us'], 'floor_us_per_tick': b['floor_wall_per_tick_us'],
             'missed_ticks': graph['missed_ticks'],
+            'rtf': bg.rtf_of({'floor': floor, 'in_process': plain}),
+            'callbacks_per_tick': b['callbacks_per_tick'], 'messages_per_tick': plain['messages_per_tick'],
             'nodes': {n: {'core_us': r['core_us'], 'callbacks_us': r['callbacks_us']}
                       for n, r in rows.items() if not n.startswith('arm_controller_')},
             'arms_all': {'core_us': b['arms_subtotal']['core_us'],
@@ -122,6 +131,19 @@ def print_report(res: dict) -> None:
                 p(f'   {key:<10}: c0 = {g["c0_us"]:7.0f} µs, c1 = {g["c1_us_per_arm"]:6.0f} µs/arm, '
                   f'worst residual {100 * g["worst_relative_residual"]:.1f} %')
         p(f'   verdict: {res["verdict"]}')
+    p('')
+    p('4. Real-time factor of uninstrumented runs' + (f' against the baseline {m["baseline"]}'
+                                                       if m.get('baseline') else ''))
+    p(f'   {"scenario":<22}{"arms":>5}{"RTF floor":>10}{"graph":>8}{"baseline":>10}{"speedup":>9}'
+      f'{"cb/tick":>9}{"msg/tick":>9}')
+    for r in res['runs']:
+        rtf, base, up = r['rtf'], r.get('baseline_rtf') or {}, r.get('speedup') or {}
+        p(f'   {r["scenario"]:<22}{r["n_arms"]:>5}{bg.fmt(rtf["floor"], 10, 3)}{bg.fmt(rtf["in_process"], 8, 3)}'
+          f'{bg.fmt(base.get("in_process"), 10, 3)}{bg.fmt(up.get("in_process"), 9, 2)}'
+          f'{r["callbacks_per_tick"]:>9.1f}{r["messages_per_tick"]:>9.1f}')
+    cal, load = res['calibration_s'], res['load']
+    p(f'   calibration (tools/calibration.py) {cal["start"]:.2f} s at start, {cal["end"]:.2f} s at end; '
+      f'load average {load["start"]} -> {load["end"]}')
 
 
 def main(argv=None) -> int:
@@ -134,25 +156,34 @@ def main(argv=None) -> int:
     ap.add_argument('--dia10', metavar='SCENARIO', help='also measure this scenario (e.g. transport_dia10)')
     ap.add_argument('--set', dest='overrides', action='append', default=[], metavar='KEY=VALUE')
     ap.add_argument('--json', metavar='PATH', help='also write the figures as JSON')
+    ap.add_argument('--baseline', metavar='DIR|REV',
+                    help='also measure the real-time factors of this checkout (a directory) or git revision')
     args = ap.parse_args(argv)
 
     base = list(args.overrides) + [f'duration_s={args.duration!r}']
     work = Path(tempfile.mkdtemp(prefix='bench_scaling-'))
     res = {'meta': {'scenario': args.scenario, 'duration_s': args.duration, 'dt_s': None,
                     'cpus': os.cpu_count(), 'python': platform.python_version(),
-                    'loadavg_start': bg.loadavg(), 'overrides': base}, 'runs': []}
+                    'loadavg_start': bg.loadavg(), 'overrides': base, 'baseline': args.baseline}, 'runs': []}
+    cal0 = bg.calibration_s()
+    configs = [(args.scenario, [f'arm_ring.n={n}']) for n in args.arms] + ([(args.dia10, [])] if args.dia10 else [])
     try:
-        overhead = bg.wrapper_overhead_us()
-        def best(scenario, overrides):
-            runs = [measure(scenario, overrides, work, overhead) for _ in range(max(1, args.repeat))]
-            return min(runs, key=lambda r: r['graph_us_per_tick'])
-        for n in args.arms:
-            res['runs'].append(best(args.scenario, base + [f'arm_ring.n={n}']))
-        if args.dia10:
-            res['runs'].append(best(args.dia10, base))
+        with contextlib.ExitStack() as stack:
+            overhead = bg.wrapper_overhead_us()
+            tree = bg.baseline_checkout(args.baseline, stack) if args.baseline else None
+            for scenario, extra in configs:
+                runs = [measure(scenario, base + extra, work, overhead) for _ in range(max(1, args.repeat))]
+                r = min(runs, key=lambda r: r['graph_us_per_tick'])
+                if tree is not None:
+                    r['baseline_rtf'] = bg.rtf_of(bg.baseline_runs(tree, scenario, args.duration,
+                                                                   list(args.overrides) + extra, processes=False))
+                    r['speedup'] = bg.speedup(r['rtf'], r['baseline_rtf'])
+                res['runs'].append(r)
     finally:
         shutil.rmtree(work, ignore_errors=True)
     res['meta']['loadavg_end'] = bg.loadavg()
+    res['load'] = {'start': res['meta']['loadavg_start'], 'end': res['meta']['loadavg_end']}
+    res['calibration_s'] = {'start': cal0, 'end': bg.calibration_s()}
     res['meta']['dt_s'] = res['runs'][0]['dt_s']
     ring = [r for r in res['runs'] if r['scenario'] == res['runs'][0]['scenario']]
     if len(ring) >= 2:
