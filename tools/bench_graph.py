@@ -573,13 +573,13 @@ def baseline_runs(tree: Path, scenario: str, duration: float, overrides: list[st
 
 def print_rtf_table(res: dict) -> None:
     p = print
-    rtf, base, speedup = res['rtf'], res.get('baseline_rtf') or {}, res.get('speedup') or {}
+    rtf, base, up = res['rtf'], res.get('baseline_rtf') or {}, res.get('speedup') or {}
     p('')
     p('3. Real-time factor of uninstrumented runs' + (f' against the baseline {res["meta"]["baseline"]}'
                                                        if base else ''))
     p(f'   {"mode":<14}{"RTF":>8}{"baseline":>10}{"speedup":>9}')
     for mode, value in rtf.items():
-        p(f'   {mode:<14}{fmt(value, 8, 3)}{fmt(base.get(mode), 10, 3)}{fmt(speedup.get(mode), 9, 2)}')
+        p(f'   {mode:<14}{fmt(value, 8, 3)}{fmt(base.get(mode), 10, 3)}{fmt(up.get(mode), 9, 2)}')
     p(f'   in-process graph: {res["callbacks_per_tick"]:.1f} Python callbacks and '
       f'{res["messages_per_tick"]:.1f} messages per tick')
     cal, load = res['calibration_s'], res['load']
