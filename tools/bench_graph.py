@@ -338,7 +338,7 @@ def plant_stats_from_log(path: Path) -> dict | None:
 
 def run_graph_processes(scenario_name: str, overrides: list[str], out_dir: Path) -> dict:
     from coop_teleop_bringup import runner
-    from coop_teleop_msgs import node_support
+    from coop_teleop_runtime import node_support
     import inspect
     la0 = loadavg()
     t0 = time.monotonic()
@@ -350,9 +350,9 @@ def run_graph_processes(scenario_name: str, overrides: list[str], out_dir: Path)
     res = {'end_to_end_wall_time_s': summary['wall_time_s'], 'call_time_s': total,
            'process_exit_codes': summary.get('process_exit_codes'),
            'executor': ('rclpy.experimental.events_executor.EventsExecutor in every node process '
-                        '(per coop_teleop_msgs.node_support.run_node source)'
+                        '(per coop_teleop_runtime.node_support.run_node source)'
                         if 'EventsExecutor' in inspect.getsource(node_support.run_node)
-                        else 'see coop_teleop_msgs.node_support.run_node'),
+                        else 'see coop_teleop_runtime.node_support.run_node'),
             'loadavg_before': la0, 'loadavg_after': loadavg()}
     if stats:
         res.update(wall_time_s=stats['wall_time_s'], ticks=stats['ticks'], missed_ticks=stats['missed_ticks'],

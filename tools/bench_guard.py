@@ -25,7 +25,7 @@ import timeit
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-for pkg in ('coop_teleop_msgs',):
+for pkg in ('coop_teleop_msgs', 'coop_teleop_runtime'):
     p = str(ROOT / 'src' / pkg)
     if p not in sys.path:
         sys.path.insert(0, p)
@@ -37,7 +37,7 @@ from rclpy.node import Node  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from coop_teleop_msgs import topics  # noqa: E402
-from coop_teleop_msgs.node_support import RejectionCounter, guarded_subscription  # noqa: E402
+from coop_teleop_runtime.node_support import RejectionCounter, guarded_subscription  # noqa: E402
 
 GUARDED = topics.arm_topic('bench', 'effort_command')
 OPEN = topics.arm_topic('bench', 'effort_request')

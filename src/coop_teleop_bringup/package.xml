@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>coop_teleop_msgs</exec_depend>
+  <exec_depend>coop_teleop_runtime</exec_depend>
   <exec_depend>coop_teleop_channel</exec_depend>
   <exec_depend>coop_teleop_master</exec_depend>
   <exec_depend>coop_teleop_slave</exec_depend>

@@ -11,6 +11,7 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>coop_teleop_msgs</exec_depend>
+  <exec_depend>coop_teleop_runtime</exec_depend>
   <exec_depend>coop_teleop_description</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-robotraconteur-pip</exec_depend>

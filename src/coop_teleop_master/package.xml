@@ -10,6 +10,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>coop_teleop_msgs</exec_depend>
+  <exec_depend>coop_teleop_runtime</exec_depend>
   <exec_depend>coop_teleop_channel</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>coop_teleop_description</exec_depend>

@@ -12,6 +12,7 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>coop_teleop_msgs</exec_depend>
+  <exec_depend>coop_teleop_runtime</exec_depend>
   <exec_depend>coop_teleop_description</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-pybullet-pip</exec_depend>

@@ -78,7 +78,7 @@ def test_every_node_of_the_transport_graph_reports_ready_in_one_process(ros):
     """The two-arm graph built by the in-process runner: every node the plant would expect reports
     (each of its links matched), and the plant's own sensor writers match their readers."""
     from coop_teleop_bringup.runner import create_graph
-    from coop_teleop_msgs.node_support import unmatched_endpoints
+    from coop_teleop_runtime.node_support import unmatched_endpoints
     sc = load_scenario('transport_base', ['duration_s=0.1'])
     names = graph_specs(sc).ready_nodes
     assert len(names) == 3 + len(sc['arms'])

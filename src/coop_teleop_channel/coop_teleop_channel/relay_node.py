@@ -9,7 +9,7 @@ together, as on a real network. Messages are relayed as serialized bytes
 Time: in lockstep mode a message the master or the slave tank sent at its sample of
 tick t_k is booked into the link at t_k, in the order the ROS-free loop sends
 (``topics.SEND_ORDER``), once the relay holds everything the sender's manifest of
-that tick lists (:mod:`coop_teleop_msgs.lockstep`). ``/clock`` t_{k+1} is handled once
+that tick lists (:mod:`coop_teleop_runtime.lockstep`). ``/clock`` t_{k+1} is handled once
 tick t_k of every live sender is booked: the relay then delivers every message whose
 delay has elapsed by t_{k+1}, publishes what it delivered (``lockstep/relay_delivered``)
 and then ``lockstep/relay_done`` = t_{k+1}. So the effective delay is the configured
@@ -28,9 +28,9 @@ from coop_teleop_description.scenario import ScenarioError, load_scenario
 from coop_teleop_description.scenario_model import typed_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import BadMessage, clock_msg, time_ns
-from coop_teleop_msgs.lockstep import (TIMEOUT_S, Liveliness, RunningTime, digest, manifest_from_msg, manifest_msg,
+from coop_teleop_runtime.lockstep import (TIMEOUT_S, Liveliness, RunningTime, digest, manifest_from_msg, manifest_msg,
                                        wall_timer)
-from coop_teleop_msgs.node_support import (RejectionCounter, announce_ready_when_matched,
+from coop_teleop_runtime.node_support import (RejectionCounter, announce_ready_when_matched,
                                            declare_scenario_parameters, run_node)
 
 from .link import Link, LinkConfig

@@ -46,7 +46,7 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 
 from coop_teleop_description.checks import real
-from coop_teleop_msgs.tunable import refuse_unknown
+from coop_teleop_runtime.tunable import refuse_unknown
 
 
 @dataclass

@@ -34,7 +34,7 @@ def hmac_key(scenario) -> bytes | None:
     variable, ``security: {hmac_key_file: PATH}`` from a file. No key: CRC only.
     The section's third key, ``allowed_publishers``, is checked against the graph by
     :func:`coop_teleop_msgs.security.allowed_publishers` and enforced by the nodes'
-    :class:`~coop_teleop_msgs.node_support.PublisherGuard`.
+    :class:`~coop_teleop_runtime.node_support.PublisherGuard`.
     """
     sec = typed_scenario(scenario).security
     if sec.hmac_key_env:

@@ -27,7 +27,7 @@ service is back the bridge resumes from the measured joint angles.
 Missing commands (a dead slave tank): the robots hold the last approved reference (their
 own position loop keeps them there, with their own gravity compensation; the bridge keeps
 writing it). The bridge notices within a bounded time: the ``position_command``
-publisher's QoS liveliness (one lease, :class:`~coop_teleop_msgs.node_support.PeerWatch`)
+publisher's QoS liveliness (one lease, :class:`~coop_teleop_runtime.node_support.PeerWatch`)
 and, per sample, no command for ``command_timeout_s`` (wall) after the first one, logged
 once per burst and counted (``rejections['missed_command']``, ``stats()['held_samples']``).
 
@@ -61,7 +61,7 @@ from std_msgs.msg import Float64MultiArray
 from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import BadMessage, array_from_msg, joint_state_msg, point_msg, wrench_msg
-from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_scenario_parameters,
+from coop_teleop_runtime.node_support import (PeerWatch, RejectionCounter, declare_scenario_parameters,
                                            guarded_subscription, run_node)
 
 from .bridge_loop import BridgeLoop

@@ -31,7 +31,7 @@ import numpy as np
 
 from coop_teleop_description.scenario import ScenarioError
 from coop_teleop_description.scenario_model import typed_scenario
-from coop_teleop_msgs.safe_state import smooth_step
+from coop_teleop_runtime.safe_state import smooth_step
 
 
 

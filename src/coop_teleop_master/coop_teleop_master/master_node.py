@@ -17,7 +17,7 @@ Trigger: in lockstep with a relay the node runs on ``lockstep/relay_done``
 (after the relay delivered everything due now); without a relay, set
 ``trigger_topic`` to ``/clock``. With the relay's trigger the sample of tick k also waits
 until the reflected force and energy packets the relay delivered at k are in, and the node
-then says what it sent (``lockstep/master_sent``): see :mod:`coop_teleop_msgs.lockstep`.
+then says what it sent (``lockstep/master_sent``): see :mod:`coop_teleop_runtime.lockstep`.
 Real-time mode (hardware bridge): ``real_time:=true`` runs the sample on a wall-clock
 timer of the node instead (use_sim_time false) with the scenario's period ``dt_s`` (the
 one the master model integrates with), stamped with the node's clock.
@@ -37,8 +37,8 @@ from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, bytes_msg, force_from_msg,
                                       pose_msg, time_ns, twist_msg, wrench_msg)
-from coop_teleop_msgs.lockstep import DeliveryGate, manifest_msg, publish_counted
-from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, announce_ready_when_matched,
+from coop_teleop_runtime.lockstep import DeliveryGate, manifest_msg, publish_counted
+from coop_teleop_runtime.node_support import (PeerWatch, RejectionCounter, announce_ready_when_matched,
                                            declare_runtime_parameters, declare_scenario_parameters, guard_untrusted,
                                            guarded_subscription, report_safe_states, run_node)
 

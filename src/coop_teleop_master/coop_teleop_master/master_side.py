@@ -15,8 +15,8 @@ from coop_teleop_channel.tank import EnergyTank
 from coop_teleop_channel.tank_port import TankPort
 from coop_teleop_description.checks import real
 from coop_teleop_description.scenario_model import typed_scenario
-from coop_teleop_msgs.safe_state import Ramp, SafeState, SafeStateMachine, linear
-from coop_teleop_msgs.tunable import Prefixed, refuse_unknown
+from coop_teleop_runtime.safe_state import Ramp, SafeState, SafeStateMachine, linear
+from coop_teleop_runtime.tunable import Prefixed, refuse_unknown
 
 
 def build_master_model(scenario):

@@ -209,12 +209,12 @@ def bytes_from_msg(m: UInt8MultiArray) -> bytes:
     return bytes(m.data)
 
 
-def safe_state_msg(node_name: str, transition) -> DiagnosticArray:
-    """One transition of a core's safe state (safe_state.Transition) as a DiagnosticArray:
-    level OK when the control law is in charge (RUNNING), WARN in every safe state."""
-    from .safe_state import SafeState
+def safe_state_msg(node_name: str, transition, in_charge: bool) -> DiagnosticArray:
+    """One transition of a core's safe state (``coop_teleop_runtime.safe_state.Transition``) as a
+    DiagnosticArray: level OK when the control law is in charge (``in_charge``), WARN in every
+    safe state."""
     status = DiagnosticStatus(
-        level=DiagnosticStatus.OK if transition.after is SafeState.RUNNING else DiagnosticStatus.WARN,
+        level=DiagnosticStatus.OK if in_charge else DiagnosticStatus.WARN,
         name=f'coop_teleop/{node_name}/safe_state', message=f'{transition.after.value}: {transition.reason}',
         hardware_id=node_name,
         values=[KeyValue(key='state', value=transition.after.value),

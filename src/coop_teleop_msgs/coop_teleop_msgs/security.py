@@ -16,7 +16,7 @@ so that nothing in the file looks guarded while it is not). Values are non-empty
 names: a plain name (``relay``) allows a node of that name in any namespace, a fully qualified
 one (``/relay``, ``/robot1/relay``) only the node with that namespace and name.
 
-What the nodes do with it is in :class:`coop_teleop_msgs.node_support.PublisherGuard`. A node
+What the nodes do with it is in :class:`coop_teleop_runtime.node_support.PublisherGuard`. A node
 name is not an authentication (any process can take any name): the HMAC of the energy packets
 and SROS2 are.
 """

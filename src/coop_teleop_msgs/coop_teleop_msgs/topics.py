@@ -69,7 +69,7 @@ PAYLOAD_TYPES = {'pose': PoseStamped, 'twist': TwistStamped, 'grasp_force': Wren
                  'energy': UInt8MultiArray, 'reflected_force': WrenchStamped}
 
 RELAY_DONE = f'{PREFIX}/lockstep/relay_done'
-# Tick manifests (coop_teleop_msgs.lockstep): what the relay delivered at a tick, and what
+# Tick manifests (coop_teleop_runtime.lockstep): what the relay delivered at a tick, and what
 # the master and the slave tank sent at one, so that each tick waits for exactly that.
 RELAY_DELIVERED = f'{PREFIX}/lockstep/relay_delivered'
 MASTER_SENT = f'{PREFIX}/lockstep/master_sent'

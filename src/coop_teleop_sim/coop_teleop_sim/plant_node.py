@@ -21,7 +21,7 @@ spring and damper around where the arm was, with the torque it had) and goes
 on, counting the missed ticks, so a dead slave node cannot freeze the world.
 
 A dead command publisher is noticed sooner, through QoS liveliness
-(:class:`~coop_teleop_msgs.node_support.PeerWatch`, one lease after a SIGKILL):
+(:class:`~coop_teleop_runtime.node_support.PeerWatch`, one lease after a SIGKILL):
 from then on every tick applies the hold command to the arms whose
 ``effort_command`` publisher is gone, ``lost_grace_s`` (20 ms wall) after the
 sensors went out, so the world goes on in sim time
@@ -32,10 +32,10 @@ until a publisher is back; ``stats()['liveliness']`` lists the events and
 Start gate: tick 0 goes out once every arm's command publisher, the relay and
 ``expected_clock_subscribers`` /clock readers are there, every node named in ``expected_ready``
 has reported on ``lockstep/ready`` that its lockstep endpoints matched their peers
-(:func:`~coop_teleop_msgs.node_support.announce_ready_when_matched`; the graph description
+(:func:`~coop_teleop_runtime.node_support.announce_ready_when_matched`; the graph description
 sets the list), and, with that list or ``extra_sensor_subscribers``, the plant's own lockstep
 endpoints matched theirs, every recorded writer also the recorder's reader
-(:func:`~coop_teleop_msgs.node_support.unmatched_endpoints`); then ``start_delay_s`` more.
+(:func:`~coop_teleop_runtime.node_support.unmatched_endpoints`); then ``start_delay_s`` more.
 A node that has not reported after ``ready_timeout_s`` (wall) is not waited for: counted
 (``nodes_not_ready``), logged with its name, listed in ``stats()['not_ready']``.
 
@@ -47,7 +47,7 @@ recorder that falls behind on a loaded machine slows the run instead of losing s
 from the DDS histories; with no report for ``recorder_timeout_s`` (wall) it stops
 waiting (``recorder_lagging`` rejection). ``stats()['recorder_waits']`` counts the waits.
 
-Stopping: on SIGINT or SIGTERM mid-run (:func:`~coop_teleop_msgs.node_support.run_node`)
+Stopping: on SIGINT or SIGTERM mid-run (:func:`~coop_teleop_runtime.node_support.run_node`)
 the plant applies every arm's hold command for one last sample (:meth:`PlantNode.brake`,
 ``stats()['braked']``), then waits for its subscribers' acknowledgements and closes the world.
 
@@ -75,11 +75,11 @@ from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_from_msg, clock_msg, joint_state_msg,
                                       point_msg, pose_msg, time_ns, twist_msg, wrench_msg)
-from coop_teleop_msgs.lockstep import RunningTime
-from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, declare_scenario_parameters,
+from coop_teleop_runtime.lockstep import RunningTime
+from coop_teleop_runtime.node_support import (PeerWatch, RejectionCounter, declare_scenario_parameters,
                                            guard_untrusted, guarded_subscription, report_safe_states, run_node,
                                            unmatched_endpoints)
-from coop_teleop_msgs.safe_state import SafeState, SafeStateMachine
+from coop_teleop_runtime.safe_state import SafeState, SafeStateMachine
 
 from .world import build_world
 

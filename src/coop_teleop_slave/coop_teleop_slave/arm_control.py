@@ -16,8 +16,8 @@ import numpy as np
 
 from coop_teleop_description.scenario import ScenarioError
 from coop_teleop_description.scenario_model import typed_scenario
-from coop_teleop_msgs.safe_state import SafeStateMachine
-from coop_teleop_msgs.tunable import refuse_unknown
+from coop_teleop_runtime.safe_state import SafeStateMachine
+from coop_teleop_runtime.tunable import refuse_unknown
 
 from .arm_request import ArmRequest, TorqueRequest
 from .onedof import onedof_slave_force
@@ -54,7 +54,7 @@ class ArmController(Protocol):
     n: int                                   # joints
     request_type: type                       # TorqueRequest or PositionRequest: the mode
     state: SafeStateMachine | None           # its safe states, reported on /diagnostics; None: has none
-    RUNTIME: dict[str, str]                  # run-time parameter -> description (coop_teleop_msgs.tunable)
+    RUNTIME: dict[str, str]                  # run-time parameter -> description (coop_teleop_runtime.tunable)
 
     def request(self, t_ns: int, q, dq, force, ee, command: MasterCommand) -> tuple[ArmRequest, np.ndarray | None]:
         """This tick's request and diagnostics (None: nothing to record); ValueError on unusable inputs."""

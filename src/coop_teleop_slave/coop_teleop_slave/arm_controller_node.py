@@ -31,8 +31,8 @@ from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_msg, force_from_msg, joints_from_msg, linear_from_twist,
                                       position_from_point, position_from_pose, time_ns)
-from coop_teleop_msgs.lockstep import DeliveryGate
-from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, announce_ready_when_matched,
+from coop_teleop_runtime.lockstep import DeliveryGate
+from coop_teleop_runtime.node_support import (PeerWatch, RejectionCounter, announce_ready_when_matched,
                                            declare_runtime_parameters, declare_scenario_parameters, guard_untrusted,
                                            guarded_subscription, report_safe_states, run_node)
 

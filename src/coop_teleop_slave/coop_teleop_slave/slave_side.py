@@ -41,8 +41,8 @@ import numpy as np
 from coop_teleop_channel.tank import EnergyTank
 from coop_teleop_channel.tank_port import TankPort
 from coop_teleop_description.scenario_model import typed_scenario
-from coop_teleop_msgs.safe_state import Ramp, SafeState, SafeStateMachine
-from coop_teleop_msgs.tunable import Prefixed
+from coop_teleop_runtime.safe_state import Ramp, SafeState, SafeStateMachine
+from coop_teleop_runtime.tunable import Prefixed
 
 from .arm_request import ArmRequest, PositionRequest, TorqueRequest, position_request, torque_request
 from .reflection import ForceReflection, slave_arms

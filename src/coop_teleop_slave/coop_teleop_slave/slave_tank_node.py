@@ -18,7 +18,7 @@ approved joint references on ``position_command`` (n positions, the ros2_control
 forward position controller convention); the tank meters the position loop as a
 servo spring, see :mod:`coop_teleop_slave.slave_side`.
 
-Dead peers (QoS liveliness, :class:`~coop_teleop_msgs.node_support.PeerWatch`): when an
+Dead peers (QoS liveliness, :class:`~coop_teleop_runtime.node_support.PeerWatch`): when an
 arm controller is gone, its arm is served with the brake hold (a passive joint spring
 and damper around where the arm was, with the contact torque it had and the nominal
 gravity torque; position mode: stay where it is) once the
@@ -29,7 +29,7 @@ already running (restarted: its first tick is not t = 0) starts empty, so a rest
 brings no energy in; it brakes every arm until SETP has filled it to its desired level,
 then blends the approved commands in (SlaveTankSide.rejoin).
 
-Lockstep (:mod:`coop_teleop_msgs.lockstep`): tick k is served only once the energy packets
+Lockstep (:mod:`coop_teleop_runtime.lockstep`): tick k is served only once the energy packets
 the relay delivered at k are in too, and the node then says what it sent towards the
 master (``lockstep/slave_sent``), so the relay books them at k whatever the load. Order of
 publication within a tick: energy packet, reflected force and their manifest, the tank
@@ -51,8 +51,8 @@ from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, bytes_msg, force_from_msg,
                                       joints_from_msg, time_ns, wrench_msg)
-from coop_teleop_msgs.lockstep import DeliveryGate, manifest_msg, publish_counted, wall_timer
-from coop_teleop_msgs.node_support import (PeerWatch, RejectionCounter, announce_ready_when_matched,
+from coop_teleop_runtime.lockstep import DeliveryGate, manifest_msg, publish_counted, wall_timer
+from coop_teleop_runtime.node_support import (PeerWatch, RejectionCounter, announce_ready_when_matched,
                                            declare_runtime_parameters, declare_scenario_parameters, guard_untrusted,
                                            guarded_subscription, report_safe_states, run_node)
 

@@ -35,8 +35,8 @@ from coop_teleop_description import load_arm
 from coop_teleop_description.checks import real
 from coop_teleop_description.scenario import ScenarioError
 from coop_teleop_description.scenario_model import typed_scenario
-from coop_teleop_msgs.safe_state import Ramp, SafeState, SafeStateMachine
-from coop_teleop_msgs.tunable import refuse_unknown
+from coop_teleop_runtime.safe_state import Ramp, SafeState, SafeStateMachine
+from coop_teleop_runtime.tunable import refuse_unknown
 
 from .arm_request import ArmRequest, PositionRequest, TorqueRequest
 from .cooperative import CooperativeArmController, CooperativeGains, desired_contact_forces

@@ -64,7 +64,7 @@ def intruder_case(out_dir: Path, quick: bool = False, progress: bool = False) ->
 
     from coop_teleop_msgs import topics
     from coop_teleop_msgs.convert import twist_msg, wrench_msg
-    from coop_teleop_msgs.node_support import PublisherGuard
+    from coop_teleop_runtime.node_support import PublisherGuard
     from coop_teleop_slave.reflection import slave_arms
 
     from ..runner import run

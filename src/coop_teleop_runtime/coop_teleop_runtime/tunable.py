@@ -3,7 +3,7 @@
 A core that has parameters which may change while the graph runs (a tank's E_d, an arm
 controller's gains, the operator scaling) is :class:`Tunable`: it lists them with their
 current values, checks a batch of changes without changing anything, and applies a batch
-all or none. The node helper :func:`coop_teleop_msgs.node_support.declare_runtime_parameters`
+all or none. The node helper :func:`coop_teleop_runtime.node_support.declare_runtime_parameters`
 turns these into ROS parameters; the cores never see ROS.
 """
 

@@ -180,7 +180,7 @@ def _config_error(argv, message: str) -> None:
 
 def declare_runtime_parameters(node: Node, core: Tunable,
                                descriptions: Mapping[str, str] | None = None) -> None:
-    """Declare the run-time parameters of a :class:`~coop_teleop_msgs.tunable.Tunable` core:
+    """Declare the run-time parameters of a :class:`~coop_teleop_runtime.tunable.Tunable` core:
     every set is validated by the core before rclpy stores it and applied after.
 
     Each name of ``core.runtime_parameters()`` becomes a float parameter with the core's current
@@ -283,7 +283,7 @@ class PeerWatch:
         return SubscriptionEventCallbacks(liveliness=lambda info, label=label: self._changed(label, info))
 
     def probe(self, label: str, topic: str, msg_type) -> None:
-        from . import topics
+        from coop_teleop_msgs import topics
         self._node.create_subscription(msg_type, topic, lambda msg: None, topics.CONTROL_QOS,
                                        event_callbacks=self.callbacks(label), raw=True)
 
@@ -409,7 +409,7 @@ class PublisherGuard:
 
     def evaluate(self, count: int | None = None) -> bool:
         """Query the ROS graph and decide whether the topic is trusted now."""
-        from .security import UNKNOWN_NODE, name_allowed
+        from coop_teleop_msgs.security import UNKNOWN_NODE, name_allowed
         if count is None:
             count = self.subscription.get_publisher_count() if self.subscription is not None else self._event_count
         allowed_known, foreign = 0, []
@@ -453,7 +453,7 @@ def guarded_subscription(node: Node, scenario: dict, msg_type, topic: str, callb
     """``node.create_subscription``, guarded by a :class:`PublisherGuard` when the scenario's
     ``security.allowed_publishers`` names ``topic``; otherwise exactly create_subscription
     (no guard object, no cost per message). Guards are kept in ``node.publisher_guards``."""
-    from .security import allowed_publishers
+    from coop_teleop_msgs.security import allowed_publishers
     allowed = allowed_publishers(scenario).get(topic)
     if allowed is None:
         return node.create_subscription(msg_type, topic, callback, qos, event_callbacks=event_callbacks, **kwargs)
@@ -472,15 +472,17 @@ def report_safe_states(node: Node, *machines) -> None:
     (one publisher for the node; each status names the machine)."""
     from diagnostic_msgs.msg import DiagnosticArray
 
-    from . import topics
-    from .convert import safe_state_msg
+    from coop_teleop_msgs import topics
+    from coop_teleop_msgs.convert import safe_state_msg
+
+    from .safe_state import SafeState
     pub = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.PUBLISH_QOS)
 
     def reporter(machine):
         def on_transition(tr) -> None:
             node.get_logger().info(f'{machine.name}: {tr.before.value} -> {tr.after.value} at t = '
                                    f'{tr.t_ns * 1e-9:.3f} s ({tr.reason})')
-            pub.publish(safe_state_msg(machine.name, tr))
+            pub.publish(safe_state_msg(machine.name, tr, tr.after is SafeState.RUNNING))
         return on_transition
     for machine in machines:
         machine.on_transition = reporter(machine)
@@ -495,7 +497,7 @@ def unmatched_endpoints(node: Node, key: str, arms, extra_readers: int = 0, skip
     topic a recorder records (``topics.graph_topics``: also the node's telemetry and
     diagnostics); each subscription of a topic it reads waits for its writer. Topics in
     ``skip`` are left out."""
-    from . import topics
+    from coop_teleop_msgs import topics
     recorded = {t for t, _ in topics.graph_topics(list(arms))}
     links = topics.lockstep_links(list(arms))
     readers_of = {topic: len(readers) for topic, writer, readers in links if writer == key}
@@ -525,9 +527,9 @@ def announce_ready_when_matched(node: Node, key: str, scenario: dict):
     Only in lockstep (``use_sim_time``): on wall time nothing waits for it. The parameter
     ``extra_readers`` (0) names the readers beyond the graph's nodes each recorded topic has
     (1 for a recorder in another process). Returns the timer (None on wall time)."""
-    from . import topics
+    from coop_teleop_msgs import topics
     from .lockstep import wall_timer
-    from .security import scenario_arms
+    from coop_teleop_msgs.security import scenario_arms
     arms = scenario_arms(scenario)
     extra = int(node.declare_parameter('extra_readers', 0, ParameterDescriptor(
         description='readers of each recorded topic beyond the graph (a recorder)', read_only=True)).value)

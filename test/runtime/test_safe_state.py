@@ -1,9 +1,9 @@
-"""The safe-state machine and the smooth ramp every core shares (coop_teleop_msgs.safe_state)."""
+"""The safe-state machine and the smooth ramp every core shares (coop_teleop_runtime.safe_state)."""
 
 import numpy as np
 import pytest
 
-from coop_teleop_msgs.safe_state import SafeState, SafeStateMachine, Ramp, smooth_step
+from coop_teleop_runtime.safe_state import SafeState, SafeStateMachine, Ramp, smooth_step
 
 
 def test_smooth_step_has_no_kink_at_either_end():
@@ -60,7 +60,7 @@ def test_every_change_is_reported_once_and_kept():
 
 
 def test_a_linear_ramp_and_a_duration_changed_while_it_runs():
-    from coop_teleop_msgs.safe_state import linear
+    from coop_teleop_runtime.safe_state import linear
     r = Ramp(1.0, 0.25, start=0.0, shape=linear)
     assert [r.advance() for _ in range(2)] == [0.25, 0.5]
     r.duration_s = 0.5                                            # a run-time parameter change

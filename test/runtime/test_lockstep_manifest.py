@@ -1,4 +1,4 @@
-"""Tick manifests (coop_teleop_msgs.lockstep): what they carry survives the message, and a
+"""Tick manifests (coop_teleop_runtime.lockstep): what they carry survives the message, and a
 malformed one is refused with a reason, never half-read."""
 
 import pytest
@@ -7,7 +7,7 @@ from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import BadMessage
-from coop_teleop_msgs.lockstep import digest, manifest_from_msg, manifest_msg
+from coop_teleop_runtime.lockstep import digest, manifest_from_msg, manifest_msg
 
 
 def test_a_manifest_keeps_the_tick_and_every_digest_per_topic():

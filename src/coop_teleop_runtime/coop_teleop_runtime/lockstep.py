@@ -42,7 +42,7 @@ from collections import Counter
 from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Float64MultiArray
 
-from .convert import BadMessage
+from coop_teleop_msgs.convert import BadMessage
 
 # wall time a tick waits for what a manifest lists (or for a live sender's manifest)
 TIMEOUT_S = 1.0
@@ -148,7 +148,7 @@ class DeliveryGate:
 
     def __init__(self, node, topics_: list[str], retry, enabled: bool, rejections,
                  timeout_s: float = TIMEOUT_S) -> None:
-        from . import topics
+        from coop_teleop_msgs import topics
         self._all = topics.MANIFEST_TOPICS['delivered']
         self._index = {name: self._all.index(name) for name in topics_}
         self._types = {name: topics.type_of(name) for name in topics_}

@@ -1,0 +1,1 @@
+"""Runtime helpers of the coop_teleop nodes: node start and clean exit, guarded subscriptions and rejection counting, liveliness watching, start-up readiness, run-time parameters, the lockstep tick manifests and the safe-state machine."""
