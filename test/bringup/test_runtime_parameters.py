@@ -258,12 +258,14 @@ def test_the_sides_list_and_apply_their_run_time_parameters():
 
 
 def test_docs_table_lists_every_run_time_parameter():
-    """docs/nodes.md: the run-time parameter table has the master's and the slave tank's
-    parameters with the descriptions their cores give, in the same order."""
+    """docs/nodes.md: the run-time parameter table has the master's, the slave tank's and the
+    arm controllers' parameters with the descriptions their cores give, in the same order."""
     import re
     from coop_teleop_master.master_side import MasterSide
     from coop_teleop_slave.slave_side import SlaveTankSide
+    from coop_teleop_slave.transport_control import TransportArmController
     text = (Path(__file__).resolve().parents[2] / 'docs' / 'nodes.md').read_text()
-    rows = re.findall(r'^\| `(\w+)` \| `([\w.]+)` \| (.*?) \|$', text, re.M)
-    for node, side in (('master', MasterSide), ('slave_tank', SlaveTankSide)):
+    rows = re.findall(r'^\| `([\w<>]+)` \| `([\w.]+)` \| (.*?) \|$', text, re.M)
+    for node, side in (('master', MasterSide), ('slave_tank', SlaveTankSide),
+                       ('arm_controller_<arm>', TransportArmController)):
         assert [(n, d) for who, n, d in rows if who == node] == list(side.RUNTIME.items())
