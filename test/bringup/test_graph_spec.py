@@ -78,21 +78,12 @@ def test_the_guarded_topics_are_each_guarded_by_a_node():
     assert all(len(v) == 1 or all(k.startswith('arm_') for k in v) for v in owners.values()), owners
 
 
-def test_in_process_build_names_and_configures_the_nodes():
+def test_in_process_build_names_and_configures_the_nodes(ros):
     """NodeSpec.build: the node's name and parameters as the process command gives them."""
-    import rclpy
-    from rclpy.context import Context
-
-    from coop_teleop_bringup.runner import private_domain_id
     sc = load_scenario('transport_base')
     spec = graph_specs(sc)['arm_left']
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=private_domain_id())
-    try:
-        node = spec.build(ctx, 'transport_base', ['seed=3'])
-        assert node.get_name() == 'arm_controller_left' and node.arm == 'left'
-        assert node.get_parameter('use_sim_time').value is True
-        assert list(node.get_parameter('scenario_overrides').value) == ['seed=3']
-        node.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=ctx)
+    node = spec.build(ros.context, 'transport_base', ['seed=3'])
+    assert node.get_name() == 'arm_controller_left' and node.arm == 'left'
+    assert node.get_parameter('use_sim_time').value is True
+    assert list(node.get_parameter('scenario_overrides').value) == ['seed=3']
+    node.destroy_node()
