@@ -23,6 +23,7 @@ class Events(FloorObserver):
     def __init__(self) -> None:
         self.sensors, self.control, self.steps = [], {}, []
         self.rejections, self.deaths, self.rejoins = {}, [], []
+        self.sent, self.delivered = [], []
 
     def after_sensors(self, t_ns, world, readings):
         self.sensors.append((t_ns, sorted(readings)))
@@ -32,6 +33,12 @@ class Events(FloorObserver):
 
     def after_plant_step(self, t_ns, world):
         self.steps.append(t_ns)
+
+    def on_send(self, t_ns, direction, name, value):
+        self.sent.append((t_ns, direction, name))
+
+    def on_delivery(self, t_ns, direction, name, value, stamp_ns):
+        self.delivered.append((t_ns, direction, name, stamp_ns))
 
     def on_rejection(self, who, reason):
         self.rejections.setdefault(who, {}).setdefault(reason, 0)
@@ -114,6 +121,22 @@ def test_the_recorder_has_one_truth_row_per_tick_and_the_diagnostics_of_each_com
         t = np.array([r[0] for r in rows])
         assert np.all(np.diff(t) > 0) and len(t) < plain['ticks']      # none before the first command
         assert np.all(np.isin(np.round(ticks[dead], 9), np.round(t, 9)))   # the controllers run on, tank dead
+
+
+def test_every_delivery_is_of_a_payload_sent_at_its_stamp_and_arrives_no_earlier(runs):
+    """The links of transport_bad_network delay, drop and duplicate: every delivery names a
+    send of the same payload at its stamp; the master's four streams go out on every tick,
+    the slave tank's reflected force on every tick it lives."""
+    sc, plain, _, events, _ = runs
+    sent = {(t, d, n) for t, d, n in events.sent}
+    assert events.delivered and all((stamp, d, n) in sent and t >= stamp for t, d, n, stamp in events.delivered)
+    per_name = {}
+    for _, d, n in events.sent:
+        per_name[d, n] = per_name.get((d, n), 0) + 1
+    assert per_name[('master_to_slave', 'twist')] == per_name[('master_to_slave', 'pose')] == plain['ticks']
+    assert per_name[('slave_to_master', 'reflected_force')] == len(plain['tank_slave'])
+    arrived = {(stamp, d, n) for _, d, n, stamp in events.delivered}
+    assert 0 < len(arrived) < len(events.delivered)              # duplicates arrive
 
 
 def test_a_tank_death_that_does_not_end_before_it_starts_is_refused():

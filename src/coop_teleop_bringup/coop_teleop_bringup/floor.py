@@ -58,6 +58,16 @@ class FloorObserver:
     def after_plant_step(self, t_ns: int, world) -> None:
         """The plant stepped from ``t_ns`` to ``t_ns + dt`` (``world`` is in the new state)."""
 
+    def on_send(self, t_ns: int, direction: str, name: str, value) -> None:
+        """A side sent channel payload ``name`` into the ``direction`` link at ``t_ns`` (stamped
+        ``t_ns``): what the master (``master_to_slave``) or the slave tank (``slave_to_master``)
+        publishes on its transmit topic, in ``topics.SEND_ORDER``."""
+
+    def on_delivery(self, t_ns: int, direction: str, name: str, value, stamp_ns: int) -> None:
+        """The ``direction`` link delivered payload ``name`` (sent stamped ``stamp_ns``) at
+        ``t_ns``: what the relay publishes on the receiving side's topic, before the receiver
+        takes it."""
+
     def on_rejection(self, who: str, reason: str) -> None:
         """A node rejected an input (counted under ``reason`` in the run's ``rejected``)."""
 
@@ -171,6 +181,8 @@ class _Floor:
     def relay(self, t: int) -> None:
         """The relay: what each link delivers at ``t``."""
         for name, value, stamp in self.m2s.poll(t):         # master -> slave
+            for o in self.observers:
+                o.on_delivery(t, 'master_to_slave', name, value, stamp)
             if name == 'energy':
                 self._receive('slave_tank', self.tank.port, value)
             elif name == 'pose':
@@ -179,19 +191,26 @@ class _Floor:
                 self.command.update('velocity', value, stamp)
             elif name == 'grasp_force':
                 self.command.update('grasp_force', value, stamp)
-        for name, value, _ in self.s2m.poll(t):             # slave -> master
+        for name, value, stamp in self.s2m.poll(t):         # slave -> master
+            for o in self.observers:
+                o.on_delivery(t, 'slave_to_master', name, value, stamp)
             if name == 'energy':
                 self._receive('master', self.master.port, value)
             else:
                 self.master.f_env = value
 
+    def _send(self, t: int, direction: str, name: str, value) -> None:
+        (self.m2s if direction == 'master_to_slave' else self.s2m).send(t, (name, value, t))
+        for o in self.observers:
+            o.on_send(t, direction, name, value)
+
     def master_node(self, t: int) -> None:
         out = self.master.tick(t)
         if out.packet is not None:
-            self.m2s.send(t, ('energy', out.packet, t))
-        self.m2s.send(t, ('pose', out.position, t))
-        self.m2s.send(t, ('twist', out.velocity, t))
-        self.m2s.send(t, ('grasp_force', float(out.grasp_force), t))
+            self._send(t, 'master_to_slave', 'energy', out.packet)
+        self._send(t, 'master_to_slave', 'pose', out.position)
+        self._send(t, 'master_to_slave', 'twist', out.velocity)
+        self._send(t, 'master_to_slave', 'grasp_force', float(out.grasp_force))
         self.rec['tank_master'].append(out.telemetry)
         self.rec['master_state'].append(np.concatenate([[t * 1e-9], out.state]))
         self.master.advance()
@@ -232,8 +251,8 @@ class _Floor:
         else:
             served = self.tank.serve(t, q, dq, requests, forces, {a: r.effort for a, r in readings.items()})
             if served.packet is not None:
-                self.s2m.send(t, ('energy', served.packet, t))
-            self.s2m.send(t, ('reflected_force', served.reflected_force, t))
+                self._send(t, 'slave_to_master', 'energy', served.packet)
+            self._send(t, 'slave_to_master', 'reflected_force', served.reflected_force)
             self.rec['tank_slave'].append(served.telemetry)
             commands = served.commands
         for a, cmd in commands.items():
