@@ -11,11 +11,14 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='coop-teleop', description=__doc__)
     sub = parser.add_subparsers(dest='command', required=True)
 
-    p_run = sub.add_parser('run', help='run a scenario through the ROS 2 node graph')
+    p_run = sub.add_parser('run', help='run a scenario through the ROS 2 node graph (or the ROS-free loop)')
     p_run.add_argument('scenario', help='scenario YAML (path or name under config/scenarios)')
     p_run.add_argument('--out', help='results folder (default runs/<scenario>-<time>)')
     p_run.add_argument('--set', dest='overrides', action='append', default=[], metavar='KEY=VALUE',
                        help='override a scenario value, e.g. --set channel.master_to_slave.delay_s=0.1')
+    p_run.add_argument('--engine', choices=('graph', 'floor'), default='graph',
+                       help='graph: the ROS 2 node graph (default); floor: the same cores and numbers in the '
+                            'ROS-free loop, the same results folder, much cheaper (docs/benchmarks.md)')
     p_run.add_argument('--processes', action='store_true', help='one process per node (console scripts)')
     p_run.add_argument('--no-progress', action='store_true')
     p_run.add_argument('--no-bag', action='store_true', help='skip the rosbag2 recording')
@@ -37,7 +40,8 @@ def main(argv: list[str] | None = None) -> int:
     p_h.add_argument('scenario', help='harness scenario YAML (e.g. harness_dynamic)')
     p_h.add_argument('--out', help='results folder (default runs/<scenario>-<time>)')
 
-    p_f = sub.add_parser('faults', help='run the fault cases (outage, bad network, numerical) and print the table')
+    p_f = sub.add_parser('faults', help='run the fault cases (outage, bad network, numerical, tank restart, '
+                                        'intruder) and print the table')
     p_f.add_argument('--out', help='results folder (default runs/faults-<time>)')
     p_f.add_argument('--quick', action='store_true', help='shortened durations (as the tests use)')
 
@@ -63,10 +67,18 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == 'run':
         from coop_teleop_description.scenario import ScenarioError
         from .runner import run
+        if args.engine == 'floor':
+            given = [opt for opt, on in (('--processes', args.processes), ('--gui', args.gui),
+                                         ('--domain-id', args.domain_id is not None)) if on]
+            if given:
+                print(f'coop-teleop: {", ".join(given)}: only for --engine graph (the floor engine has no nodes)',
+                      file=sys.stderr)
+                return 2
         try:
             summary = run(args.scenario, args.out, args.overrides, processes=args.processes,
                           progress=not args.no_progress, plots=not args.no_plots, bag=not args.no_bag,
-                          domain_id=args.domain_id, snapshots=not args.no_snapshots, gui=args.gui)
+                          domain_id=args.domain_id, snapshots=not args.no_snapshots, gui=args.gui,
+                          engine=args.engine)
         except ScenarioError as exc:
             print(f'coop-teleop: {exc}', file=sys.stderr)
             return 2

@@ -36,7 +36,40 @@ def ros_type_name(msg_type: type) -> str:
     return f'{module}/msg/{msg_type.__name__}'
 
 
-class Recorder(Node):
+class RecordedTopics:
+    """Serialized messages by topic (``data[topic] = [(receive time ns, CDR bytes)]``, with
+    ``topic_types``): what the analysis, the CSVs, the figures and the bag read, whichever
+    engine recorded them (:class:`Recorder`, ``floor_recording.FloorRecording``)."""
+
+    topic_types: dict[str, type]
+    data: dict[str, list[tuple[int, bytes]]]
+
+    def messages(self, topic: str):
+        """(receive time ns, message) of every message recorded on ``topic``."""
+        msg_type = self.topic_types[topic]
+        return [(t, deserialize_message(raw, msg_type)) for t, raw in self.data[topic]]
+
+    def count(self) -> dict[str, int]:
+        return {t: len(v) for t, v in self.data.items()}
+
+    def write_bag(self, folder: Path) -> Path:
+        """Write a rosbag2 folder (metadata.yaml + MCAP, ROS 2 CDR) with every recorded topic."""
+        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.typesys import Stores, get_typestore
+        store = get_typestore(Stores.ROS2_JAZZY)
+        folder = Path(folder)
+        with Writer(folder, version=8, storage_plugin=StoragePlugin.MCAP) as writer:
+            for topic, msg_type in self.topic_types.items():
+                rows = self.data[topic]
+                if not rows:
+                    continue
+                conn = writer.add_connection(topic, ros_type_name(msg_type), typestore=store)
+                for t, raw in rows:
+                    writer.write(conn, t, raw)
+        return folder
+
+
+class Recorder(RecordedTopics, Node):
     def __init__(self, topic_types: list[tuple[str, type]], **kwargs) -> None:
         super().__init__('recorder', **kwargs)
         self.topic_types = dict(topic_types)
@@ -81,27 +114,3 @@ class Recorder(Node):
             if self._clocks % topics.RECORDER_EVERY == 0:
                 self._progress.publish(clock_msg(self._now))
         self.data[topic].append((self._now, raw))
-
-    def messages(self, topic: str):
-        """(receive time ns, message) of every message recorded on ``topic``."""
-        msg_type = self.topic_types[topic]
-        return [(t, deserialize_message(raw, msg_type)) for t, raw in self.data[topic]]
-
-    def count(self) -> dict[str, int]:
-        return {t: len(v) for t, v in self.data.items()}
-
-    def write_bag(self, folder: Path) -> Path:
-        """Write a rosbag2 folder (metadata.yaml + MCAP, ROS 2 CDR) with every recorded topic."""
-        from rosbags.rosbag2 import StoragePlugin, Writer
-        from rosbags.typesys import Stores, get_typestore
-        store = get_typestore(Stores.ROS2_JAZZY)
-        folder = Path(folder)
-        with Writer(folder, version=8, storage_plugin=StoragePlugin.MCAP) as writer:
-            for topic, msg_type in self.topic_types.items():
-                rows = self.data[topic]
-                if not rows:
-                    continue
-                conn = writer.add_connection(topic, ros_type_name(msg_type), typestore=store)
-                for t, raw in rows:
-                    writer.write(conn, t, raw)
-        return folder

@@ -40,6 +40,7 @@ from coop_teleop_msgs import topics
 from coop_teleop_slave.reflection import slave_arms
 
 from . import analysis
+from .floor import FloorObserver
 from .graph import RECORDER_WINDOW_TICKS, graph_specs  # noqa: F401  (RECORDER_WINDOW_TICKS: tests read it here)
 from .isolation import DomainClaim, claim_domain, discovery_off, environment, run_key_override
 from .recorder import Recorder
@@ -364,8 +365,11 @@ def _setup(scenario_name: str, out_dir, overrides, gui: bool, snapshots: bool) -
 def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[str] | tuple = (),
         processes: bool = False, progress: bool = True, plots: bool = True, bag: bool = True,
         extra_nodes=None, domain_id: int | None = None, snapshots: bool = True,
-        gui: bool = False, node_prefix: dict | None = None) -> dict:
+        gui: bool = False, node_prefix: dict | None = None, engine: str = 'graph') -> dict:
     """Run one scenario to the end (or until SIGINT/SIGTERM) and write its results; returns the summary.
+
+    ``engine``: ``'graph'`` runs the ROS 2 node graph; ``'floor'`` runs the same cores in the
+    ROS-free loop (:func:`run_floor_engine`: the same numbers, the same results folder).
 
     ``processes``: one process per node (``node_prefix``: a command to start some of them
     under, :func:`start_processes`); else every node in this process, with ``extra_nodes(context)``
@@ -377,6 +381,17 @@ def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[s
     GUI (``plant.gui=true``; without a display the plant warns and stays headless).
     An interrupted run keeps what ran: ``summary.json`` with ``"interrupted": true``.
     """
+    if engine not in ENGINES:
+        raise ValueError(f'engine {engine!r}: one of {ENGINES}')
+    if engine == 'floor':
+        unused = [name for name, given in (('processes', processes), ('extra_nodes', extra_nodes is not None),
+                                           ('domain_id', domain_id is not None), ('gui', gui),
+                                           ('node_prefix', node_prefix is not None)) if given]
+        if unused:
+            raise ValueError(f'{", ".join(unused)}: only for the node graph (engine graph), '
+                             'the floor engine has no nodes')
+        return run_floor_engine(scenario_name, out_dir, overrides, progress=progress, plots=plots, bag=bag,
+                                snapshots=snapshots)
     setup = _setup(scenario_name, out_dir, overrides, gui, snapshots)
     claim = claim_domain(domain_id) if processes else DomainClaim(
         private_domain_id() if domain_id is None else int(domain_id), None)
@@ -403,11 +418,53 @@ def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[s
     return summary
 
 
+ENGINES = ('graph', 'floor')
+
+
+class _FloorProgress(FloorObserver):
+    """A floor observer that moves the progress bar every 100 ticks."""
+
+    def __init__(self, bar: ProgressBar, dt_ns: int) -> None:
+        self.bar, self.dt_ns = bar, dt_ns
+
+    def after_plant_step(self, t_ns: int, world) -> None:
+        k = t_ns // self.dt_ns + 1
+        if k % 100 == 0:
+            self.bar.update(k)
+
+
+def run_floor_engine(scenario_name: str, out_dir: str | Path | None = None, overrides: list[str] | tuple = (),
+                     progress: bool = True, plots: bool = True, bag: bool = True, snapshots: bool = True) -> dict:
+    """Run one scenario in the ROS-free loop (floor.run_floor: the graph's cores, in the graph's
+    order, the same numbers) and write the results folder the graph run writes, from the
+    messages the graph would have recorded (floor_recording.FloorRecording; what differs is
+    said there). Returns the summary (``"engine": "floor"``). SIGINT ends it with nothing kept."""
+    from .floor import run_floor
+    from .floor_recording import FloorRecording
+    setup = _setup(scenario_name, out_dir, overrides, False, snapshots)
+    sc = setup.scenario
+    recording = FloorRecording(sc, setup.arms, snapshot_dir=setup.snapshot_dir)
+    bar = ProgressBar(sc['scenario'], sc['duration_s'], sc['dt_s'], progress)
+    try:
+        with environment(setup.env):     # the run's energy key, as the graph's nodes sign with it
+            keyed = load_scenario(setup.scenario_path, setup.node_overrides)
+            floor = run_floor(keyed, observers=(recording, _FloorProgress(bar, recording.dt_ns)))
+    finally:
+        bar.close()
+    recording.finish(floor)
+    summary = summarize(recording, sc, floor['wall_time_s'], setup.arms)
+    summary.update(engine='floor', out_dir=str(setup.out), scenario_overrides=setup.overrides, interrupted=False,
+                   rejections={'floor': floor['rejected']}, cost_per_tick_us=floor['cost_per_tick_us'],
+                   snapshots=recording.snapshots)
+    write_results(setup.out, recording, summary, sc, setup.arms, bag=bag, plots=plots)
+    return summary
+
+
 def _summary(graph, session: Session, setup: RunSetup, ended: bool, signum: int | None) -> dict:
     stats = graph.stats()
     ran = None if ended else min(graph.progress(), setup.n_ticks) * float(setup.scenario['dt_s'])
     summary = summarize(session.recorder, setup.scenario, stats.pop('wall_time_s'), setup.arms, sim_time_s=ran)
-    summary.update(process_mode=graph.mode, out_dir=str(setup.out), domain_id=session.domain_id,
+    summary.update(engine='graph', process_mode=graph.mode, out_dir=str(setup.out), domain_id=session.domain_id,
                    scenario_overrides=setup.overrides, interrupted=not ended, **stats)
     if signum is not None:
         summary['stopped_by'] = signal.Signals(signum).name
