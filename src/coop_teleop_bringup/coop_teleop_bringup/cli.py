@@ -79,9 +79,12 @@ def main(argv: list[str] | None = None) -> int:
                           progress=not args.no_progress, plots=not args.no_plots, bag=not args.no_bag,
                           domain_id=args.domain_id, snapshots=not args.no_snapshots, gui=args.gui,
                           engine=args.engine)
-        except ScenarioError as exc:
+        except (ScenarioError, ValueError) as exc:     # ValueError: a scenario the floor cannot run
             print(f'coop-teleop: {exc}', file=sys.stderr)
             return 2
+        except KeyboardInterrupt:              # the floor engine: nothing is written
+            print('coop-teleop: interrupted; a floor run keeps nothing', file=sys.stderr)
+            return 130
         except RuntimeError as exc:            # a node process died, no free DDS domain
             print(f'coop-teleop: {exc}', file=sys.stderr)
             return 1

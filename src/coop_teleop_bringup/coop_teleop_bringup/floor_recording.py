@@ -62,6 +62,8 @@ class FloorRecording(RecordedTopics, FloorObserver):
         self.snapshot_dir = None if snapshot_dir is None else Path(snapshot_dir)
         self.snapshots: list[str] = []
         self._captured: dict = {}
+        self.rejected: dict[str, int] = {}
+        self.snapshot_error: str | None = None
 
     def _put(self, topic: str, t_ns: int, msg) -> None:
         self.data[topic].append((t_ns, serialize_message(msg)))
@@ -111,9 +113,13 @@ class FloorRecording(RecordedTopics, FloorObserver):
         self._captured[label] = state
         if label == 'end':
             from coop_teleop_sim.transport_world import save_snapshot
-            self.snapshot_dir.mkdir(parents=True, exist_ok=True)
-            for name, s in self._captured.items():
-                self.snapshots.append(save_snapshot(world, self.snapshot_dir / f'snapshot_{name}.png', state=s))
+            try:
+                self.snapshot_dir.mkdir(parents=True, exist_ok=True)
+                for name, s in self._captured.items():
+                    self.snapshots.append(save_snapshot(world, self.snapshot_dir / f'snapshot_{name}.png', state=s))
+            except Exception as exc:     # a picture must never stop the run: counted as the plant does
+                self.rejected['snapshot_failed'] = self.rejected.get('snapshot_failed', 0) + 1
+                self.snapshot_error = f'{label}: {exc}'
 
     def finish(self, floor: dict) -> None:
         """The telemetry of a finished ``run_floor`` (its arrays): the tanks', the master's state

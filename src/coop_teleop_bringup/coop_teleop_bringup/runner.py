@@ -7,7 +7,9 @@ SingleThreadedExecutor for this graph); that context discovers nothing outside i
 With ``processes=True`` (:class:`ProcessGraph`) every node runs as its own process,
 started through its console script, on a DDS domain nobody else uses, and this
 process only records. Both are driven through one small interface by :func:`run`.
-SIGINT and SIGTERM end a run early and keep what ran (``"interrupted": true``).
+``engine='floor'`` (:func:`run_floor_engine`) runs the same cores in the ROS-free loop
+instead (floor.py) and writes the same results from the messages the graph would record.
+SIGINT and SIGTERM end a graph run early and keep what ran (``"interrupted": true``).
 
 Results go to ``out_dir``: ``summary.json``, ``bag/`` (rosbag2: metadata.yaml
 + MCAP), ``timeseries/*.csv``, ``*.png`` figures and, for a transport, the
@@ -40,7 +42,8 @@ from coop_teleop_msgs import topics
 from coop_teleop_slave.reflection import slave_arms
 
 from . import analysis
-from .floor import FloorObserver
+from .floor import FloorObserver, run_floor
+from .floor_recording import FloorRecording
 from .graph import RECORDER_WINDOW_TICKS, graph_specs  # noqa: F401  (RECORDER_WINDOW_TICKS: tests read it here)
 from .isolation import DomainClaim, claim_domain, discovery_off, environment, run_key_override
 from .recorder import Recorder
@@ -438,9 +441,8 @@ def run_floor_engine(scenario_name: str, out_dir: str | Path | None = None, over
     """Run one scenario in the ROS-free loop (floor.run_floor: the graph's cores, in the graph's
     order, the same numbers) and write the results folder the graph run writes, from the
     messages the graph would have recorded (floor_recording.FloorRecording; what differs is
-    said there). Returns the summary (``"engine": "floor"``). SIGINT ends it with nothing kept."""
-    from .floor import run_floor
-    from .floor_recording import FloorRecording
+    said there). Returns the summary (``"engine": "floor"``). SIGINT ends it with nothing kept
+    (KeyboardInterrupt)."""
     setup = _setup(scenario_name, out_dir, overrides, False, snapshots)
     sc = setup.scenario
     recording = FloorRecording(sc, setup.arms, snapshot_dir=setup.snapshot_dir)
@@ -454,7 +456,7 @@ def run_floor_engine(scenario_name: str, out_dir: str | Path | None = None, over
     recording.finish(floor)
     summary = summarize(recording, sc, floor['wall_time_s'], setup.arms)
     summary.update(engine='floor', out_dir=str(setup.out), scenario_overrides=setup.overrides, interrupted=False,
-                   rejections={'floor': floor['rejected']}, cost_per_tick_us=floor['cost_per_tick_us'],
+                   rejections={'floor': {**floor['rejected'], **recording.rejected}}, cost_per_tick_us=floor['cost_per_tick_us'],
                    snapshots=recording.snapshots)
     write_results(setup.out, recording, summary, sc, setup.arms, bag=bag, plots=plots)
     return summary
