@@ -18,7 +18,7 @@ def main(argv: list[str] | None = None) -> int:
                        help='override a scenario value, e.g. --set channel.master_to_slave.delay_s=0.1')
     p_run.add_argument('--engine', choices=('graph', 'floor'), default='graph',
                        help='graph: the ROS 2 node graph (default); floor: the same cores and numbers in the '
-                            'ROS-free loop, the same results folder, much cheaper (docs/benchmarks.md)')
+                            'ROS-free loop, the same results folder, cheaper (docs/benchmarks.md)')
     p_run.add_argument('--processes', action='store_true', help='one process per node (console scripts)')
     p_run.add_argument('--no-progress', action='store_true')
     p_run.add_argument('--no-bag', action='store_true', help='skip the rosbag2 recording')

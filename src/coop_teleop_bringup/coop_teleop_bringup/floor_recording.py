@@ -10,13 +10,16 @@ the floor's events, the messages the graph's nodes publish on the topics the gra
 The receive time of every message is the tick it was published at, as the graph's recorder
 stamps it in one process (the sim time of the last ``/clock``). What the graph records and a
 floor recording does not have: ``/diagnostics`` (the nodes' safe-state transitions; the floor
-has no safe-state machines) and the repeats a node publishes when a tick is late (the floor
-has no late ticks). The tank telemetry, the master state and the effort commands are taken
+has no safe-state machines), the repeats a node publishes when a tick is late (the floor
+has no late ticks) and an arm's hold request after a rejected input (the floor does not tell
+its observers that request). Energy packets are signed with the run's own key, as in a graph
+run (isolation.run_key_override). The tank telemetry, the master state and the effort commands are taken
 from ``run_floor``'s arrays after the run (:meth:`FloorRecording.finish`).
 """
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -63,7 +66,6 @@ class FloorRecording(RecordedTopics, FloorObserver):
         self.snapshots: list[str] = []
         self._captured: dict = {}
         self.rejected: dict[str, int] = {}
-        self.snapshot_error: str | None = None
 
     def _put(self, topic: str, t_ns: int, msg) -> None:
         self.data[topic].append((t_ns, serialize_message(msg)))
@@ -119,7 +121,7 @@ class FloorRecording(RecordedTopics, FloorObserver):
                     self.snapshots.append(save_snapshot(world, self.snapshot_dir / f'snapshot_{name}.png', state=s))
             except Exception as exc:     # a picture must never stop the run: counted as the plant does
                 self.rejected['snapshot_failed'] = self.rejected.get('snapshot_failed', 0) + 1
-                self.snapshot_error = f'{label}: {exc}'
+                print(f'coop-teleop: snapshot {label}: {exc}', file=sys.stderr)
 
     def finish(self, floor: dict) -> None:
         """The telemetry of a finished ``run_floor`` (its arrays): the tanks', the master's state
