@@ -89,34 +89,7 @@ class PlantNode(Node):
         super().__init__('plant', **kwargs)
         path, overrides = declare_scenario_parameters(self)
         self.scenario = load_scenario(path, overrides)
-        self.wait_for_relay = self.declare_parameter('wait_for_relay', True).value
-        self.command_timeout_s = float(self.declare_parameter('command_timeout_s', 0.5).value)
-        self.hold_timeout_s = float(self.declare_parameter('hold_timeout_s', 2.0).value)
-        self.start_delay_s = float(self.declare_parameter('start_delay_s', 0.3).value)
-        self.expected_clock_subscribers = int(self.declare_parameter('expected_clock_subscribers', 0).value)
-        # extra subscribers (e.g. a recorder in another process) every sensor topic must have matched
-        # before the first tick, so that nobody misses the start of the run
-        self.extra_sensor_subscribers = int(self.declare_parameter('extra_sensor_subscribers', 0).value)
-        # the nodes whose ready report (topics.READY) the first tick waits for, at most ready_timeout_s
-        self.expected_ready = {s for s in self.declare_parameter('expected_ready', ['']).value if s}
-        self.ready_timeout_s = float(self.declare_parameter('ready_timeout_s', 60.0).value)
-        if not self.ready_timeout_s > 0:
-            raise SystemExit('plant: ready_timeout_s must be > 0')
-        self.reported_ready: list[str] = []   # expected nodes, in the order their reports came
-        self.not_ready: list[str] = []        # expected nodes the run started without
-        self._gate_since = None               # wall time the start gate was first checked
-        self._gate_logged = False
-        # a recorder in another process: do not run more than this many ticks ahead of the newest
-        # /clock it reports (topics.RECORDER_AT), so that it loses nothing; 0 = do not wait.
-        # Without a report for recorder_timeout_s (wall) the plant stops waiting (counted, logged).
-        self.recorder_window_ticks = int(self.declare_parameter('recorder_window_ticks', 0).value)
-        self.recorder_timeout_s = float(self.declare_parameter('recorder_timeout_s', 10.0).value)
-        if self.recorder_window_ticks < 0 or not self.recorder_timeout_s > 0:
-            raise SystemExit('plant: recorder_window_ticks must be >= 0 and recorder_timeout_s > 0')
-        self._recorder_at_ns = -1             # newest report; 0 = ready, nothing taken yet
-        self._recorder_gate_since = None      # wall time the start began to wait for the recorder
-        self._waiting_recorder_since = None
-        self.recorder_waits = 0
+        self._declare_start_gate()
 
         self.snapshot_dir = str(self.declare_parameter('snapshot_dir', '').value)
         self.snapshots: list[str] = []
@@ -147,6 +120,48 @@ class PlantNode(Node):
         self._sensors_at = None
         self._sensors_k = -1              # the tick whose sensors went out last
         self._running = RunningTime()     # the command waits: a stalled machine is not a late command
+        self._create_endpoints()
+        self._awaiting_relay = False
+        self._tick_published_at = 0.0
+        self._ready_since = None
+        self._watchdog = self.create_timer(0.05, self._on_watchdog)
+        self.create_timer(0.005, self._on_hold_check)
+
+    def _declare_start_gate(self) -> None:
+        """The parameters and state of what the first tick waits for: the relay, the /clock
+        readers, the nodes' ready reports and a recorder in another process."""
+        self.wait_for_relay = self.declare_parameter('wait_for_relay', True).value
+        self.command_timeout_s = float(self.declare_parameter('command_timeout_s', 0.5).value)
+        self.hold_timeout_s = float(self.declare_parameter('hold_timeout_s', 2.0).value)
+        self.start_delay_s = float(self.declare_parameter('start_delay_s', 0.3).value)
+        self.expected_clock_subscribers = int(self.declare_parameter('expected_clock_subscribers', 0).value)
+        # extra subscribers (e.g. a recorder in another process) every sensor topic must have matched
+        # before the first tick, so that nobody misses the start of the run
+        self.extra_sensor_subscribers = int(self.declare_parameter('extra_sensor_subscribers', 0).value)
+        # the nodes whose ready report (topics.READY) the first tick waits for, at most ready_timeout_s
+        self.expected_ready = {s for s in self.declare_parameter('expected_ready', ['']).value if s}
+        self.ready_timeout_s = float(self.declare_parameter('ready_timeout_s', 60.0).value)
+        if not self.ready_timeout_s > 0:
+            raise SystemExit('plant: ready_timeout_s must be > 0')
+        self.reported_ready: list[str] = []   # expected nodes, in the order their reports came
+        self.not_ready: list[str] = []        # expected nodes the run started without
+        self._gate_since = None               # wall time the start gate was first checked
+        self._gate_logged = False
+        # a recorder in another process: do not run more than this many ticks ahead of the newest
+        # /clock it reports (topics.RECORDER_AT), so that it loses nothing; 0 = do not wait.
+        # Without a report for recorder_timeout_s (wall) the plant stops waiting (counted, logged).
+        self.recorder_window_ticks = int(self.declare_parameter('recorder_window_ticks', 0).value)
+        self.recorder_timeout_s = float(self.declare_parameter('recorder_timeout_s', 10.0).value)
+        if self.recorder_window_ticks < 0 or not self.recorder_timeout_s > 0:
+            raise SystemExit('plant: recorder_window_ticks must be >= 0 and recorder_timeout_s > 0')
+        self._recorder_at_ns = -1             # newest report; 0 = ready, nothing taken yet
+        self._recorder_gate_since = None      # wall time the start began to wait for the recorder
+        self._waiting_recorder_since = None
+        self.recorder_waits = 0
+
+    def _create_endpoints(self) -> None:
+        """/clock, each arm's sensors and its guarded command input, the object's pose and twist,
+        and the start gate's inputs (relay done, recorder reports, ready reports)."""
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.PUBLISH_QOS)
         self.pubs = {}
         self.commands: dict[str, np.ndarray] = {}
@@ -171,11 +186,6 @@ class PlantNode(Node):
             self.create_subscription(Clock, topics.RECORDER_AT, self._on_recorder_at, topics.CONTROL_QOS)
         if self.expected_ready:
             self.create_subscription(topics.READY_TYPE, topics.READY, self._on_ready_report, topics.READY_QOS)
-        self._awaiting_relay = False
-        self._tick_published_at = 0.0
-        self._ready_since = None
-        self._watchdog = self.create_timer(0.05, self._on_watchdog)
-        self.create_timer(0.005, self._on_hold_check)
 
     # ------------------------------------------------------------------ time
     @property
