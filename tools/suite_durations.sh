@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Runs the test directories one at a time with --durations=30 and prints, beside
-# each, the machine calibration (wall time of a fixed 1e7-iteration pure-Python
-# loop) and the load average, so durations from different machines compare.
+# each, the machine calibration (tools/calibration.py: wall time of the fixed 1e7-iteration
+# pure-Python loop .ci/run prints) and the load average, so durations from different machines compare.
 #   tools/suite_durations.sh [OUTDIR] [DIR ...]     (default: every test/ directory)
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -9,9 +9,7 @@ out=${1:-/tmp/suite_durations}; shift || true
 mkdir -p "$out"
 eval "$(./dev.sh env | tail -1)"
 dirs=("$@"); [ ${#dirs[@]} -eq 0 ] && dirs=(test/*/)
-calib() { python -c 'import time; t=time.perf_counter()
-for i in range(10**7): pass
-print(f"{time.perf_counter()-t:.2f}")'; }
+calib() { python tools/calibration.py | cut -d' ' -f1; }    # the s += i loop .ci/run prints
 for d in "${dirs[@]}"; do
     name=$(basename "$d")
     c0=$(calib); l0=$(cut -d' ' -f1-3 /proc/loadavg)
