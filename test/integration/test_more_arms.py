@@ -2,11 +2,15 @@
 
 The scenarios transport_3arms / transport_4arms put N copies of transport_base's
 arm evenly around the object (``arm_ring``, coop_teleop_description/formations.py),
-all served by ONE slave tank.  Shortened 5 s runs in one process, judged from 4 s on; the
-bounds are the ones test_transport_graph.py puts on the two-arm transport (measured on a 15 s
-3-arm run: after 1 s the force error is at the 0.1 N sensor-noise floor,
-RMS 0.14-0.17 N; the velocity error RMS 0.45 mm/s = 2.4 % of the 19.6 mm/s
-desired speed; ‖ε‖ falls from 110 mm in the first second to < 6 mm).
+all served by ONE slave tank.  Shortened 3 s runs in one process, judged over their last
+0.5 s (from 2.5 s, after the controllers' 2 s resume ramp ends at 2.05 s); the bounds are the
+ones test_transport_graph.py puts on the two-arm transport (measured on a 15 s 3-arm run: after
+1 s the force error is at the 0.1 N sensor-noise floor, RMS 0.14-0.17 N; the velocity error
+RMS 0.45 mm/s = 2.4 % of the 19.6 mm/s desired speed; ‖ε‖ falls from 110 mm in the first
+second to < 6 mm). In the 3 s run of 3 arms, from 2.5 s: force error RMS 0.17-0.31 N, ‖ε‖
+< 0.1 mm, velocity error RMS 1.2 mm/s = 6.2 % of the desired speed, still falling from the
+3.7-4.4 mm/s of the first 1.5 s (tools/transport_settling.py prints these figures, window
+by window, for a run of any length).
 """
 
 import math
@@ -22,6 +26,7 @@ from coop_teleop_slave.cooperative import desired_contact_forces
 
 DESIRED_SPEED = 0.1 * np.pi / 16
 SQUEEZE = 2.0                  # transport_base object.initial_squeeze_N
+RUN_S, LATE_S = 3.0, 2.5       # the graph runs' length and the start of their judged window
 
 
 def csv(path):
@@ -111,7 +116,7 @@ def test_ring_of_two_is_a_mirror_symmetric_pair():
 @pytest.fixture(scope='module', params=['transport_3arms', 'transport_4arms'])
 def ring_run(request, tmp_path_factory):
     out = tmp_path_factory.mktemp(request.param)
-    summary = run(request.param, out, ['duration_s=5'], progress=False, plots=False, bag=False)
+    summary = run(request.param, out, [f'duration_s={RUN_S}'], progress=False, plots=False, bag=False)
     return out, summary
 
 
@@ -130,7 +135,7 @@ def test_ring_transport_meets_the_bounds(ring_run):
     for i in range(n):
         d = csv(out / f'timeseries/arm_arm{i}_diagnostics.csv')
         t = d[:, 0]
-        late, first = t >= 4.0, t <= 1.0
+        late, first = t >= LATE_S, t <= 1.0
         # blocks (n = 3 joints, m = 2 task axes): sigma 3, eps 2, f_tilde 2, f_tilde_f 2, pdot_o_d 2, f_d 2
         eps = np.linalg.norm(d[:, 4:6], axis=1)
         f_tilde = np.linalg.norm(d[:, 6:8], axis=1)
@@ -138,9 +143,11 @@ def test_ring_transport_meets_the_bounds(ring_run):
         assert f_rms < 1.0                                        # 10 % of the 10 N grasp
         assert f_tilde[first].max() > 3 * f_rms                   # there was a transient
         assert eps[late].max() < min(0.01, 0.1 * eps[first].max())   # ε settles to a few mm
-        rows = np.searchsorted(np.round(obj[:, 0], 9), np.round(t[late], 9))
-        v_err = obj[rows][:, 4:6] - d[late, 10:12]
-        assert np.sqrt(np.mean(np.sum(v_err ** 2, axis=1))) < 0.1 * DESIRED_SPEED
+        rows = np.searchsorted(np.round(obj[:, 0], 9), np.round(t, 9))
+        v_err = obj[rows][:, 4:6] - d[:, 10:12]                  # plant truth - desired (pdot_o_d block)
+        v_rms = np.sqrt(np.mean(np.sum(v_err[late] ** 2, axis=1)))
+        assert v_rms < 0.1 * DESIRED_SPEED                        # 6.2 % measured (3 arms)
+        assert v_rms < 0.5 * np.sqrt(np.mean(np.sum(v_err[t <= 1.5] ** 2, axis=1)))   # and converging
         f_d_sum = f_d_sum + d[late, 12:14]
     np.testing.assert_allclose(f_d_sum, 0.0, atol=1e-9)          # the squeeze is internal
 
@@ -156,5 +163,5 @@ def test_every_run_folder_has_the_three_snapshots(ring_run):
         assert img.shape[:2] == (480, 640)
         imgs.append(img[..., :3])
     assert sorted(s['plant']['snapshots']) == sorted(str(out / f'snapshot_{k}.png') for k in ('start', 'middle', 'end'))
-    # the object moved (~20 mm/s for the 5 s of the run): the pictures differ
+    # the object moved (~20 mm/s for most of the 3 s of the run): the pictures differ
     assert np.mean(np.abs(imgs[0] - imgs[2])) > 1e-4

@@ -40,9 +40,9 @@ def test_graph_in_one_process_equals_the_ros_free_loop(transport_base_run):
 @pytest.fixture(scope='module')
 def short_run(tmp_path_factory):
     out = tmp_path_factory.mktemp('transport')
-    # judged from 6 s on (test_short_transport_settles), over the last second; the bag holds the
-    # safe-state transitions (the controllers' resume ramp ends at 2.05 s)
-    summary = run('transport_base', out, ['duration_s=7'], progress=False, plots=False, bag=True, snapshots=False)
+    # judged from 3 s on (test_short_transport_settles), over the last second, past the controllers'
+    # resume ramp (it ends at 2.05 s); the bag holds the safe-state transitions
+    summary = run('transport_base', out, ['duration_s=4'], progress=False, plots=False, bag=True, snapshots=False)
     return out, summary
 
 
@@ -59,18 +59,20 @@ def test_short_transport_keeps_the_grasp_and_the_energy_balance(short_run):
 
 
 def test_short_transport_settles(short_run):
-    """After 6 s: force and velocity errors near the noise floor (0.1 N sensor noise)."""
+    """From 3 s on: force and velocity errors near the noise floor (0.1 N sensor noise). Measured
+    (tools/transport_settling.py): force error RMS 0.15 N per arm (3.8 N over the first 0.5 s),
+    velocity error RMS 0.95 mm/s = 4.8 % of the desired speed."""
     out, s = short_run
     for arm in ('right', 'left'):
         d = csv(out / f'timeseries/arm_{arm}_diagnostics.csv')
         t = d[:, 0]
-        late = t >= 6.0
+        late = t >= 3.0
         f_tilde = np.linalg.norm(d[:, 6:8], axis=1)           # blocks: sigma 3, eps 2, f_tilde 2, f_tilde_f 2, ...
         assert np.sqrt(np.mean(f_tilde[late] ** 2)) < 1.0     # 10 % of the 10 N grasp
         assert f_tilde[t <= 1.0].max() > 3 * np.sqrt(np.mean(f_tilde[late] ** 2))   # there was a transient
     obj = csv(out / 'timeseries/object.csv')
     d = csv(out / 'timeseries/arm_right_diagnostics.csv')
-    late = d[:, 0] >= 6.0
+    late = d[:, 0] >= 3.0
     rows = np.searchsorted(np.round(obj[:, 0], 9), np.round(d[late, 0], 9))
     v_err = obj[rows][:, 4:6] - d[late, 10:12]                     # plant truth - desired (pdot_o_d block)
     assert np.sqrt(np.mean(np.sum(v_err ** 2, axis=1))) < 0.1 * DESIRED_SPEED
@@ -112,7 +114,8 @@ def test_clutch_holds_the_slaves_and_re_engages_without_a_jump_and_parameters_ar
         ops.append(Operator(context))
         return ops
 
-    summary = run('transport_base', tmp_path, ['duration_s=4'], progress=False, plots=False, bag=False,
+    # 3 s: the clutch closes at 2.5 s and the slaves re-engage 50 ms later, when a jump would show
+    summary = run('transport_base', tmp_path, ['duration_s=3'], progress=False, plots=False, bag=False,
                   extra_nodes=extra)
     op = ops[0]
     for key in ('open', 'close', 'bad_beta', 'good_ed', 'bad_kv'):
@@ -122,7 +125,7 @@ def test_clutch_holds_the_slaves_and_re_engages_without_a_jump_and_parameters_ar
     assert op.results['good_ed'].result().results[0].successful
     assert not op.results['bad_kv'].result().results[0].successful
     tank = csv(tmp_path / 'timeseries/tank_master.csv')
-    assert tank.shape[0] == 4000                                  # the tank kept running every tick
+    assert tank.shape[0] == 3000                                  # the tank kept running every tick
     d = csv(tmp_path / 'timeseries/arm_right_diagnostics.csv')
     t, v_d, f_d = d[:, 0], d[:, 10:12], d[:, 12:14]               # pdot_o_d and f_d blocks
     held = (t > 1.1) & (t < 2.5)                                  # after the 50 ms of delay
