@@ -6,9 +6,10 @@ DDS discovery, and Fast DDS restricted to UDPv4 (its shared-memory transport wou
 otherwise cross the namespaces through /dev/shm). The runner, inside ``cts``, starts
 every node as its own process there (plant, relay, slave tank, arm controllers, its
 recorder) except the master, which it starts inside ``ctm``. The run must match the
-same run in one process: the same lockstep ticks, the grasp kept, no energy created,
-and the object where the in-process run puts it (to the tolerance of the multi-process
-test: DDS may deliver a cross-process message a tick later). The veth counters prove the
+same run in one process (the suite's shared 1 s ``transport_base_run``): the same lockstep
+ticks, the grasp kept, no energy created, and the object where the in-process run puts it
+(to the tolerance of the multi-process test: DDS may deliver a cross-process message a tick
+later). The veth counters prove the
 traffic really crossed the link. Skipped, with the reason, where namespaces cannot be made.
 """
 
@@ -25,7 +26,7 @@ import pytest
 from coop_teleop_bringup import runner
 
 MASTER_NS, SLAVE_NS = 'ctm', 'cts'
-SETTINGS = ['duration_s=1.5']
+SETTINGS = ['duration_s=1.0']      # those of transport_base_run, the one-process reference
 
 
 def _ip(*args, check=True):
@@ -64,8 +65,9 @@ def hosts():
         _ip('netns', 'del', ns, check=False)
 
 
-def test_master_and_slave_side_on_two_hosts_match_one_process(hosts, tmp_path):
-    one = runner.run('transport_base', tmp_path / 'one', SETTINGS, progress=False, plots=False, bag=False)
+def test_master_and_slave_side_on_two_hosts_match_one_process(hosts, tmp_path, transport_base_run):
+    one_dir, one = transport_base_run
+    assert one['scenario_overrides'] == SETTINGS
     before = _veth_bytes(SLAVE_NS, 'veths')
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET', FASTDDS_BUILTIN_TRANSPORTS='UDPv4')
     bindir = str(Path(sys.executable).parent)
@@ -83,7 +85,7 @@ def test_master_and_slave_side_on_two_hosts_match_one_process(hosts, tmp_path):
     assert two['passivity']['max_created_J'] <= 1e-9
     assert not two['metrics']['contact_released']
     assert two['messages_recorded'][f'/clock'] == one['messages_recorded']['/clock']
-    obj_one = np.loadtxt(tmp_path / 'one' / 'timeseries' / 'object.csv', delimiter=',', skiprows=1)
+    obj_one = np.loadtxt(one_dir / 'timeseries' / 'object.csv', delimiter=',', skiprows=1)
     obj_two = np.loadtxt(tmp_path / 'two' / 'timeseries' / 'object.csv', delimiter=',', skiprows=1)
     assert obj_one.shape == obj_two.shape
     assert np.abs(obj_one[:, 1:4] - obj_two[:, 1:4]).max() < 5e-3
