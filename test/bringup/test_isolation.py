@@ -49,12 +49,21 @@ def _outsider(domain: int) -> subprocess.Popen:
     return proc
 
 
-def test_a_one_process_run_is_neither_heard_nor_hears(tmp_path, monkeypatch):
+@pytest.fixture(scope='module')
+def listened_run(tmp_path_factory):
+    """(folder, summary, what an outsider on the run's domain saw) of one one-process run: what
+    it heard is one test's subject, the run itself the reference of two runs at once."""
+    out = tmp_path_factory.mktemp('solo')
     domain = runner.private_domain_id()
     outsider = _outsider(domain)
-    summary = runner.run('transport_base', tmp_path, SETTINGS, progress=False, plots=False, bag=False,
+    summary = runner.run('transport_base', out, SETTINGS, progress=False, plots=False, bag=False,
                          snapshots=False)
     seen = json.loads(outsider.communicate(input='\n', timeout=120)[0])
+    return out, summary, seen, domain
+
+
+def test_a_one_process_run_is_neither_heard_nor_hears(listened_run):
+    _, summary, seen, domain = listened_run
     assert summary['domain_id'] == domain and summary['plant']['ticks'] == 500
     assert seen['nodes'] == [], seen                       # none of plant, relay, master, ...
     assert not any(t.startswith('/coop_teleop') or t == '/clock' for t in seen['topics']), seen
@@ -101,11 +110,10 @@ def test_runner_graphs_sign_energy_packets_with_a_key_of_their_own():
     assert isolation.run_key_override(named) == ([], {})                                 # the scenario's own key
 
 
-def test_two_runs_at_once_do_not_cross(tmp_path):
+def test_two_runs_at_once_do_not_cross(tmp_path, listened_run):
     """A run with a process per node (a subprocess, as a second user's would be) and a
-    one-process run at the same time."""
-    solo = runner.run('transport_base', tmp_path / 'solo', SETTINGS, progress=False, plots=False, bag=False,
-                      snapshots=False)
+    one-process run at the same time; the latter equals the same run alone."""
+    solo_dir, solo, _, _ = listened_run
     other = subprocess.Popen([sys.executable, '-m', 'coop_teleop_bringup.cli', 'run', 'transport_base',
                               '--out', str(tmp_path / 'processes'), '--processes', '--no-progress', '--no-plots',
                               '--no-bag', '--no-snapshots'] + [a for s in SETTINGS for a in ('--set', s)],
@@ -115,7 +123,7 @@ def test_two_runs_at_once_do_not_cross(tmp_path):
     _, err = other.communicate(timeout=600)
     assert other.returncode == 0, err
     for name in ('tank_master', 'tank_slave', 'arm_right_joints', 'arm_left_joints', 'object'):
-        np.testing.assert_array_equal(csv(tmp_path / 'both', name), csv(tmp_path / 'solo', name), err_msg=name)
+        np.testing.assert_array_equal(csv(tmp_path / 'both', name), csv(solo_dir, name), err_msg=name)
     assert both['passivity'] == solo['passivity']
     assert max(n for _, _, n in both['plant']['liveliness']) == 1      # its own arm controllers only
     # the multi-process run recorded one graph: each tick's tank sample at most once, in order
