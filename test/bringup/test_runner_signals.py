@@ -75,8 +75,10 @@ def _check_run_folder(out: Path, processes: bool) -> dict:
     return summary
 
 
-@pytest.mark.parametrize('processes', [False, True], ids=['in_process', 'processes'])
-@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+# each signal once and each mode once: the runner handles SIGINT and SIGTERM alike (one handler),
+# and every node executable's own SIGINT and SIGTERM exit is test_node_signals.py's
+@pytest.mark.parametrize('sig, processes', [(signal.SIGINT, False), (signal.SIGTERM, True)],
+                         ids=['SIGINT-in_process', 'SIGTERM-processes'])
 def test_a_stopped_run_exits_cleanly_and_keeps_what_ran(tmp_path, sig, processes):
     code, stderr, out = _run_and_signal(tmp_path, sig, processes)
     assert code == 0, stderr
