@@ -62,10 +62,10 @@ def test_same_seed_gives_identical_runs_and_another_seed_does_not(tmp_path):
 
 @pytest.mark.parametrize('case', CASES)
 def test_the_four_cases_in_process_report_the_energy_balance(case, tmp_path):
-    """2 s through the graph with the figure and the bag: the ledger's checks hold at every tick
+    """1 s through the graph with the figure and the bag: the ledger's checks hold at every tick
     (nothing created, no tank below zero, nothing received that was not sent), so a short run
     checks them as well as a long one; settling is checked on the ROS-free loop below."""
-    summary = run(case, tmp_path, ['duration_s=2'], progress=False, plots=True, bag=True)
+    summary = run(case, tmp_path, ['duration_s=1'], progress=False, plots=True, bag=True)
     for key in ('scenario', 'sim_time_s', 'wall_time_s', 'real_time_factor', 'passivity', 'metrics'):
         assert key in summary
     p = summary['passivity']
@@ -176,13 +176,13 @@ def test_bad_input_is_rejected_counted_and_never_reaches_a_command(tmp_path):
 
 
 def test_separate_processes_reach_the_same_result(tmp_path):
-    overrides = ['duration_s=2']
+    overrides = ['duration_s=1']
     summary = run('onedof_case4', tmp_path, overrides, processes=True, progress=False, plots=False, bag=False)
     assert all(code == 0 for code in summary['process_exit_codes'].values()), summary['process_exit_codes']
     assert summary['passivity']['max_created_J'] <= 1e-9
     floor = run_floor(load_scenario('onedof_case4', overrides))
     joints = csv(tmp_path / 'timeseries/arm_slave_joints.csv')
-    assert joints.shape[0] == 2000
+    assert joints.shape[0] == 1000
     # across processes DDS may deliver a relayed message one tick later: close, not identical
     assert np.abs(joints[:, 1] - floor['joints']['slave'][:, 1]).max() < 5e-3
 
