@@ -1,6 +1,7 @@
 """``coop-teleop run`` stopped by SIGINT or SIGTERM mid-run: exit code 0, no traceback, and the run
 folder keeps what ran (summary.json with ``"interrupted": true``, a bag rosbags reads, the CSVs
-and the figures), in one process and with a process per node.
+and the figures), in one process, with a process per node and in the ROS-free loop
+(``--engine floor``).
 
 The runner is started as a subprocess in a session of its own (so the signal reaches it and
 nothing else); the signal is sent once its progress bar shows the run under way, long
@@ -39,11 +40,11 @@ def _wait_for_progress(log: Path, proc: subprocess.Popen, sim_s: float) -> None:
     pytest.fail(f'not {sim_s} s of simulated time within {START_TIMEOUT_S} s:\n{log.read_text()}')
 
 
-def _run_and_signal(tmp_path: Path, sig: int, processes: bool) -> tuple[int, str, Path]:
+def _run_and_signal(tmp_path: Path, sig: int, options: list[str]) -> tuple[int, str, Path]:
     out = tmp_path / 'run'
     log = tmp_path / 'runner.log'
     args = [sys.executable, '-m', 'coop_teleop_bringup.cli', 'run', SCENARIO, '--out', str(out),
-            '--set', f'duration_s={DURATION_S:g}', '--no-snapshots'] + (['--processes'] if processes else [])
+            '--set', f'duration_s={DURATION_S:g}', '--no-snapshots'] + options
     with open(log, 'w') as stderr:
         proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=stderr, start_new_session=True)
     try:
@@ -57,10 +58,9 @@ def _run_and_signal(tmp_path: Path, sig: int, processes: bool) -> tuple[int, str
     return code, log.read_text(), out
 
 
-def _check_run_folder(out: Path, processes: bool) -> dict:
+def _check_run_folder(out: Path) -> dict:
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['interrupted'] is True
-    assert summary['process_mode'] == ('processes' if processes else 'in_process')
     assert 0.0 < summary['sim_time_s'] < DURATION_S
     assert summary['passivity']['max_created_J'] <= 1e-9
     assert np.isfinite(summary['metrics']['grasp_force_error_rms']['first_5s'])
@@ -77,13 +77,19 @@ def _check_run_folder(out: Path, processes: bool) -> dict:
 
 # each signal once and each mode once: the runner handles SIGINT and SIGTERM alike (one handler),
 # and every node executable's own SIGINT and SIGTERM exit is test_node_signals.py's
-@pytest.mark.parametrize('sig, processes', [(signal.SIGINT, False), (signal.SIGTERM, True)],
-                         ids=['SIGINT-in_process', 'SIGTERM-processes'])
-def test_a_stopped_run_exits_cleanly_and_keeps_what_ran(tmp_path, sig, processes):
-    code, stderr, out = _run_and_signal(tmp_path, sig, processes)
+@pytest.mark.parametrize('sig, mode', [(signal.SIGINT, 'in_process'), (signal.SIGTERM, 'processes'),
+                                       (signal.SIGTERM, 'floor')],
+                         ids=['SIGINT-in_process', 'SIGTERM-processes', 'SIGTERM-floor'])
+def test_a_stopped_run_exits_cleanly_and_keeps_what_ran(tmp_path, sig, mode):
+    options = {'in_process': [], 'processes': ['--processes'], 'floor': ['--engine', 'floor']}[mode]
+    code, stderr, out = _run_and_signal(tmp_path, sig, options)
     assert code == 0, stderr
     assert 'Traceback' not in stderr, stderr
-    summary = _check_run_folder(out, processes)
+    summary = _check_run_folder(out)
     assert summary['stopped_by'] == signal.Signals(sig).name
-    if processes:
+    if mode == 'floor':
+        assert summary['engine'] == 'floor'
+    else:
+        assert summary['engine'] == 'graph' and summary['process_mode'] == mode
+    if mode == 'processes':
         assert set(summary['process_exit_codes']) == {'plant', 'relay', 'master', 'slave_tank', 'arm_right', 'arm_left'}

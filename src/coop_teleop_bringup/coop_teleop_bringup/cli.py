@@ -82,8 +82,8 @@ def main(argv: list[str] | None = None) -> int:
         except (ScenarioError, ValueError) as exc:     # ValueError: a scenario the floor cannot run
             print(f'coop-teleop: {exc}', file=sys.stderr)
             return 2
-        except KeyboardInterrupt:              # the floor engine: nothing is written
-            print('coop-teleop: interrupted; a floor run keeps nothing', file=sys.stderr)
+        except KeyboardInterrupt:              # before the run's own signal handling is in place
+            print('coop-teleop: interrupted before the run began; nothing written', file=sys.stderr)
             return 130
         except RuntimeError as exc:            # a node process died, no free DDS domain
             print(f'coop-teleop: {exc}', file=sys.stderr)

@@ -17,7 +17,7 @@ they only read, so a run with observers has the numbers of a run without.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -91,13 +91,16 @@ class _ObjectRecorder(FloorObserver):
 
 
 def run_floor(scenario: dict, tank_death: TankDeath | tuple[float, float] | None = None,
-              record_object: bool = False, *, observers: Sequence[FloorObserver] = ()) -> dict:
+              record_object: bool = False, *, observers: Sequence[FloorObserver] = (),
+              stop: Callable[[], bool] | None = None) -> dict:
     """Run the scenario; returns recorded arrays (the same quantities the graph records).
 
     ``tank_death = TankDeath(dies_s, restarts_s)``: the slave tank is gone from ``dies_s`` on
     (the plant holds every arm with its brake, ``hold_command``, nothing goes to the master)
     and a new one joins at ``restarts_s`` (``SlaveTankSide.rejoin``), as in the node-death
     test without ROS. ``observers`` are told the events of the run (:class:`FloorObserver`).
+    ``stop``, asked before each tick, ends the run early when it returns True (``ticks`` then
+    says how many ran).
     """
     if tank_death is not None:
         tank_death = TankDeath(*tank_death)
@@ -113,8 +116,11 @@ def run_floor(scenario: dict, tank_death: TankDeath | tuple[float, float] | None
     n_ticks = int(round(scenario['duration_s'] / scenario['dt_s']))
     cost = {'master': 0.0, 'controllers': 0.0, 'tank': 0.0, 'plant': 0.0, 'links': 0.0}
     wall0 = time.perf_counter()
+    done = 0
     try:
         for k in range(n_ticks):
+            if stop is not None and stop():
+                break
             t = k * dt_ns
             c0 = time.perf_counter()
             floor.relay(t)
@@ -134,6 +140,7 @@ def run_floor(scenario: dict, tank_death: TankDeath | tuple[float, float] | None
             cost['controllers'] += c3 - c2
             cost['tank'] += c4 - c3
             cost['plant'] += c5 - c4
+            done = k + 1
     finally:
         floor.world.close()
     wall = time.perf_counter() - wall0
@@ -143,8 +150,8 @@ def run_floor(scenario: dict, tank_death: TankDeath | tuple[float, float] | None
             'joints': {a: np.array(v) for a, v in rec['joints'].items()},
             'commands': {a: np.array(v) for a, v in rec['commands'].items()},
             'object': np.array(objects.rows if objects else []),   # record_object: see _ObjectRecorder
-            'wall_time_s': wall, 'ticks': n_ticks, 'rejected': floor.rejected,
-            'cost_per_tick_us': {k: v / n_ticks * 1e6 for k, v in cost.items()}}
+            'wall_time_s': wall, 'ticks': done, 'rejected': floor.rejected,
+            'cost_per_tick_us': {k: v / max(done, 1) * 1e6 for k, v in cost.items()}}
 
 
 class _Floor:

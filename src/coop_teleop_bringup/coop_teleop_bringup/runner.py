@@ -26,7 +26,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import threading
 import time
 from dataclasses import dataclass
 from datetime import datetime
@@ -39,6 +38,7 @@ from rclpy.parameter import Parameter
 
 from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
+from coop_teleop_runtime.node_support import StopSignals
 from coop_teleop_slave.reflection import slave_arms
 
 from . import analysis
@@ -155,7 +155,7 @@ class Session:
 
     ``isolated``: the context discovers nothing and is discovered by nobody
     (isolation.discovery_off): for a graph whose every node is in this context. Signals
-    are left to the runner (:class:`StopRequest`), not to rclpy.
+    are left to the runner (:class:`coop_teleop_runtime.node_support.StopSignals`), not to rclpy.
     """
 
     def __init__(self, domain_id: int, arms: list[str], isolated: bool) -> None:
@@ -277,28 +277,6 @@ class RunSetup:
         return [a for a, _ in slave_arms(self.scenario)]
 
 
-class StopRequest:
-    """SIGINT and SIGTERM, while installed, ask the run to stop (``self.signal``) instead of
-    raising: the runner then ends the graph and keeps what ran."""
-
-    def __init__(self) -> None:
-        self.signal: int | None = None
-        self._old: dict = {}
-
-    def __enter__(self):
-        if threading.current_thread() is threading.main_thread():
-            for sig in (signal.SIGINT, signal.SIGTERM):
-                self._old[sig] = signal.signal(sig, self._on_signal)
-        return self
-
-    def _on_signal(self, signum, frame) -> None:
-        self.signal = signum
-
-    def __exit__(self, *exc) -> None:
-        for sig, handler in self._old.items():
-            signal.signal(sig, handler)
-
-
 class ProgressBar:
     """Sim time, real-time factor and ETA on stderr (tqdm); silent when disabled."""
 
@@ -320,10 +298,10 @@ class ProgressBar:
         self.bar.close()
 
 
-def _drive(graph, session: Session, bar: ProgressBar, stop: StopRequest) -> bool:
+def _drive(graph, session: Session, bar: ProgressBar, stop: StopSignals) -> bool:
     """Spin until the graph's run ends or a stop is asked for; True when it ended."""
     next_check = 0.0
-    while stop.signal is None:
+    while stop.received is None:
         session.executor.spin_once(timeout_sec=0.1)
         now = time.monotonic()
         if now >= next_check:              # wall-clock checks: progress, end of the run, dead nodes
@@ -398,7 +376,7 @@ def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[s
     setup = _setup(scenario_name, out_dir, overrides, gui, snapshots)
     claim = claim_domain(domain_id) if processes else DomainClaim(
         private_domain_id() if domain_id is None else int(domain_id), None)
-    with claim, StopRequest() as stop:
+    with claim, StopSignals() as stop:
         session = Session(claim.domain_id, setup.arms, isolated=not processes and domain_id is None)
         graph = (ProcessGraph(session, setup, node_prefix) if processes
                  else InProcessGraph(session, setup, extra_nodes))
@@ -411,7 +389,7 @@ def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[s
                 _settle(graph, session, setup)
             bar.update(graph.progress())
             bar.close()
-            summary = _summary(graph, session, setup, ended, stop.signal)
+            summary = _summary(graph, session, setup, ended, stop.received)
             summary.update(graph.stop())
             write_results(setup.out, session.recorder, summary, setup.scenario, setup.arms, bag=bag,
                           plots=plots and 'missing' not in summary)
@@ -441,35 +419,40 @@ def run_floor_engine(scenario_name: str, out_dir: str | Path | None = None, over
     """Run one scenario in the ROS-free loop (floor.run_floor: the graph's cores, in the graph's
     order, the same numbers) and write the results folder the graph run writes, from the
     messages the graph would have recorded (floor_recording.FloorRecording; what differs is
-    said there). Returns the summary (``"engine": "floor"``). SIGINT ends it with nothing kept
-    (KeyboardInterrupt)."""
+    said there). Returns the summary (``"engine": "floor"``). SIGINT or SIGTERM ends the loop
+    after the tick it is in, and what ran is written as for the graph (``"interrupted": true``)."""
     setup = _setup(scenario_name, out_dir, overrides, False, snapshots)
     sc = setup.scenario
     recording = FloorRecording(sc, setup.arms, snapshot_dir=setup.snapshot_dir)
     bar = ProgressBar(sc['scenario'], sc['duration_s'], sc['dt_s'], progress)
     try:
-        with environment(setup.env):     # the run's energy key, as the graph's nodes sign with it
+        with environment(setup.env), StopSignals() as stop:   # the run's energy key, as the nodes sign with it
             keyed = load_scenario(setup.scenario_path, setup.node_overrides)
-            floor = run_floor(keyed, observers=(recording, _FloorProgress(bar, recording.dt_ns)))
+            floor = run_floor(keyed, observers=(recording, _FloorProgress(bar, recording.dt_ns)),
+                              stop=lambda: stop.received is not None)
     finally:
         bar.close()
     recording.finish(floor)
-    summary = summarize(recording, sc, floor['wall_time_s'], setup.arms)
-    summary.update(engine='floor', out_dir=str(setup.out), scenario_overrides=setup.overrides, interrupted=False,
+    interrupted = floor['ticks'] < setup.n_ticks
+    summary = summarize(recording, sc, floor['wall_time_s'], setup.arms,
+                        sim_time_s=floor['ticks'] * float(sc['dt_s']) if interrupted else None)
+    if stop.received is not None:
+        summary['stopped_by'] = stop.received
+    summary.update(engine='floor', out_dir=str(setup.out), scenario_overrides=setup.overrides, interrupted=interrupted,
                    rejections={'floor': {**floor['rejected'], **recording.rejected}}, cost_per_tick_us=floor['cost_per_tick_us'],
                    snapshots=recording.snapshots)
     write_results(setup.out, recording, summary, sc, setup.arms, bag=bag, plots=plots)
     return summary
 
 
-def _summary(graph, session: Session, setup: RunSetup, ended: bool, signum: int | None) -> dict:
+def _summary(graph, session: Session, setup: RunSetup, ended: bool, stopped_by: str | None) -> dict:
     stats = graph.stats()
     ran = None if ended else min(graph.progress(), setup.n_ticks) * float(setup.scenario['dt_s'])
     summary = summarize(session.recorder, setup.scenario, stats.pop('wall_time_s'), setup.arms, sim_time_s=ran)
     summary.update(engine='graph', process_mode=graph.mode, out_dir=str(setup.out), domain_id=session.domain_id,
                    scenario_overrides=setup.overrides, interrupted=not ended, **stats)
-    if signum is not None:
-        summary['stopped_by'] = signal.Signals(signum).name
+    if stopped_by is not None:
+        summary['stopped_by'] = stopped_by
     return summary
 
 
