@@ -7,7 +7,7 @@ import json
 import sys
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='coop-teleop', description=__doc__)
     sub = parser.add_subparsers(dest='command', required=True)
 
@@ -48,7 +48,11 @@ def main(argv: list[str] | None = None) -> int:
     p_ref = sub.add_parser('scenario-reference', help='print the scenario reference (docs/scenario-reference.md)')
     p_ref.add_argument('--out', help='write it to this file instead')
 
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
     if args.command == 'scenario-reference':
         from pathlib import Path
         from coop_teleop_description.scenario_model import reference_markdown
