@@ -38,6 +38,7 @@ from rclpy.parameter import Parameter
 from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_slave.reflection import slave_arms
+from coop_teleop_slave.sampling import warn_sampling
 
 from . import analysis
 from .graph import RECORDER_WINDOW_TICKS, graph_specs  # noqa: F401  (RECORDER_WINDOW_TICKS: tests read it here)
@@ -378,6 +379,7 @@ def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[s
     An interrupted run keeps what ran: ``summary.json`` with ``"interrupted": true``.
     """
     setup = _setup(scenario_name, out_dir, overrides, gui, snapshots)
+    warn_sampling(setup.scenario)                  # dt K_d / min eig M(q0) near the limit 2
     claim = claim_domain(domain_id) if processes else DomainClaim(
         private_domain_id() if domain_id is None else int(domain_id), None)
     with claim, StopRequest() as stop:
