@@ -15,6 +15,12 @@ cached as JSON in the output folder, so a second call only draws::
 
     nice -n 10 python tools/thesis_gains.py --out runs/thesis_gains
     nice -n 10 python tools/thesis_gains.py --out runs/thesis_gains --dts 0.000125 --no-criteria
+
+``--harness``: instead, the Theorem 2 harness (harness_kinematic) with Table 4.2's
+Λ_k = Γ_k = 100 beside its Γ_k = 1, at several steps: whether the sampled V_k (3.27) is
+non-increasing (the harness's storage check) and what b̂ and ε do::
+
+    nice -n 10 python tools/thesis_gains.py --harness --harness-dts 0.002,0.001,0.00025,0.0001
 """
 
 from __future__ import annotations
@@ -153,17 +159,46 @@ def figure(study: list[dict], path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
+def harness_table(dts: list[float], duration_s: float, gammas=(1.0, 100.0)) -> None:
+    """harness_kinematic at each dt and Γ_k over ``duration_s``: the storage check and the errors."""
+    import yaml
+    from coop_teleop_bringup.harness import run_harness
+    from coop_teleop_description import config_dir
+    base = yaml.safe_load((config_dir() / 'scenarios' / 'harness_kinematic.yaml').read_text())
+    print(f'## harness_kinematic (Theorem 2), {duration_s:g} s\n')
+    print('| Γ_k | dt [ms] | V_k increases / V_k(0) | V_k end / V_k(0) | released | max ‖ε‖ [mm] | '
+          'b̂ error (right, left) |')
+    print('| --- ' * 7 + '|')
+    for g in gammas:
+        for dt in dts:
+            sc = dict(base, dt_s=dt, duration_s=duration_s, log_every=max(1, int(round(0.01 / dt))))
+            sc['controller'] = dict(base['controller'], gains=dict(base['controller']['gains'], Gamma_k=g))
+            s = run_harness(sc)
+            vk, fin = s['storage']['V_k'], s['final']
+            print(f'| {g:g} | {dt * 1e3:g} | {vk["sum_increases_rel"]:.2g} | {vk["V_end"] / vk["V0"]:.2g} | '
+                  f'{s["contact_released"]} | {fin["eps_max"] * 1e3:.3g} | '
+                  f'{", ".join(f"{e * 100:.0f} %" for e in fin["b_rel_error"])} |', flush=True)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument('--out', required=True, help='folder for the cached runs and thesis_gains_dt.png')
+    p.add_argument('--out', help='folder for the cached runs and thesis_gains_dt.png (not for --harness)')
     p.add_argument('--dt', type=float, default=None, help='step of the criteria runs (default: the scenario\'s)')
     p.add_argument('--duration', type=float, default=80.0)
     p.add_argument('--delays', default='0,0.05,0.2')
     p.add_argument('--dts', default='0.001,0.0005,0.00025', help='steps of the study')
     p.add_argument('--study-s', type=float, default=20.0)
     p.add_argument('--no-criteria', action='store_true')
+    p.add_argument('--harness', action='store_true', help='the Theorem 2 harness table instead')
+    p.add_argument('--harness-dts', default='0.002,0.001,0.00025,0.0001')
+    p.add_argument('--harness-s', type=float, default=1.0)
     args = p.parse_args(argv)
+    if args.harness:
+        harness_table([float(x) for x in args.harness_dts.split(',')], args.harness_s)
+        return 0
     from coop_teleop_description.scenario import load_scenario
+    if not args.out:
+        p.error('--out is required')
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     dt = args.dt or float(load_scenario(SCENARIO)['dt_s'])

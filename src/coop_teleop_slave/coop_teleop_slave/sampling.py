@@ -3,9 +3,10 @@
 The torque of (3.40) is computed from the sensor read at t_k and held over the
 sample, so near a grasp the tracking error obeys M(q) σ̇ ≈ -K_d σ sampled with
 forward Euler: σ_{k+1} = (I - dt M⁻¹K_d) σ_k. That is stable only for
-dt λ_max(M⁻¹K_d) < 2 (for a scalar K_d: dt K_d / min eig M(q) < 2), and rings
-well before 2. ROS-free: the runner warns with :func:`sampling_warnings`
-before a run, and tools/thesis_gains.py tracks :func:`damper_margin` along one.
+dt λ_max(M⁻¹K_d) < 2 (for a scalar K_d: dt K_d / min eig M(q) < 2), and above 1
+the sampled error alternates in sign each step. ROS-free: the runner prints
+:func:`warn_sampling` before a run, and tools/thesis_gains.py tracks
+:func:`damper_margin` along one.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from .dynamics import ArmDynamics
 
 __all__ = ['WARN_AT', 'Margin', 'damper_margin', 'sampling_margin', 'sampling_warnings', 'warn_sampling']
 
-WARN_AT = 1.5          # the sampled damper is unstable at 2; at 1.5 its pole is at -0.5 already
+WARN_AT = 1.5          # the sampled damper is unstable at 2; at 1.5 its pole is at -0.5
 
 
 class Margin(NamedTuple):
