@@ -3,9 +3,9 @@
 # (3.42) unweighted), and the tanks' beta 0.01, alpha 20, H_d 2 of transport_base.
 # The sampled damper -K_d sigma needs dt K_d / min eig M(q) < 2; min eig M of
 # planar3 at q0 is ~0.010 kg m^2, so K_d = 20 is at 1.98 at 1 kHz and a contact
-# opens within 1-2 s. At dt = 0.5 ms (0.99) the printed gains keep the grasp and
-# meet the 4.1.4 criteria; docs/deviations.md ("Gains") has the dt study
-# (python tools/thesis_gains.py). transport_base holds the tuned 1 kHz values.
+# opens within 1-2 s. At dt = 0.5 ms (0.99) the printed gains keep the grasp for
+# 80 s; docs/results.md ("Table 4.2 as printed") has the 4.1.4 criteria and the
+# dt study (python tools/thesis_gains.py). transport_base holds the tuned 1 kHz values.
 extends: transport_base.yaml
 scenario: transport_thesis_gains
 description: 4.1.4 with Table 4.2 gains as printed, at dt 0.5 ms (stable; 1 ms is not)
