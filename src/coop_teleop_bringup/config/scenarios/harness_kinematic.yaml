@@ -61,7 +61,7 @@ controller:
   gains:
     K_v: 0.01          # Table 4.2
     lambda_k: 20.0     # 4 k K_v: critically damped force loop (Table 4.2's 1 rad/s rings for ~10 s)
-    Gamma_k: 1.0       # Table 4.2 has 100: here that drives b̂ away (40-70 % off within 1 s) and V_k rises by
+    Gamma_k: 1.0       # Table 4.2 has 100: here that drives b̂ away (up to 70 % off within 1 s) and V_k rises by
                        #   2-4 x V_k(0) at every dt from 2 ms to 0.05 ms, so it is not the sampling
                        #   (python tools/thesis_gains.py --harness; docs/deviations.md)
     kinematic_law: composite
