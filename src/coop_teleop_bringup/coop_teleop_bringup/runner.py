@@ -40,6 +40,7 @@ from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_runtime.node_support import StopSignals
 from coop_teleop_slave.reflection import slave_arms
+from coop_teleop_slave.sampling import warn_sampling
 
 from . import analysis
 from .floor import FloorObserver, run_floor
@@ -374,6 +375,7 @@ def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[s
         return run_floor_engine(scenario_name, out_dir, overrides, progress=progress, plots=plots, bag=bag,
                                 snapshots=snapshots)
     setup = _setup(scenario_name, out_dir, overrides, gui, snapshots)
+    warn_sampling(setup.scenario)                  # dt K_d / min eig M(q0) near the limit 2
     claim = claim_domain(domain_id) if processes else DomainClaim(
         private_domain_id() if domain_id is None else int(domain_id), None)
     with claim, StopSignals() as stop:
