@@ -53,7 +53,7 @@ def run_metrics(sc: dict, windows: dict, margin_every_s: float = 0.01) -> dict:
     from coop_teleop_bringup import analysis
     from coop_teleop_bringup.faults.common import recorded_floor
     from coop_teleop_description import load_arm
-    from coop_teleop_slave.cooperative import _gain_matrix
+    from coop_teleop_slave.cooperative import gain_matrix
     from coop_teleop_slave.dynamics import ArmDynamics
     from coop_teleop_slave.sampling import damper_margin
     out = recorded_floor(sc)
@@ -87,7 +87,7 @@ def run_metrics(sc: dict, windows: dict, margin_every_s: float = 0.01) -> dict:
     res['margin'] = {}
     for spec in sc['arms']:
         dyn = ArmDynamics(load_arm(spec['robot']), gravity=sc['plant']['gravity'])
-        K_d = _gain_matrix('K_d', sc['controller']['gains']['K_d'], dyn.n)
+        K_d = gain_matrix('K_d', sc['controller']['gains']['K_d'], dyn.n)
         j = np.asarray(out['joints'][spec['name']])[::every]
         res['margin'][spec['name']] = {'t': j[:, 0].tolist(),
                                        'value': [damper_margin(dyn, K_d, q, float(sc['dt_s']))

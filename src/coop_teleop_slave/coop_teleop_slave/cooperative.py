@@ -67,7 +67,7 @@ KINEMATIC_LAWS = ('composite', 'combined', 'gradient', 'none')
 
 
 # ---------------------------------------------------------------------------- small helpers
-def _gain_matrix(name: str, value, size: int) -> np.ndarray:
+def gain_matrix(name: str, value, size: int) -> np.ndarray:
     """Scalar -> value·I, vector -> diag, matrix -> as is; must be symmetric positive definite."""
     a = np.asarray(value, dtype=float)
     if a.ndim == 0:
@@ -303,9 +303,9 @@ class ControllerModel:
         self.sel = np.array(self.task_axes)
         self.kin = ArmKinematics(nominal_arm, self.task_axes)
         self.n, self.m, self.l = self.kin.n, self.kin.m, self.kin.l
-        self.K_v = _gain_matrix('K_v', g.K_v, self.m)
+        self.K_v = gain_matrix('K_v', g.K_v, self.m)
         self.lambda_k = real('lambda_k', g.lambda_k, 0.0, strict=True)
-        self.Gamma_k = _gain_matrix('Gamma_k', g.Gamma_k, self.l)
+        self.Gamma_k = gain_matrix('Gamma_k', g.Gamma_k, self.l)
         self.gamma_eps = real('Gamma_eps', g.Gamma_eps, 0.0, strict=True)       # γ_ε
         self.damping = real('damping', g.damping, 0.0)
         self.Gk_inv = np.linalg.inv(self.Gamma_k) if self.l else np.zeros((0, 0))
@@ -562,9 +562,9 @@ class TorqueLaw(CooperativeLaw):
         self.dyn = ArmDynamics(regressor_arm if regressor_arm is not None else model.arm, gravity=gravity)
         if self.dyn.n != model.n:
             raise ValueError('regressor_arm must have as many joints as nominal_arm')
-        self.K_d = _gain_matrix('K_d', g.K_d, model.n)
+        self.K_d = gain_matrix('K_d', g.K_d, model.n)
         self.lambda_d = real('lambda_d', g.lambda_d, 0.0, strict=True)
-        self.Gamma_d = _gain_matrix('Gamma_d', g.Gamma_d, self.dyn.n_params)
+        self.Gamma_d = gain_matrix('Gamma_d', g.Gamma_d, self.dyn.n_params)
         self.Gd_inv = np.linalg.inv(self.Gamma_d)
         a0 = dynamic_parameters(model.arm) if a_hat0 is None else a_hat0
         self.a0 = _finite_vector('a_hat0', a0, (self.dyn.n_params,)).copy()

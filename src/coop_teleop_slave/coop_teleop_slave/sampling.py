@@ -19,7 +19,7 @@ import numpy as np
 from coop_teleop_description import load_arm
 from coop_teleop_description.scenario_model import typed_scenario
 
-from .cooperative import _gain_matrix
+from .cooperative import gain_matrix
 from .dynamics import ArmDynamics
 
 __all__ = ['WARN_AT', 'Margin', 'damper_margin', 'sampling_margin', 'sampling_warnings', 'warn_sampling']
@@ -54,7 +54,7 @@ def sampling_margin(scenario) -> list[Margin]:
     out = []
     for spec in sc.arms:
         dyn = ArmDynamics(load_arm(spec.robot), gravity=sc.plant.gravity)
-        K_d = _gain_matrix('K_d', sc.controller.gains.K_d, dyn.n)
+        K_d = gain_matrix('K_d', sc.controller.gains.K_d, dyn.n)
         out.append(Margin(spec.name, 'K_d', damper_margin(dyn, K_d, spec.q0, sc.dt_s), float(sc.dt_s)))
     return out
 
