@@ -340,6 +340,7 @@ def _setup(scenario_name: str, out_dir, overrides, gui: bool, snapshots: bool) -
     out = Path(out_dir) if out_dir else default_out_dir(scenario)
     out.mkdir(parents=True, exist_ok=True)
     key_overrides, env = run_key_override(scenario)
+    warn_sampling(scenario)                        # dt K_d / min eig M(q0) near the limit 2, either engine
     return RunSetup(scenario, scenario['_source'], overrides, overrides + key_overrides, env, out,
                     out if snapshots else None)
 
@@ -375,7 +376,6 @@ def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[s
         return run_floor_engine(scenario_name, out_dir, overrides, progress=progress, plots=plots, bag=bag,
                                 snapshots=snapshots)
     setup = _setup(scenario_name, out_dir, overrides, gui, snapshots)
-    warn_sampling(setup.scenario)                  # dt K_d / min eig M(q0) near the limit 2
     claim = claim_domain(domain_id) if processes else DomainClaim(
         private_domain_id() if domain_id is None else int(domain_id), None)
     with claim, StopSignals() as stop:
