@@ -27,6 +27,7 @@ class RobotService:
     def __init__(self, port: int, arms: dict, robot: str = 'planar3', state_file: str = '', extra=()) -> None:
         self.port, self.arms, self.robot, self.state_file, self.extra = port, arms, robot, state_file, list(extra)
         self.proc = None
+        self.log = None
 
     def start(self, timeout: float = 10.0) -> "RobotService":
         specs = [f'{a}={self.robot[a] if isinstance(self.robot, dict) else self.robot}:'
@@ -57,6 +58,10 @@ class RobotService:
                 self.proc.kill()
                 self.proc.wait()
         self.proc = None
+        if self.log is not None:                          # a robot that started and stopped: its log goes
+            self.log.close()
+            Path(self.log.name).unlink(missing_ok=True)
+            self.log = None
 
     def url(self, arm: str, style: str = 'hsc') -> str:
         return f'rr+tcp://127.0.0.1:{self.port}?service={arm}' + ('_robot' if style == 'robot' else '')
