@@ -26,8 +26,8 @@ import numpy as np
 from rclpy.serialization import serialize_message
 
 from coop_teleop_msgs import topics
-from coop_teleop_msgs.convert import (array_msg, bytes_msg, clock_msg, joint_state_msg, point_msg, pose_msg,
-                                      twist_msg, wrench_msg)
+from coop_teleop_msgs.convert import (array_msg, channel_payload_msg, clock_msg, joint_state_msg, point_msg,
+                                      pose_msg, twist_msg, wrench_msg)
 from coop_teleop_slave.request_wire import request_msg
 
 from .floor import FloorObserver
@@ -35,21 +35,6 @@ from .recorder import RecordedTopics
 
 _SIDE = {('master_to_slave', 'sent'): topics.MASTER_TX, ('master_to_slave', 'delivered'): topics.SLAVE_RX,
          ('slave_to_master', 'sent'): topics.SLAVE_TX, ('slave_to_master', 'delivered'): topics.MASTER_RX}
-
-
-def payload_msg(name: str, value, stamp_ns: int):
-    """The message a side publishes for channel payload ``name`` (as master_node and slave_tank_node do)."""
-    if name == 'energy':
-        return bytes_msg(value)
-    if name == 'pose':
-        return pose_msg(value, stamp_ns)
-    if name == 'twist':
-        return twist_msg(value, stamp_ns)
-    if name == 'grasp_force':
-        return wrench_msg([value, 0.0, 0.0], stamp_ns)
-    if name == 'reflected_force':
-        return wrench_msg(value, stamp_ns)
-    raise ValueError(f'unknown channel payload {name!r}')
 
 
 class FloorRecording(RecordedTopics, FloorObserver):
@@ -71,10 +56,10 @@ class FloorRecording(RecordedTopics, FloorObserver):
         self.data[topic].append((t_ns, serialize_message(msg)))
 
     def on_delivery(self, t_ns, direction, name, value, stamp_ns):
-        self._put(topics.channel_topic(_SIDE[direction, 'delivered'], name), t_ns, payload_msg(name, value, stamp_ns))
+        self._put(topics.channel_topic(_SIDE[direction, 'delivered'], name), t_ns, channel_payload_msg(name, value, stamp_ns))
 
     def on_send(self, t_ns, direction, name, value):
-        self._put(topics.channel_topic(_SIDE[direction, 'sent'], name), t_ns, payload_msg(name, value, t_ns))
+        self._put(topics.channel_topic(_SIDE[direction, 'sent'], name), t_ns, channel_payload_msg(name, value, t_ns))
 
     def after_sensors(self, t_ns, world, readings):
         # the plant's tick (plant_node._publish_tick, _publish_sensors), after the relay's

@@ -35,8 +35,8 @@ from std_srvs.srv import SetBool
 from coop_teleop_channel.tank_port import EnergyPacketError
 from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
-from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, bytes_msg, force_from_msg,
-                                      pose_msg, time_ns, twist_msg, wrench_msg)
+from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, channel_payload_msg, force_from_msg,
+                                      time_ns)
 from coop_teleop_runtime.lockstep import DeliveryGate, manifest_msg, publish_counted
 from coop_teleop_runtime.node_support import (PeerWatch, RejectionCounter, announce_ready_when_matched,
                                            declare_runtime_parameters, declare_scenario_parameters, guard_untrusted,
@@ -149,10 +149,11 @@ class MasterNode(Node):
             self.side.f_env = np.zeros_like(np.asarray(self.side.f_env, dtype=float))
         out = self.side.tick(t)
         # in the order of topics.SEND_ORDER, the order of the sent manifest
-        sent = [[publish_counted(self.pub_energy, bytes_msg(out.packet))] if out.packet is not None else [],
-                [publish_counted(self.pub_pose, pose_msg(out.position, t))],
-                [publish_counted(self.pub_twist, twist_msg(out.velocity, t))],
-                [publish_counted(self.pub_grasp, wrench_msg([out.grasp_force, 0.0, 0.0], t))]]
+        sent = [[publish_counted(self.pub_energy, channel_payload_msg('energy', out.packet, t))]
+                if out.packet is not None else [],
+                [publish_counted(self.pub_pose, channel_payload_msg('pose', out.position, t))],
+                [publish_counted(self.pub_twist, channel_payload_msg('twist', out.velocity, t))],
+                [publish_counted(self.pub_grasp, channel_payload_msg('grasp_force', out.grasp_force, t))]]
         if self.pub_sent is not None:
             self.pub_sent.publish(manifest_msg(t, sent))
         self.pub_tank.publish(array_msg(out.telemetry))

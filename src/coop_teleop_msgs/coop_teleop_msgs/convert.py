@@ -209,6 +209,23 @@ def bytes_from_msg(m: UInt8MultiArray) -> bytes:
     return bytes(m.data)
 
 
+def channel_payload_msg(name: str, value, stamp_ns: int):
+    """The message of channel payload ``name`` as its side publishes it (``topics.channel_topic``):
+    the energy packet's bytes, the master's pose and twist, the grasp force f_h along x of a
+    wrench, the reflected force as a wrench."""
+    if name == 'energy':
+        return bytes_msg(value)
+    if name == 'pose':
+        return pose_msg(value, stamp_ns)
+    if name == 'twist':
+        return twist_msg(value, stamp_ns)
+    if name == 'grasp_force':
+        return wrench_msg([value, 0.0, 0.0], stamp_ns)
+    if name == 'reflected_force':
+        return wrench_msg(value, stamp_ns)
+    raise ValueError(f'unknown channel payload {name!r}')
+
+
 def safe_state_msg(node_name: str, transition, in_charge: bool) -> DiagnosticArray:
     """One transition of a core's safe state (``coop_teleop_runtime.safe_state.Transition``) as a
     DiagnosticArray: level OK when the control law is in charge (``in_charge``), WARN in every

@@ -49,8 +49,8 @@ from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 from coop_teleop_channel.tank_port import EnergyPacketError
 from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
-from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, bytes_msg, force_from_msg,
-                                      joints_from_msg, time_ns, wrench_msg)
+from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, channel_payload_msg, force_from_msg,
+                                      joints_from_msg, time_ns)
 from coop_teleop_runtime.lockstep import DeliveryGate, manifest_msg, publish_counted, wall_timer
 from coop_teleop_runtime.node_support import (PeerWatch, RejectionCounter, announce_ready_when_matched,
                                            declare_runtime_parameters, declare_scenario_parameters, guard_untrusted,
@@ -195,8 +195,9 @@ class SlaveTankNode(Node):
             for old in [s for s in book if s <= t]:
                 del book[old]
         # in the order of topics.SEND_ORDER, the order of the sent manifest
-        sent = [[publish_counted(self.pub_energy, bytes_msg(out.packet))] if out.packet is not None else [],
-                [publish_counted(self.pub_reflected, wrench_msg(out.reflected_force, t))]]
+        sent = [[publish_counted(self.pub_energy, channel_payload_msg('energy', out.packet, t))]
+                if out.packet is not None else [],
+                [publish_counted(self.pub_reflected, channel_payload_msg('reflected_force', out.reflected_force, t))]]
         if self.pub_sent is not None:
             self.pub_sent.publish(manifest_msg(t, sent))
         self.pub_tank.publish(array_msg(out.telemetry))
