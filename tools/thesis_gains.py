@@ -52,10 +52,7 @@ def run_metrics(sc: dict, windows: dict, margin_every_s: float = 0.01) -> dict:
     damper margin along the run."""
     from coop_teleop_bringup import analysis
     from coop_teleop_bringup.faults.common import recorded_floor
-    from coop_teleop_description import load_arm
-    from coop_teleop_slave.cooperative import gain_matrix
-    from coop_teleop_slave.dynamics import ArmDynamics
-    from coop_teleop_slave.sampling import damper_margin
+    from coop_teleop_slave.sampling import arm_dampers, damper_margin
     out = recorded_floor(sc)
     tr = out['truth']
     t = tr['t']
@@ -85,13 +82,10 @@ def run_metrics(sc: dict, windows: dict, margin_every_s: float = 0.01) -> dict:
     res['rejected'] = out['rejected']
     every = max(int(round(margin_every_s / float(sc['dt_s']))), 1)
     res['margin'] = {}
-    for spec in sc['arms']:
-        dyn = ArmDynamics(load_arm(spec['robot']), gravity=sc['plant']['gravity'])
-        K_d = gain_matrix('K_d', sc['controller']['gains']['K_d'], dyn.n)
-        j = np.asarray(out['joints'][spec['name']])[::every]
-        res['margin'][spec['name']] = {'t': j[:, 0].tolist(),
-                                       'value': [damper_margin(dyn, K_d, q, float(sc['dt_s']))
-                                                 for q in j[:, 1:1 + dyn.n]]}
+    for arm, (dyn, K_d) in arm_dampers(sc).items():
+        j = np.asarray(out['joints'][arm])[::every]
+        res['margin'][arm] = {'t': j[:, 0].tolist(),
+                              'value': [damper_margin(dyn, K_d, q, float(sc['dt_s'])) for q in j[:, 1:1 + dyn.n]]}
     return res
 
 

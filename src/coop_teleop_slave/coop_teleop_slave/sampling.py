@@ -22,7 +22,7 @@ from coop_teleop_description.scenario_model import typed_scenario
 from .cooperative import gain_matrix
 from .dynamics import ArmDynamics
 
-__all__ = ['WARN_AT', 'Margin', 'damper_margin', 'sampling_margin', 'sampling_warnings', 'warn_sampling']
+__all__ = ['WARN_AT', 'Margin', 'arm_dampers', 'damper_margin', 'sampling_margin', 'sampling_warnings', 'warn_sampling']
 
 WARN_AT = 1.5          # the sampled damper is unstable at 2; at 1.5 its pole is at -0.5
 
@@ -51,11 +51,17 @@ def sampling_margin(scenario) -> list[Margin]:
     sc = typed_scenario(scenario)
     if sc.kind != 'transport' or sc.controller.mode != 'torque':
         return []
-    out = []
+    return [Margin(spec.name, 'K_d', damper_margin(dyn, K_d, spec.q0, sc.dt_s), float(sc.dt_s))
+            for spec, (dyn, K_d) in zip(sc.arms, arm_dampers(sc).values())]
+
+
+def arm_dampers(scenario) -> dict[str, tuple[ArmDynamics, np.ndarray]]:
+    """Per arm of a transport scenario: the true model's dynamics and the K_d matrix of its controller."""
+    sc = typed_scenario(scenario)
+    out = {}
     for spec in sc.arms:
         dyn = ArmDynamics(load_arm(spec.robot), gravity=sc.plant.gravity)
-        K_d = gain_matrix('K_d', sc.controller.gains.K_d, dyn.n)
-        out.append(Margin(spec.name, 'K_d', damper_margin(dyn, K_d, spec.q0, sc.dt_s), float(sc.dt_s)))
+        out[spec.name] = dyn, gain_matrix('K_d', sc.controller.gains.K_d, dyn.n)
     return out
 
 
@@ -66,7 +72,7 @@ def sampling_warnings(scenario, limit: float = WARN_AT) -> list[str]:
     for m in sampling_margin(scenario):
         if m.value > limit:
             over.setdefault(m.gain, []).append(m)
-    name = scenario.get('scenario', 'scenario')
+    name = typed_scenario(scenario).scenario
     return [f'{name}: dt·{g}/min eig M(q0) = {max(m.value for m in ms):.2f} at dt_s = {ms[0].dt_s:g} '
             f'(arms {", ".join(m.arm for m in ms)}; the sampled damper is unstable at 2, '
             f'warned above {limit:g}): lower {g} or dt_s'
