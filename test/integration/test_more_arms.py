@@ -1,16 +1,18 @@
-"""Three and four planar arms around one object through the node graph.
+"""Three and four planar arms around one object, through the node graph and the ROS-free loop.
 
 The scenarios transport_3arms / transport_4arms put N copies of transport_base's
 arm evenly around the object (``arm_ring``, coop_teleop_description/formations.py),
-all served by ONE slave tank.  Shortened 3 s runs in one process, judged over their last
-0.5 s (from 2.5 s, after the controllers' 2 s resume ramp ends at 2.05 s); the bounds are the
-ones test_transport_graph.py puts on the two-arm transport (measured on a 15 s 3-arm run: after
-1 s the force error is at the 0.1 N sensor-noise floor, RMS 0.14-0.17 N; the velocity error
-RMS 0.45 mm/s = 2.4 % of the 19.6 mm/s desired speed; ‖ε‖ falls from 110 mm in the first
-second to < 6 mm). In the 3 s run of 3 arms, from 2.5 s: force error RMS 0.17-0.31 N, ‖ε‖
-< 0.1 mm, velocity error RMS 1.2 mm/s = 6.2 % of the desired speed, still falling from the
-3.7-4.4 mm/s of the first 1.5 s (tools/transport_settling.py prints these figures, window
-by window, for a run of any length).
+all served by ONE slave tank. The graph of N arm controller nodes and one slave tank is
+checked against the ROS-free loop of the same cores over 0.5 s (bit for bit: lockstep
+leaves nothing to timing); the transport's bounds are judged on that loop (``--engine floor``,
+the same results folder), in 3 s runs judged over their last 0.5 s (from 2.5 s, after the
+controllers' 2 s resume ramp ends at 2.05 s). The bounds are the ones test_transport_graph.py
+puts on the two-arm transport (measured on a 15 s 3-arm run: after 1 s the force error is at
+the 0.1 N sensor-noise floor, RMS 0.14-0.17 N; the velocity error RMS 0.45 mm/s = 2.4 % of
+the 19.6 mm/s desired speed; ‖ε‖ falls from 110 mm in the first second to < 6 mm). In the 3 s
+run of 3 arms, from 2.5 s: force error RMS 0.17-0.31 N, ‖ε‖ < 0.1 mm, velocity error RMS
+1.2 mm/s = 6.2 % of the desired speed, still falling from the 3.7-4.4 mm/s of the first 1.5 s
+(tools/transport_settling.py prints these figures, window by window, for a run of any length).
 """
 
 import math
@@ -18,6 +20,7 @@ import math
 import numpy as np
 import pytest
 
+from coop_teleop_bringup.floor import run_floor
 from coop_teleop_bringup.runner import run
 from coop_teleop_description.formations import ring_arms
 from coop_teleop_description.scenario import ScenarioError, load_scenario
@@ -26,7 +29,8 @@ from coop_teleop_slave.cooperative import desired_contact_forces
 
 DESIRED_SPEED = 0.1 * np.pi / 16
 SQUEEZE = 2.0                  # transport_base object.initial_squeeze_N
-RUN_S, LATE_S = 3.0, 2.5       # the graph runs' length and the start of their judged window
+RUN_S, LATE_S = 3.0, 2.5       # the loop runs' length and the start of their judged window
+GRAPH_S = 0.5                  # the graph runs' length (the comparison with the loop holds at every tick)
 
 
 def csv(path):
@@ -113,23 +117,39 @@ def test_ring_of_two_is_a_mirror_symmetric_pair():
 
 
 # ---------------------------------------------------------------------------- through the graph
+@pytest.mark.parametrize('name, n', [('transport_3arms', 3), ('transport_4arms', 4)])
+def test_ring_graph_in_one_process_equals_the_ros_free_loop(name, n, tmp_path):
+    """N arm controller nodes and the one slave tank serving them give the loop's numbers."""
+    overrides = [f'duration_s={GRAPH_S}']
+    summary = run(name, tmp_path, overrides, progress=False, plots=False, bag=False, snapshots=False)
+    assert len([a for a in summary['rejections'] if a.startswith('arm_')]) == n
+    assert summary['plant']['missed_ticks'] == 0
+    floor = run_floor(load_scenario(name, overrides))
+    for side in ('master', 'slave'):
+        np.testing.assert_array_equal(csv(tmp_path / f'timeseries/tank_{side}.csv'), floor[f'tank_{side}'])
+    assert sorted(floor['joints']) == [f'arm{i}' for i in range(n)]
+    for arm, joints in floor['joints'].items():
+        assert joints.shape[0] == round(GRAPH_S * 1000)
+        np.testing.assert_array_equal(csv(tmp_path / f'timeseries/arm_{arm}_joints.csv'), joints)
+
+
+# ---------------------------------------------------------------------------- the transport, on the loop
 @pytest.fixture(scope='module', params=['transport_3arms', 'transport_4arms'])
 def ring_run(request, tmp_path_factory):
     out = tmp_path_factory.mktemp(request.param)
-    summary = run(request.param, out, [f'duration_s={RUN_S}'], progress=False, plots=False, bag=False)
+    summary = run(request.param, out, [f'duration_s={RUN_S}'], progress=False, plots=False, bag=False,
+                  engine='floor')
     return out, summary
 
 
 def test_ring_transport_meets_the_bounds(ring_run):
     out, s = ring_run
-    arms = [a for a in s['rejections'] if a.startswith('arm_')]
     n = len(load_scenario(s['scenario'])['arms'])
-    assert len(arms) == n
+    assert s['engine'] == 'floor' and s['rejections'] == {'floor': {}}
     m, p = s['metrics'], s['passivity']
     assert not m['contact_released'] and m['min_contact_deformation_m'] > 0.0   # never released
     assert p['max_created_J'] <= 1e-9                                           # one shared slave tank
     assert min(p['min_tank_level_J'].values()) >= 0.0
-    assert s['plant']['missed_ticks'] == 0
     obj = csv(out / 'timeseries/object.csv')
     f_d_sum = 0.0
     for i in range(n):
@@ -162,6 +182,6 @@ def test_every_run_folder_has_the_three_snapshots(ring_run):
         img = mpimg.imread(str(path))
         assert img.shape[:2] == (480, 640)
         imgs.append(img[..., :3])
-    assert sorted(s['plant']['snapshots']) == sorted(str(out / f'snapshot_{k}.png') for k in ('start', 'middle', 'end'))
+    assert sorted(s['snapshots']) == sorted(str(out / f'snapshot_{k}.png') for k in ('start', 'middle', 'end'))
     # the object moved (~20 mm/s for most of the 3 s of the run): the pictures differ
     assert np.mean(np.abs(imgs[0] - imgs[2])) > 1e-4
