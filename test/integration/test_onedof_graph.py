@@ -50,14 +50,14 @@ def test_graph_in_one_process_equals_the_ros_free_loop(case, tmp_path):
 
 
 def test_same_seed_gives_identical_runs_and_another_seed_does_not(tmp_path):
+    """With sensor noise and a delayed channel, the graph run of seed 3 equals the ROS-free loop of
+    seed 3 bit for bit (so any two runs of one seed agree), and seed 4 gives another run."""
     noisy = ['duration_s=1.0', 'plant.force_noise_std=0.2', 'channel.master_to_slave.delay_s=0.05']
-    runs = []
-    for i, seed in enumerate((3, 3, 4)):
-        out = tmp_path / f'run{i}'
-        run('onedof_case4', out, noisy + [f'seed={seed}'], progress=False, plots=False, bag=False)
-        runs.append(csv(out / 'timeseries/arm_slave_force.csv'))
-    np.testing.assert_array_equal(runs[0], runs[1])
-    assert not np.array_equal(runs[0], runs[2])
+    run('onedof_case4', tmp_path, noisy + ['seed=3'], progress=False, plots=False, bag=False)
+    same, other = (run_floor(load_scenario('onedof_case4', noisy + [f'seed={seed}'])) for seed in (3, 4))
+    np.testing.assert_array_equal(csv(tmp_path / 'timeseries/arm_slave_joints.csv'), same['joints']['slave'])
+    np.testing.assert_array_equal(csv(tmp_path / 'timeseries/tank_slave.csv'), same['tank_slave'])
+    assert not np.array_equal(same['joints']['slave'], other['joints']['slave'])
 
 
 @pytest.mark.parametrize('case', CASES)
