@@ -1,8 +1,9 @@
 """The single-master/two-slave transport (thesis 4.1.4) through the real node graph.
 
 Shortened runs in one process on sim time: the graph equals the ROS-free loop,
-the grasp holds and settles, the energy balance holds, the clutch and the
-run-time parameters work through ROS (a service and the parameter services).
+the grasp holds, the energy balance holds, every safe-state change is on /diagnostics,
+the clutch and the run-time parameters work through ROS (a service and the parameter
+services); the settling is judged on the loop the graph equals.
 The full 80 s figures are in docs/results.md.
 """
 
@@ -39,10 +40,19 @@ def test_graph_in_one_process_equals_the_ros_free_loop(transport_base_run):
 
 @pytest.fixture(scope='module')
 def short_run(tmp_path_factory):
+    """2.2 s through the graph: past the controllers' resume ramp (it ends at 2.05 s), so the bag
+    holds every safe-state transition of a start."""
     out = tmp_path_factory.mktemp('transport')
-    # judged from 3 s on (test_short_transport_settles), over the last second, past the controllers'
-    # resume ramp (it ends at 2.05 s); the bag holds the safe-state transitions
-    summary = run('transport_base', out, ['duration_s=4'], progress=False, plots=False, bag=True, snapshots=False)
+    summary = run('transport_base', out, ['duration_s=2.2'], progress=False, plots=False, bag=True, snapshots=False)
+    return out, summary
+
+
+@pytest.fixture(scope='module')
+def settle_run(tmp_path_factory):
+    """4 s on the ROS-free loop the graph equals (the same results folder), judged from 3 s on."""
+    out = tmp_path_factory.mktemp('transport_settle')
+    summary = run('transport_base', out, ['duration_s=4'], progress=False, plots=False, bag=False, snapshots=False,
+                  engine='floor')
     return out, summary
 
 
@@ -58,11 +68,12 @@ def test_short_transport_keeps_the_grasp_and_the_energy_balance(short_run):
         assert set(m[key]) == {'first_5s', 'last_20s'}
 
 
-def test_short_transport_settles(short_run):
+def test_short_transport_settles(settle_run):
     """From 3 s on: force and velocity errors near the noise floor (0.1 N sensor noise). Measured
     (tools/transport_settling.py): force error RMS 0.15 N per arm (3.8 N over the first 0.5 s),
     velocity error RMS 0.95 mm/s = 4.8 % of the desired speed."""
-    out, s = short_run
+    out, s = settle_run
+    assert s['engine'] == 'floor'
     for arm in ('right', 'left'):
         d = csv(out / f'timeseries/arm_{arm}_diagnostics.csv')
         t = d[:, 0]
