@@ -1,12 +1,13 @@
 """A forged stream of large energy packets cannot destabilise the loop when the tanks sign theirs.
 
-The transport runs through the real node graph with ``security.hmac_key_env`` set, once
-clean and once with an attacker node that publishes, every tick, 50 J packets on both
-channel energy topics as the tanks receive them (``slave_rx/energy``, ``master_rx/energy``):
-unsigned ones, ones signed with a wrong key, and copies of the real master's sender id.
-Every forged packet must be rejected and counted, and because a rejected packet changes
-nothing, the attacked run must be the clean run, sample for sample. Both runs go with two
-CPU burners: the lockstep makes that hold whatever the load (the forged packets on the
+The transport runs through the real node graph with ``security.hmac_key_env`` set and an
+attacker node that publishes, every tick, 50 J packets on both channel energy topics as the
+tanks receive them (``slave_rx/energy``, ``master_rx/energy``): unsigned ones, ones signed
+with a wrong key, and copies of the real master's sender id. Every forged packet must be
+rejected and counted, and because a rejected packet changes nothing, the attacked run must be
+the clean run, sample for sample: the clean run is the ROS-free loop of the same scenario
+(``--engine floor``, the same results folder; the graph equals it bit for bit). The graph runs
+with two CPU burners: the lockstep makes that hold whatever the load (the forged packets on the
 topics the tanks wait on do not count for the relayed ones).
 """
 
@@ -67,8 +68,9 @@ def runs(tmp_path_factory):
         clean = tmp_path_factory.mktemp('clean')
         attacked = tmp_path_factory.mktemp('attacked')
         store = []
-        with burning(900):           # a bound only: the burners stop when the runs are over
-            s_clean = runner.run('transport_base', clean, SETTINGS, progress=False, plots=False, bag=False)
+        s_clean = runner.run('transport_base', clean, SETTINGS, progress=False, plots=False, bag=False,
+                             engine='floor')
+        with burning(900):           # a bound only: the burners stop when the run is over
             s_att = runner.run('transport_base', attacked, SETTINGS, progress=False, plots=False, bag=False,
                                extra_nodes=attacker(store))
     finally:
@@ -84,6 +86,7 @@ def test_every_forged_packet_is_rejected_and_counted(runs):
                   if reason in ('energy_MISSING_HMAC', 'energy_BAD_HMAC'))
     assert counted == sent, rej            # all of them, each one by its reason
     assert rej['master'].get('energy_MISSING_HMAC', 0) > 0 and rej['slave_tank'].get('energy_BAD_HMAC', 0) > 0
+    assert s_clean['engine'] == 'floor'
     assert not any(r.startswith('energy_') for node in s_clean['rejections'].values() for r in node)
 
 
