@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from coop_teleop_description.scenario_model import typed_scenario
+from coop_teleop_description.scenario_model import Scenario, TransportScenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import time_ns
 
@@ -149,7 +149,7 @@ def window_peak_to_peak(t: np.ndarray, x: np.ndarray, window_s: float) -> list[f
     return out
 
 
-def onedof_metrics(series: dict, scenario: dict) -> dict:
+def onedof_metrics(series: dict, scenario: Scenario) -> dict:
     t, q, dq, _ = series['slave_joints']
     tm = series['master_state'][:, 0]
     p_m = series['master_state'][:, 1]
@@ -161,7 +161,7 @@ def onedof_metrics(series: dict, scenario: dict) -> dict:
         'settled': bool(np.abs(dq[last5, 0]).max() < 1e-3),
         'slave_position_final_m': float(q[-1, 0]),
         'master_position_final_m': float(p_m[-1]) if tm.size else None,
-        'wall_position_m': typed_scenario(scenario).plant.wall_position,
+        'wall_position_m': scenario.plant.wall_position,
         'slave_p2p_5s_windows_m': windows,
         'p2p_growing': bool(growing),
         'slave_position_max_m': float(q[:, 0].max()),
@@ -198,7 +198,7 @@ def _received_series(rows):
     return t, np.array([[m.twist.linear.x, m.twist.linear.y, m.twist.linear.z] for _, m in rows]).reshape(-1, 3)
 
 
-def transport_series(messages, scenario: dict, arms: list[str]) -> dict:
+def transport_series(messages, sc: TransportScenario, arms: list[str]) -> dict:
     """Everything the transport metrics and figures need, from recorded messages.
 
     ``messages(topic)`` returns [(t_ns, msg)] for a topic (a Recorder or a bag reader).
@@ -212,7 +212,6 @@ def transport_series(messages, scenario: dict, arms: list[str]) -> dict:
               'tank_master': array_series(messages(topics.tank_topic('master'))),
               'tank_slave': array_series(messages(topics.tank_topic('slave'))),
               'master_state': array_series(messages(topics.MASTER_STATE)), 'arms': {}}
-    sc = typed_scenario(scenario)
     for arm in arms:
         ctrl = TransportArmController.from_scenario(sc, arm)
         diag = array_series(messages(topics.arm_topic(arm, 'diagnostics')))
@@ -228,14 +227,13 @@ def transport_series(messages, scenario: dict, arms: list[str]) -> dict:
     return series
 
 
-def normal_deformation(series: dict, scenario: dict, arm: str) -> tuple[np.ndarray, np.ndarray]:
+def normal_deformation(series: dict, sc: TransportScenario, arm: str) -> tuple[np.ndarray, np.ndarray]:
     """(t, delta_i . d_i) of one contact from the end-effector and object positions.
 
     The contact point moves with the object (3.1)-(3.2), so
     delta_i(t) = delta_i(0) + [p_i(t) - p_o(t)] - [p_i(0) - p_o(0)], and the
     initial normal deformation is the scenario's initial squeeze.
     """
-    sc = typed_scenario(scenario)
     sq = sc.object.initial_squeeze_N
     squeeze0 = (sq[[a.name for a in sc.arms].index(arm)] if isinstance(sq, tuple) else sq) / sc.object.stiffness
     t_o, p_o = series['object']
@@ -247,7 +245,7 @@ def normal_deformation(series: dict, scenario: dict, arm: str) -> tuple[np.ndarr
     return t_e[:n], squeeze0 + (rel - rel[0]) @ d
 
 
-def transport_metrics(series: dict, scenario: dict) -> dict:
+def transport_metrics(series: dict, scenario: Scenario) -> dict:
     """The headline metrics of the transport scenario (docs/results.md)."""
     arms = list(series['arms'])
     f_err, eps_max, min_def, released = [], [], [], False
@@ -276,7 +274,7 @@ def transport_metrics(series: dict, scenario: dict) -> dict:
     ok = (idx < len(t_v)) & (np.abs(t_v[np.minimum(idx, len(t_v) - 1)] - t) < 1e-9)
     t, idx = t[ok], idx[ok]
     t_c, v_c = series.get('commanded_velocity', (np.zeros(0), np.zeros((0, 3))))
-    scale = typed_scenario(scenario).operator.velocity_scale
+    scale = scenario.operator.velocity_scale
     k = np.searchsorted(np.round(t_c, 9), np.round(t, 9), side='right') - 1
     v_ref = np.where((k >= 0)[:, None], scale * v_c[np.maximum(k, 0)] if len(t_c) else 0.0, 0.0)
     verr = v_o[idx][:, axes] - v_ref[:, axes]
@@ -296,11 +294,10 @@ def transport_metrics(series: dict, scenario: dict) -> dict:
     }
 
 
-def manipulability_stats(series: dict, scenario: dict, every_s: float = 0.01) -> dict:
+def manipulability_stats(series: dict, sc: TransportScenario, every_s: float = 0.01) -> dict:
     """Per arm: min / mean / max of w = sqrt(det(J_p J_pᵀ)) over the task axes (true model),
     from the recorded joint states every ``every_s`` (the thesis keeps the DIA10's in 0.1-0.2)."""
     from coop_teleop_description import load_arm
-    sc = typed_scenario(scenario)
     out = {}
     for i, (arm, s) in enumerate(series['arms'].items()):
         spec = sc.arms[i]

@@ -21,10 +21,14 @@ from __future__ import annotations
 import importlib
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rclpy.serialization import deserialize_message
 
 from coop_teleop_msgs import topics
+
+if TYPE_CHECKING:
+    from coop_teleop_description.scenario_model import Scenario
 
 ARM_PREFIX = f'{topics.PREFIX}/arms/'
 
@@ -96,8 +100,8 @@ class BagMessages:
             return None
         return json.loads(path.read_text())
 
-    def scenario(self, scenario: str | Path | None = None, overrides: list[str] | None = None) -> dict:
-        """The run's scenario: ``scenario`` if given, else summary.json's ``scenario_file``.
+    def scenario(self, scenario: str | Path | None = None, overrides: list[str] | None = None) -> Scenario:
+        """The run's typed scenario: ``scenario`` if given, else summary.json's ``scenario_file``.
 
         The runner does not store its ``--set`` overrides in summary.json (yet);
         when a summary has ``scenario_overrides`` they are applied, otherwise
@@ -114,8 +118,8 @@ class BagMessages:
                 overrides = [o for o in summary.get('scenario_overrides') or [] if o]
         return load_scenario(str(scenario), list(overrides or []))
 
-    def arms_for(self, scenario: dict) -> list[str]:
-        """The bag's arms, in the scenario's order (the analysis indexes scenario['arms'] by position)."""
+    def arms_for(self, scenario: Scenario) -> list[str]:
+        """The bag's arms, in the scenario's order (the analysis indexes ``scenario.arms`` by position)."""
         from coop_teleop_slave.reflection import slave_arms
         found = self.arms()
         order = [a for a, _ in slave_arms(scenario)]

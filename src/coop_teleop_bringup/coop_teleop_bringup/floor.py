@@ -22,7 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from coop_teleop_description.scenario_model import typed_scenario
+from coop_teleop_description.scenario_model import Scenario
 from coop_teleop_channel.relay_node import links_from_scenario
 from coop_teleop_channel.tank_port import EnergyPacketError
 from coop_teleop_master.master_side import MasterSide
@@ -90,7 +90,7 @@ class _ObjectRecorder(FloorObserver):
                                          gt['object_velocity'], list(gt['normal_deformation'].values())]))
 
 
-def run_floor(scenario: dict, tank_death: TankDeath | tuple[float, float] | None = None,
+def run_floor(scenario: Scenario, tank_death: TankDeath | tuple[float, float] | None = None,
               record_object: bool = False, *, observers: Sequence[FloorObserver] = (),
               stop: Callable[[], bool] | None = None) -> dict:
     """Run the scenario; returns recorded arrays (the same quantities the graph records).
@@ -106,14 +106,13 @@ def run_floor(scenario: dict, tank_death: TankDeath | tuple[float, float] | None
         tank_death = TankDeath(*tank_death)
         if not 0.0 <= tank_death.dies_s < tank_death.restarts_s:
             raise ValueError(f'tank_death {tuple(tank_death)}: need 0 <= dies_s < restarts_s')
-    sc = typed_scenario(scenario)
-    if sc.kind == 'transport' and sc.controller.position_mode:
+    if scenario.kind == 'transport' and scenario.controller.position_mode:
         raise ValueError('the plain loop runs torque-mode scenarios: position mode (controller.position_mode) '
                          'drives position-controlled arms through the hardware bridge (docs/hardware.md)')
-    objects = _ObjectRecorder(float(scenario['dt_s'])) if record_object else None
+    objects = _ObjectRecorder(scenario.dt_s) if record_object else None
     floor = _Floor(scenario, tank_death, tuple(observers) + ((objects,) if objects else ()))
-    dt_ns = int(round(scenario['dt_s'] * 1e9))
-    n_ticks = int(round(scenario['duration_s'] / scenario['dt_s']))
+    dt_ns = int(round(scenario.dt_s * 1e9))
+    n_ticks = int(round(scenario.duration_s / scenario.dt_s))
     cost = {'master': 0.0, 'controllers': 0.0, 'tank': 0.0, 'plant': 0.0, 'links': 0.0}
     wall0 = time.perf_counter()
     done = 0
@@ -157,12 +156,12 @@ def run_floor(scenario: dict, tank_death: TankDeath | tuple[float, float] | None
 class _Floor:
     """The graph's nodes as plain objects; one method per step of a tick, in the graph's order."""
 
-    def __init__(self, scenario: dict, tank_death: TankDeath | None, observers: tuple) -> None:
+    def __init__(self, scenario: Scenario, tank_death: TankDeath | None, observers: tuple) -> None:
         self.scenario = scenario
         self.world = build_world(scenario)
         self.master = MasterSide(scenario)
         self.tank = SlaveTankSide(scenario)
-        dt_s = float(scenario['dt_s'])
+        dt_s = scenario.dt_s
         self.dies_k, self.restarts_k = (None, None) if tank_death is None else \
             (int(round(tank_death.dies_s / dt_s)), int(round(tank_death.restarts_s / dt_s)))
         links = links_from_scenario(scenario)

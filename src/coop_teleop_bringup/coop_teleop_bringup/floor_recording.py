@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 from rclpy.serialization import serialize_message
 
+from coop_teleop_description.scenario_model import Scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (array_msg, channel_payload_msg, clock_msg, joint_state_msg, point_msg,
                                       pose_msg, twist_msg, wrench_msg)
@@ -41,12 +42,12 @@ class FloorRecording(RecordedTopics, FloorObserver):
     """The graph's recording of a floor run; ``snapshot_dir``: also the plant's start/middle/end
     pictures (a world that can render), as the plant node's ``snapshot_dir``."""
 
-    def __init__(self, scenario: dict, arms: list[str], snapshot_dir: str | Path | None = None) -> None:
+    def __init__(self, scenario: Scenario, arms: list[str], snapshot_dir: str | Path | None = None) -> None:
         self.topic_types = dict(topics.graph_topics(arms))
         self.data = {t: [] for t in self.topic_types}
         self.arms = list(arms)
-        self.dt_ns = int(round(scenario['dt_s'] * 1e9))
-        self.n_ticks = int(round(scenario['duration_s'] / scenario['dt_s']))
+        self.dt_ns = int(round(scenario.dt_s * 1e9))
+        self.n_ticks = int(round(scenario.duration_s / scenario.dt_s))
         self.snapshot_dir = None if snapshot_dir is None else Path(snapshot_dir)
         self.snapshots: list[str] = []
         self._captured: dict = {}

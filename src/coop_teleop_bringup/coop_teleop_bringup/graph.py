@@ -33,6 +33,7 @@ import importlib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from coop_teleop_description.scenario_model import Scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.security import GUARDED_ARM, GUARDED_CHANNEL, scenario_arms
 
@@ -166,7 +167,7 @@ def _guards_of(side: str) -> tuple:
     return next(names for s, names in GUARDED_CHANNEL if s == side)
 
 
-def graph_specs(scenario: dict, *, separate_processes: bool = False, recorder: bool = False,
+def graph_specs(scenario: Scenario, *, separate_processes: bool = False, recorder: bool = False,
                 hardware: bool = False, snapshot_dir: str | Path | None = None) -> GraphSpec:
     """The node graph of ``scenario``.
 

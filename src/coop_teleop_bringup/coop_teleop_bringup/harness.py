@@ -69,7 +69,7 @@ from pydantic import BaseModel
 
 from coop_teleop_description import load_arm
 from coop_teleop_description.scenario import ScenarioError, load_scenario
-from coop_teleop_description.scenario_model import HarnessScenario, TransportScenario, typed_scenario
+from coop_teleop_description.scenario_model import HarnessScenario, TransportScenario, validate_scenario
 
 __all__ = ['run_harness', 'load_harness_scenario', 'transport_to_harness', 'desired_velocity', 'HarnessError']
 
@@ -114,14 +114,17 @@ def transport_to_harness(sc: TransportScenario) -> tuple[HarnessScenario, dict]:
 
 
 def _typed(scenario) -> tuple[HarnessScenario, dict | None, str]:
-    """The typed harness scenario of a path, a name, a mapping or a typed scenario."""
+    """The typed harness scenario of a path, a name, a typed scenario or a mapping (a harness
+    case written in code, or :func:`load_harness_scenario`'s result: validated here, once)."""
     try:
-        if isinstance(scenario, (dict, BaseModel)):
-            sc, source = typed_scenario(scenario), str(scenario.get('_source', scenario.get('scenario', '<dict>'))
-                                                       if isinstance(scenario, dict) else '<scenario>')
+        if isinstance(scenario, BaseModel):
+            sc, source = scenario, scenario.source or '<scenario>'
+        elif isinstance(scenario, dict):
+            sc = validate_scenario(scenario)
+            source = str(scenario.get('_source', scenario.get('scenario', '<dict>')))
         else:
-            data = load_scenario(scenario)          # merges ``extends`` parents, validates every key
-            sc, source = typed_scenario(data), data['_source']
+            sc = load_scenario(scenario)            # merges ``extends`` parents, validates every key
+            source = sc.source
         if sc.kind == 'transport':
             h, transport = transport_to_harness(sc)
             return h, transport | {'source': source}, source

@@ -22,6 +22,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from coop_teleop_description.scenario_model import Scenario
+
 # ROS domain ids that are safe on every platform (ROS 2 "ROS_DOMAIN_ID" guidance): 1-101
 # (0 is everybody's default).
 DOMAIN_RANGE = range(1, 102)
@@ -122,14 +124,23 @@ def claim_domain(domain_id: int | None = None, candidates=None, listen_s: float 
                        'pass --domain-id')
 
 
-def run_key_override(scenario: dict) -> tuple[list[str], dict[str, str]]:
+def run_key_override(scenario: Scenario) -> tuple[list[str], dict[str, str]]:
     """(scenario overrides, environment) that make the run's energy packets HMAC-signed with a
     fresh random key, or nothing when the scenario names a key itself (``security.hmac_key_env``
     or ``hmac_key_file``, :func:`coop_teleop_channel.tank_port.hmac_key`)."""
-    sec = scenario.get('security') or {}
-    if isinstance(sec, dict) and (sec.get('hmac_key_env') or sec.get('hmac_key_file')):
+    sec = scenario.security
+    if sec.hmac_key_env or sec.hmac_key_file:
         return [], {}
     return [f'security.hmac_key_env={RUN_KEY_ENV}'], {RUN_KEY_ENV: secrets.token_hex(32)}
+
+
+
+def run_key_scenario(scenario: Scenario) -> Scenario:
+    """``scenario`` as the nodes load it with :func:`run_key_override`'s overrides: its
+    ``security.hmac_key_env`` names the run's key variable. Set on the validated model, not
+    validated again (the value is this module's constant, not input)."""
+    security = scenario.security.model_copy(update={'hmac_key_env': RUN_KEY_ENV})
+    return scenario.model_copy(update={'security': security})
 
 
 @contextlib.contextmanager
@@ -147,5 +158,5 @@ def environment(values: dict[str, str]):
                 os.environ[k] = v
 
 
-__all__ = ['claim_domain', 'domain_is_quiet', 'discovery_off', 'environment', 'run_key_override',
+__all__ = ['claim_domain', 'domain_is_quiet', 'discovery_off', 'environment', 'run_key_override', 'run_key_scenario',
            'DomainClaim', 'RUN_KEY_ENV']

@@ -40,8 +40,8 @@ def graph_actions(context, kind: str, hardware: bool = False) -> list:
     name = LaunchConfiguration('scenario').perform(context)
     overrides = split_list(LaunchConfiguration('overrides').perform(context), ';')
     scenario = load_scenario(name, overrides)
-    if scenario['kind'] != kind:
-        raise ScenarioError(f'{name}: a {scenario["kind"]} scenario; this launch file starts {kind} graphs')
+    if scenario.kind != kind:
+        raise ScenarioError(f'{name}: a {scenario.kind} scenario; this launch file starts {kind} graphs')
     check_scenario(scenario)
     graph = graph_specs(scenario, separate_processes=True, hardware=hardware)
     return launch_nodes(graph, name, overrides, 'ended the run' if not hardware else 'exited')

@@ -9,7 +9,7 @@ import matplotlib
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 
-from coop_teleop_description.scenario_model import typed_scenario  # noqa: E402
+from coop_teleop_description.scenario_model import Scenario  # noqa: E402
 from coop_teleop_msgs import topics  # noqa: E402
 
 from . import analysis  # noqa: E402
@@ -32,12 +32,12 @@ def _tank_axes(ax_level, ax_energy, tm, ts) -> None:
     ax_energy.legend(loc='best', fontsize=7)
 
 
-def plot_onedof(out: Path, series: dict, scenario: dict) -> list[Path]:
+def plot_onedof(out: Path, series: dict, scenario: Scenario) -> list[Path]:
     t, q, dq, eff = series['slave_joints']
     ms = series['master_state']
     tf, f = series['slave_force']
     tm, ts = series['tank_master'], series['tank_slave']
-    wall = typed_scenario(scenario).plant.wall_position
+    wall = scenario.plant.wall_position
     fig, axes = plt.subplots(4, 1, figsize=(9, 11), sharex=True)
     ax = axes[0]
     ax.plot(ms[:, 0], ms[:, 1], label='p_m (master)')
@@ -55,7 +55,7 @@ def plot_onedof(out: Path, series: dict, scenario: dict) -> list[Path]:
     ax.legend(loc='best', fontsize=8)
     _tank_axes(axes[2], axes[3], tm, ts)
     axes[-1].set_xlabel('time [s]')
-    fig.suptitle(f'{scenario["scenario"]}: {scenario.get("description", "")}', fontsize=10)
+    fig.suptitle(f'{scenario.scenario}: {scenario.description}', fontsize=10)
     fig.tight_layout()
     path = out / 'onedof.png'
     fig.savefig(path, dpi=100)
@@ -63,12 +63,12 @@ def plot_onedof(out: Path, series: dict, scenario: dict) -> list[Path]:
     return [path]
 
 
-def plot_run(out: Path, recorder, scenario: dict, arms: list[str]) -> list[Path]:
+def plot_run(out: Path, recorder, scenario: Scenario, arms: list[str]) -> list[Path]:
     """Every figure of a run; ``recorder``: a Recorder or a callable ``messages(topic)`` (a bag)."""
     messages = recorder if callable(recorder) else recorder.messages
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    if scenario['kind'] == 'onedof':
+    if scenario.kind == 'onedof':
         series = {
             'slave_joints': analysis.joint_series(messages(topics.arm_topic('slave', 'joint_states'))),
             'slave_force': analysis.vector_series(messages(topics.arm_topic('slave', 'wrench')), 'force'),

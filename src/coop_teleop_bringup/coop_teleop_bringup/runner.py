@@ -37,6 +37,7 @@ from rclpy.context import Context
 from rclpy.parameter import Parameter
 
 from coop_teleop_description.scenario import load_scenario
+from coop_teleop_description.scenario_model import Scenario
 from coop_teleop_msgs import topics
 from coop_teleop_runtime.node_support import StopSignals
 from coop_teleop_slave.reflection import slave_arms
@@ -46,13 +47,13 @@ from . import analysis
 from .floor import FloorObserver, run_floor
 from .floor_recording import FloorRecording
 from .graph import RECORDER_WINDOW_TICKS, graph_specs  # noqa: F401  (RECORDER_WINDOW_TICKS: tests read it here)
-from .isolation import DomainClaim, claim_domain, discovery_off, environment, run_key_override
+from .isolation import DomainClaim, claim_domain, discovery_off, environment, run_key_override, run_key_scenario
 from .recorder import Recorder
 
 
-def default_out_dir(scenario: dict) -> Path:
+def default_out_dir(scenario: Scenario) -> Path:
     stamp = datetime.now().strftime('%Y%m%d-%H%M%S')
-    return Path('runs') / f'{scenario["scenario"]}-{stamp}'
+    return Path('runs') / f'{scenario.scenario}-{stamp}'
 
 
 def node_parameters(scenario_path: str, overrides: list[str], sim_time: bool = True) -> list[Parameter]:
@@ -64,7 +65,7 @@ def node_parameters(scenario_path: str, overrides: list[str], sim_time: bool = T
     return params
 
 
-def create_graph(scenario_path: str, overrides: list[str], scenario: dict, context: Context,
+def create_graph(scenario_path: str, overrides: list[str], scenario: Scenario, context: Context,
                  snapshot_dir: str | Path | None = None) -> dict:
     """Every node of the scenario's graph (:func:`graph.graph_specs`), in one context (not yet spinning)."""
     return {spec.key: spec.build(context, scenario_path, overrides)
@@ -84,7 +85,7 @@ def private_domain_id() -> int:
     return 1 + os.getpid() % 101
 
 
-def start_processes(scenario_path: str, overrides: list[str], scenario: dict, log_dir: Path,
+def start_processes(scenario_path: str, overrides: list[str], scenario: Scenario, log_dir: Path,
                     domain_id: int, snapshot_dir: str | Path | None = None, node_prefix: dict | None = None,
                     env: dict | None = None) -> dict:
     """Every node as its own process via its console script, all on ``domain_id``, with a
@@ -128,7 +129,7 @@ def stop_processes(procs: dict) -> dict:
     return codes
 
 
-def check_scenario(scenario: dict) -> None:
+def check_scenario(scenario: Scenario) -> None:
     """Build the ROS-free part of every node once, so that a bad scenario stops the run before
     any node starts, with the reason (ScenarioError), instead of a node failing at start-up
     (with processes: in its own log). The plant's world is checked when the plant is built."""
@@ -148,7 +149,7 @@ def check_scenario(scenario: dict) -> None:
     except ScenarioError:
         raise
     except (ValueError, TypeError, KeyError) as exc:
-        raise ScenarioError(f'{scenario.get("scenario", "scenario")}: {exc}') from exc
+        raise ScenarioError(f'{scenario.scenario}: {exc}') from exc
 
 
 class Session:
@@ -261,7 +262,7 @@ class ProcessGraph:
 class RunSetup:
     """What one run is: its scenario, where its results go, how its nodes are configured."""
 
-    scenario: dict
+    scenario: Scenario
     scenario_path: str
     overrides: list            # the user's (kept in summary.json, so 'coop-teleop plot' rebuilds the scenario)
     node_overrides: list       # the user's and the run's own (the run's energy key)
@@ -271,7 +272,7 @@ class RunSetup:
 
     @property
     def n_ticks(self) -> int:
-        return int(round(self.scenario['duration_s'] / self.scenario['dt_s']))
+        return int(round(self.scenario.duration_s / self.scenario.dt_s))
 
     @property
     def arms(self) -> list[str]:
@@ -330,18 +331,18 @@ def _setup(scenario_name: str, out_dir, overrides, gui: bool, snapshots: bool) -
     overrides = list(overrides)
     scenario = load_scenario(scenario_name, overrides)
     if gui:
-        if scenario['kind'] == 'transport':
+        if scenario.kind == 'transport':
             overrides.append('plant.gui=true')
             scenario = load_scenario(scenario_name, overrides)
         else:
-            print(f'coop-teleop: --gui: the {scenario["kind"]} world has no PyBullet window; ignored',
+            print(f'coop-teleop: --gui: the {scenario.kind} world has no PyBullet window; ignored',
                   file=sys.stderr)
     check_scenario(scenario)
     out = Path(out_dir) if out_dir else default_out_dir(scenario)
     out.mkdir(parents=True, exist_ok=True)
     key_overrides, env = run_key_override(scenario)
     warn_sampling(scenario)                        # dt K_d / min eig M(q0) near the limit 2, either engine
-    return RunSetup(scenario, scenario['_source'], overrides, overrides + key_overrides, env, out,
+    return RunSetup(scenario, scenario.source, overrides, overrides + key_overrides, env, out,
                     out if snapshots else None)
 
 
@@ -384,7 +385,7 @@ def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[s
                  else InProcessGraph(session, setup, extra_nodes))
         try:
             graph.start()
-            bar = ProgressBar(setup.scenario['scenario'], setup.scenario['duration_s'], setup.scenario['dt_s'],
+            bar = ProgressBar(setup.scenario.scenario, setup.scenario.duration_s, setup.scenario.dt_s,
                               progress)
             ended = _drive(graph, session, bar, stop)
             if ended:
@@ -426,10 +427,10 @@ def run_floor_engine(scenario_name: str, out_dir: str | Path | None = None, over
     setup = _setup(scenario_name, out_dir, overrides, False, snapshots)
     sc = setup.scenario
     recording = FloorRecording(sc, setup.arms, snapshot_dir=setup.snapshot_dir)
-    bar = ProgressBar(sc['scenario'], sc['duration_s'], sc['dt_s'], progress)
+    bar = ProgressBar(sc.scenario, sc.duration_s, sc.dt_s, progress)
     try:
         with environment(setup.env), StopSignals() as stop:   # the run's energy key, as the nodes sign with it
-            keyed = load_scenario(setup.scenario_path, setup.node_overrides)
+            keyed = run_key_scenario(sc) if setup.env else sc
             floor = run_floor(keyed, observers=(recording, _FloorProgress(bar, recording.dt_ns)),
                               stop=lambda: stop.received is not None)
     finally:
@@ -437,7 +438,7 @@ def run_floor_engine(scenario_name: str, out_dir: str | Path | None = None, over
     recording.finish(floor)
     interrupted = floor['ticks'] < setup.n_ticks
     summary = summarize(recording, sc, floor['wall_time_s'], setup.arms,
-                        sim_time_s=floor['ticks'] * float(sc['dt_s']) if interrupted else None)
+                        sim_time_s=floor['ticks'] * sc.dt_s if interrupted else None)
     if stop.received is not None:
         summary['stopped_by'] = stop.received
     summary.update(engine='floor', out_dir=str(setup.out), scenario_overrides=setup.overrides, interrupted=interrupted,
@@ -449,7 +450,7 @@ def run_floor_engine(scenario_name: str, out_dir: str | Path | None = None, over
 
 def _summary(graph, session: Session, setup: RunSetup, ended: bool, stopped_by: str | None) -> dict:
     stats = graph.stats()
-    ran = None if ended else min(graph.progress(), setup.n_ticks) * float(setup.scenario['dt_s'])
+    ran = None if ended else min(graph.progress(), setup.n_ticks) * setup.scenario.dt_s
     summary = summarize(session.recorder, setup.scenario, stats.pop('wall_time_s'), setup.arms, sim_time_s=ran)
     summary.update(engine='graph', process_mode=graph.mode, out_dir=str(setup.out), domain_id=session.domain_id,
                    scenario_overrides=setup.overrides, interrupted=not ended, **stats)
@@ -458,21 +459,21 @@ def _summary(graph, session: Session, setup: RunSetup, ended: bool, stopped_by: 
     return summary
 
 
-def summarize(recorder: Recorder, scenario: dict, wall_time_s: float, arms: list[str],
+def summarize(recorder: Recorder, scenario: Scenario, wall_time_s: float, arms: list[str],
               sim_time_s: float | None = None) -> dict:
     """Figures of what the recorder holds; ``sim_time_s``: how much of the scenario ran (default
     all). Of a run stopped before its first samples, the figures that need them are None, with
     the reason in ``missing``."""
-    sim_time = scenario['duration_s'] if sim_time_s is None else sim_time_s
+    sim_time = scenario.duration_s if sim_time_s is None else sim_time_s
     summary = {
-        'scenario': scenario['scenario'],
-        'description': scenario.get('description', ''),
-        'scenario_file': scenario['_source'],
-        'seed': scenario['seed'],
+        'scenario': scenario.scenario,
+        'description': scenario.description,
+        'scenario_file': scenario.source,
+        'seed': scenario.seed,
         'sim_time_s': float(sim_time),
         'wall_time_s': float(wall_time_s),
         'real_time_factor': float(sim_time / wall_time_s) if wall_time_s > 0 else None,
-        'tanks_enabled': bool((scenario.get('tanks') or {}).get('enabled', True)),
+        'tanks_enabled': scenario.tanks.enabled,
     }
     figures = {'passivity': lambda: analysis.passivity(
                    analysis.array_series(recorder.messages(topics.tank_topic('master'))),
@@ -490,8 +491,8 @@ def summarize(recorder: Recorder, scenario: dict, wall_time_s: float, arms: list
     return summary
 
 
-def _metrics(recorder: Recorder, scenario: dict, arms: list[str], partial: bool = False) -> dict:
-    if scenario['kind'] == 'onedof':
+def _metrics(recorder: Recorder, scenario: Scenario, arms: list[str], partial: bool = False) -> dict:
+    if scenario.kind == 'onedof':
         series = {'slave_joints': analysis.joint_series(recorder.messages(topics.arm_topic('slave', 'joint_states'))),
                   'master_state': analysis.array_series(recorder.messages(topics.MASTER_STATE))}
         return analysis.onedof_metrics(series, scenario)
@@ -507,7 +508,7 @@ def _metrics(recorder: Recorder, scenario: dict, arms: list[str], partial: bool 
     return analysis.transport_metrics(analysis.transport_series(messages, scenario, arms), scenario)
 
 
-def write_results(out: Path, recorder: Recorder, summary: dict, scenario: dict, arms: list[str],
+def write_results(out: Path, recorder: Recorder, summary: dict, scenario: Scenario, arms: list[str],
                   bag: bool = True, plots: bool = True) -> None:
     (out / 'summary.json').write_text(json.dumps(summary, indent=2, default=float) + '\n')
     ts_dir = out / 'timeseries'

@@ -27,7 +27,7 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from coop_teleop_description.scenario_model import typed_scenario  # noqa: E402
+from coop_teleop_description.scenario_model import Scenario  # noqa: E402
 from coop_teleop_msgs import topics  # noqa: E402
 
 from . import analysis  # noqa: E402
@@ -94,9 +94,9 @@ def _finish(fig, title: str, path: Path) -> Path:
     return path
 
 
-def _title(scenario: dict, what: str) -> str:
-    desc = scenario.get('description', '')
-    return f'{scenario.get("scenario", "transport")}: {what}' + (f'\n{desc}' if desc else '')
+def _title(scenario: Scenario, what: str) -> str:
+    desc = scenario.description
+    return f'{scenario.scenario}: {what}' + (f'\n{desc}' if desc else '')
 
 
 # ----------------------------------------------------------------------------- (a) errors
@@ -207,7 +207,7 @@ def _grasp_panels(a_g, a_c, a_n, series: dict, arms: list) -> None:
         a.set_ylabel('force error [N]')
 
 
-def plot_errors(path: Path, series: dict, scenario: dict) -> Path:
+def plot_errors(path: Path, series: dict, scenario: Scenario) -> Path:
     arms = list(series['arms'])
     first = series['arms'][arms[0]] if arms else None
     d0 = first['diag'] if first else None
@@ -223,7 +223,7 @@ def plot_errors(path: Path, series: dict, scenario: dict) -> Path:
 
 
 # ----------------------------------------------------------------------------- (b) adaptation
-def plot_adaptation(path: Path, series: dict, scenario: dict) -> Path:
+def plot_adaptation(path: Path, series: dict, scenario: Scenario) -> Path:
     arms = list(series['arms'])
     fig, ax = plt.subplots(2, 2, figsize=(12, 8.5))
     a_s, a_e, a_b, a_a = ax[0, 0], ax[0, 1], ax[1, 0], ax[1, 1]
@@ -253,7 +253,7 @@ def plot_adaptation(path: Path, series: dict, scenario: dict) -> Path:
             rel = np.linalg.norm(a_hat - a_hat[0], axis=1) / (a0 if a0 > 0 else 1.0)
             a_a.plot(t, 100.0 * rel, _style(n), lw=1, label=fr'{arm} ($|\hat a(0)|$ = {a0:.3g})')
             have['a'] = True
-    k_err = typed_scenario(scenario).controller.nominal_error.kinematic * 100
+    k_err = scenario.controller.nominal_error.kinematic * 100
     a_s.set_title(r'tracking error $|\sigma| = |\dot q - \dot q_r|$ per arm')
     a_s.set_ylabel(r'$|\sigma|$ [rad/s]')
     a_e.set_title(r'prediction error $|\varepsilon| = |p - \hat Z \hat b|$ per arm (log scale)')
@@ -275,11 +275,11 @@ def plot_adaptation(path: Path, series: dict, scenario: dict) -> Path:
 
 
 # ----------------------------------------------------------------------------- (c) energy
-def _master_side(ms: np.ndarray, scenario: dict):
+def _master_side(ms: np.ndarray, scenario: Scenario):
     """(t, penetration [m], f* along the plane normal [N]) from the master/state rows, or None."""
     if ms.size == 0 or (ms.shape[1] - 1) != 15:       # [t, p, v, f_cmd, f*, f_LC], 3 each
         return None
-    master = typed_scenario(scenario).master
+    master = scenario.master
     normal = np.asarray(master.plane_normal, dtype=float)
     normal = normal / np.linalg.norm(normal)
     point = np.asarray(master.plane_point, dtype=float)
@@ -287,11 +287,11 @@ def _master_side(ms: np.ndarray, scenario: dict):
     return t, np.maximum(0.0, (point - p) @ normal), f_star @ normal
 
 
-def _tank_panels(a_lvl, a_cum, a_work, a_sat, series: dict, scenario: dict) -> None:
+def _tank_panels(a_lvl, a_cum, a_work, a_sat, series: dict, scenario: Scenario) -> None:
     """Tank levels, cumulative packets, metered work and the channel balance, saturation."""
     tm, ts = series['tank_master'], series['tank_slave']
     colors = {'master': 'C0', 'slave': 'C1'}
-    tanks = typed_scenario(scenario).tanks
+    tanks = scenario.tanks
     for arr, side in ((tm, 'master'), (ts, 'slave')):
         if arr.size == 0:
             continue
@@ -339,12 +339,12 @@ def _tank_panels(a_lvl, a_cum, a_work, a_sat, series: dict, scenario: dict) -> N
             _no_data(a, 'tank telemetry')
 
 
-def _master_panels(a_fh, a_f, series: dict, scenario: dict, messages) -> None:
+def _master_panels(a_fh, a_f, series: dict, scenario: Scenario, messages) -> None:
     """Master side: grasp force f_h (= plane stiffness x penetration) and the reflected force."""
     side = _master_side(series['master_state'], scenario)
     gf = messages(topics.channel_topic(topics.MASTER_TX, 'grasp_force'))
     rf = messages(topics.channel_topic(topics.MASTER_RX, 'reflected_force'))
-    k_plane = typed_scenario(scenario).master.plane_stiffness
+    k_plane = scenario.master.plane_stiffness
     if gf:
         t_g, f_g = analysis.vector_series(gf, 'force')
         a_fh.plot(t_g, f_g[:, 0], color='C4', lw=1.5, label='$f_h$ sent to the slaves')
@@ -372,7 +372,7 @@ def _master_panels(a_fh, a_f, series: dict, scenario: dict, messages) -> None:
     a_f.set_ylabel('force [N]')
 
 
-def plot_energy(path: Path, series: dict, scenario: dict, messages) -> Path:
+def plot_energy(path: Path, series: dict, scenario: Scenario, messages) -> Path:
     fig, ax = plt.subplots(3, 2, figsize=(12, 10.5))
     _tank_panels(ax[0, 0], ax[0, 1], ax[1, 0], ax[1, 1], series, scenario)
     _master_panels(ax[2, 0], ax[2, 1], series, scenario, messages)
@@ -382,7 +382,7 @@ def plot_energy(path: Path, series: dict, scenario: dict, messages) -> Path:
 
 
 # ----------------------------------------------------------------------------- entry point
-def plot_transport(out_dir, messages_or_recorder, scenario: dict, arms: list[str],
+def plot_transport(out_dir, messages_or_recorder, scenario: Scenario, arms: list[str],
                    series: dict | None = None) -> list[Path]:
     """Write the three transport figures into ``out_dir``; returns their paths.
 

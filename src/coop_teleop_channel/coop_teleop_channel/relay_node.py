@@ -25,7 +25,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
 from coop_teleop_description.scenario import ScenarioError, load_scenario
-from coop_teleop_description.scenario_model import typed_scenario
+from coop_teleop_description.scenario_model import Scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import BadMessage, clock_msg, time_ns
 from coop_teleop_runtime.lockstep import (TIMEOUT_S, Liveliness, RunningTime, digest, manifest_from_msg, manifest_msg,
@@ -38,9 +38,8 @@ from .link import Link, LinkConfig
 DIRECTIONS = ('master_to_slave', 'slave_to_master')
 
 
-def links_from_scenario(scenario) -> dict[str, Link]:
+def links_from_scenario(sc: Scenario) -> dict[str, Link]:
     """One seeded link model per direction from the scenario's typed ``channel`` section."""
-    sc = typed_scenario(scenario)
     links = {}
     for i, direction in enumerate(DIRECTIONS):
         try:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from coop_teleop_msgs.energy_codec import EnergyPacketError, EnergyReceiver, EnergySender
 
-from coop_teleop_description.scenario_model import typed_scenario
+from coop_teleop_description.scenario_model import Scenario
 
 from .tank import EnergyTank, TankConfig
 
@@ -24,7 +24,7 @@ SLAVE_SENDER_ID = 2
 
 def tank_config(scenario, side: str) -> TankConfig:
     """The TankConfig of ``side`` ('master' or 'slave') from the scenario's typed ``tanks`` section."""
-    return TankConfig.from_section(typed_scenario(scenario).tanks, side)
+    return TankConfig.from_section(scenario.tanks, side)
 
 
 def hmac_key(scenario) -> bytes | None:
@@ -36,7 +36,7 @@ def hmac_key(scenario) -> bytes | None:
     :func:`coop_teleop_msgs.security.allowed_publishers` and enforced by the nodes'
     :class:`~coop_teleop_runtime.node_support.PublisherGuard`.
     """
-    sec = typed_scenario(scenario).security
+    sec = scenario.security
     if sec.hmac_key_env:
         value = os.environ.get(sec.hmac_key_env)
         if not value:
@@ -81,10 +81,9 @@ class TankPort:
         self._last_heard_ns = None          # sim time of the tick that last had news from the peer
 
     @classmethod
-    def for_side(cls, scenario, side: str) -> 'TankPort':
+    def for_side(cls, sc: Scenario, side: str) -> 'TankPort':
         me, peer = ((MASTER_SENDER_ID, SLAVE_SENDER_ID) if side == 'master'
                     else (SLAVE_SENDER_ID, MASTER_SENDER_ID))
-        sc = typed_scenario(scenario)
         return cls(tank_config(sc, side), me, peer, hmac_key(sc), sc.tanks.max_packet_J)
 
     def start_empty(self) -> None:

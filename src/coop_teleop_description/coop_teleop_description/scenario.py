@@ -16,8 +16,12 @@ from __future__ import annotations
 
 import copy
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import yaml
+
+if TYPE_CHECKING:
+    from .scenario_model import Scenario
 
 
 class ScenarioError(ValueError):
@@ -99,12 +103,15 @@ def apply_overrides(data: dict, overrides: list[str] | tuple[str, ...]) -> dict:
     return out
 
 
-def load_scenario(name_or_path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> dict:
-    """Load, merge parents, apply ``key=value`` overrides, expand ``arm_ring`` and validate every key
-    once against the typed model (``scenario_model``); ScenarioError (one line naming the key) if bad.
+def load_scenario(name_or_path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> 'Scenario':
+    """The typed scenario of a file: parents merged, ``key=value`` overrides applied, ``arm_ring``
+    expanded, and every key validated once against the model (``scenario_model``); ScenarioError
+    (one line naming the key) if bad.
 
-    Returns the merged mapping as written (plus ``seed`` and ``_source``); ``typed_scenario`` of it
-    is the typed :class:`~coop_teleop_description.scenario_model.Scenario`."""
+    The result is the one object every constructor is given (a section of it, or all of it).
+    Nodes receive the file and the overrides as ROS parameters (``scenario_file``,
+    ``scenario_overrides``) and call this once each; ``Scenario.source`` is the file and
+    ``Scenario.mapping()`` the keys as loaded."""
     from .formations import expand_arm_ring      # arms evenly around the object (formations.py)
     from .scenario_model import validate_scenario
     path = resolve_scenario_path(name_or_path)
@@ -113,19 +120,4 @@ def load_scenario(name_or_path: str | Path, overrides: list[str] | tuple[str, ..
         expand_arm_ring(data)
     except ScenarioError as exc:
         raise ScenarioError(f'{exc} [{path}]') from None
-    validate_scenario(data, str(path))
-    data.setdefault('seed', 0)
-    data.setdefault('_source', str(path))
-    return data
-
-
-def section(data: dict, name: str, known: set[str] | None = None) -> dict:
-    """A sub-mapping of the scenario; with ``known`` an unknown key is an error naming it."""
-    sec = data.get(name) or {}
-    if not isinstance(sec, dict):
-        raise ScenarioError(f'scenario section {name!r} must be a mapping')
-    if known is not None:
-        unknown = sorted(set(sec) - set(known))
-        if unknown:
-            raise ScenarioError(f'scenario section {name!r}: unknown key(s) {unknown}; known: {sorted(known)}')
-    return sec
+    return validate_scenario(data, str(path))

@@ -23,14 +23,14 @@ import numbers
 import re
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import (AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, ValidationError,
+from pydantic import (AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, PrivateAttr, ValidationError,
                       model_validator)
 from pydantic_core import PydanticCustomError
 
 from .scenario import ScenarioError
 
 __all__ = ['Scenario', 'OneDofScenario', 'TransportScenario', 'HarnessScenario', 'SCENARIO_MODELS',
-           'DEFAULT_GRAVITY', 'validate_scenario', 'validate_section', 'reference_markdown', 'typed_scenario', 'format_error']
+           'DEFAULT_GRAVITY', 'validate_scenario', 'validate_section', 'reference_markdown', 'format_error']
 
 DEFAULT_GRAVITY = (0.0, 0.0, -9.81)      # world gravity [m/s^2] of the transport plant and controllers
 _NAME_RE = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
@@ -560,6 +560,20 @@ class ScenarioBase(Section):
     dt_s: Real = key(description='sample period of plant, controllers and tanks (lockstep tick)', unit='s', gt=0)
     seed: Int = key(0, 'random seed (noise, channel)', ge=0)
 
+    _source: str = PrivateAttr('')      # the file it was loaded from (validate_scenario sets it)
+
+    @property
+    def source(self) -> str:
+        """The scenario file (resolved path) it was loaded from; '' for one built from a mapping."""
+        return self._source
+
+    def mapping(self) -> dict:
+        """The scenario as a plain mapping: the keys its files and overrides set (values as
+        validated), with ``seed`` and ``_source``. ``validate_scenario`` of it, edited or not,
+        gives a scenario again; the graph's nodes get the file and overrides instead
+        (``load_scenario``)."""
+        return self.model_dump(exclude_unset=True) | {'seed': self.seed, '_source': self.source}
+
     @model_validator(mode='after')
     def _dt_within_duration(self):
         if self.dt_s > self.duration_s:
@@ -703,9 +717,12 @@ def format_error(exc: ValidationError, prefix: str = '', kind: str = '') -> str:
 
 
 def validate_scenario(data: dict, source: str = '') -> Scenario:
-    """The typed scenario of a merged, overridden, ring-expanded dict; ScenarioError (one line) if bad."""
+    """The typed scenario of a merged, overridden, ring-expanded mapping; ScenarioError (one line)
+    if bad. ``source`` (default the mapping's ``_source``) names the file in errors and becomes
+    ``Scenario.source``. ``load_scenario`` calls this once per load."""
     if not isinstance(data, dict):
         raise ScenarioError(f'a scenario must be a mapping, got {type(data).__name__}')
+    source = source or str(data.get('_source', ''))
     body = {k: v for k, v in data.items() if not (isinstance(k, str) and k.startswith('_'))}
     kind = body.get('kind')
     model = SCENARIO_MODELS.get(kind) if isinstance(kind, str) else None
@@ -714,9 +731,11 @@ def validate_scenario(data: dict, source: str = '') -> Scenario:
         got = 'missing' if 'kind' not in body else f'got {kind!r}'
         raise ScenarioError(f'kind: expected one of {sorted(SCENARIO_MODELS)}, {got}{suffix}')
     try:
-        return model.model_validate(body)
+        sc = model.model_validate(body)
     except ValidationError as exc:
         raise ScenarioError(format_error(exc, kind=kind) + suffix) from None
+    sc._source = source
+    return sc
 
 
 def validate_section(model: type[Section], data, where: str) -> Section:
@@ -727,13 +746,6 @@ def validate_section(model: type[Section], data, where: str) -> Section:
         return model.model_validate({} if data is None else data)
     except ValidationError as exc:
         raise ScenarioError(format_error(exc, where)) from None
-
-
-def typed_scenario(scenario) -> Scenario:
-    """``scenario`` as the typed model (a dict from ``load_scenario`` is validated again; a model passes)."""
-    if isinstance(scenario, BaseModel):
-        return scenario
-    return validate_scenario(scenario, str(scenario.get('_source', '')) if isinstance(scenario, dict) else '')
 
 
 # ---------------------------------------------------------------------------- generated reference

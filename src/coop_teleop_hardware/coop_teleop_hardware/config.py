@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from coop_teleop_description.scenario import ScenarioError
-from coop_teleop_description.scenario_model import typed_scenario
+from coop_teleop_description.scenario_model import TransportScenario
 
 
 @dataclass
@@ -41,10 +41,9 @@ class BridgeConfig:
     force_noise_std_N: float = 0.0
 
     @classmethod
-    def from_scenario(cls, scenario) -> 'BridgeConfig':
+    def from_scenario(cls, sc: TransportScenario) -> 'BridgeConfig':
         """The checked ``hardware`` section of a transport scenario (dict or typed; the model,
         ``scenario_model.Hardware``, holds every key's bounds and the rules between sections)."""
-        sc = typed_scenario(scenario)
         if sc.kind != 'transport':
             raise ScenarioError('the hardware bridge drives transport scenarios (arms: [...])')
         hw = sc.hardware

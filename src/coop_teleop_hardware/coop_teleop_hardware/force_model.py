@@ -7,7 +7,7 @@ import numpy as np
 
 from coop_teleop_description import load_arm
 from coop_teleop_description.scenario import ScenarioError
-from coop_teleop_description.scenario_model import typed_scenario
+from coop_teleop_description.scenario_model import TransportScenario
 
 from .config import BridgeConfig
 
@@ -48,8 +48,7 @@ def object_length_from_poses(positions: dict, normals: dict, squeeze_N: float, s
 class BridgeModel:
     """What the node computes from the readings (ROS-free): end-effector positions and forces."""
 
-    def __init__(self, scenario, cfg: BridgeConfig) -> None:
-        sc = typed_scenario(scenario)
+    def __init__(self, sc: TransportScenario, cfg: BridgeConfig) -> None:
         if sc.kind != 'transport':
             raise ScenarioError('the hardware bridge drives transport scenarios (arms: [...])')
         self.cfg = cfg

@@ -84,7 +84,7 @@ class RRBridgeNode(Node):
         self.scenario = load_scenario(path, overrides)
         self.cfg = BridgeConfig.from_scenario(self.scenario)
         self.model = BridgeModel(self.scenario, self.cfg)
-        self.dt = float(self.scenario['dt_s'])
+        self.dt = self.scenario.dt_s
         self.rejections = RejectionCounter(self)
         self.joint_names = {a: [f'{a}_{j}' for j in arm.joint_names] for a, arm in self.model.arms.items()}
         self.samples = 0

@@ -30,7 +30,7 @@ import math
 import numpy as np
 
 from coop_teleop_description.scenario import ScenarioError
-from coop_teleop_description.scenario_model import typed_scenario
+from coop_teleop_description.scenario_model import TransportScenario
 from coop_teleop_runtime.safe_state import smooth_step
 
 
@@ -90,8 +90,7 @@ class HapticMaster:
         self.last_operator_force = np.zeros(3)
 
     @classmethod
-    def from_scenario(cls, scenario) -> 'HapticMaster':
-        sc = typed_scenario(scenario)
+    def from_scenario(cls, sc: TransportScenario) -> 'HapticMaster':
         cfg = dict(sc.master)
         op = dict(cfg.pop('operator'))
         if op['initial_grasp_N'] is None:

@@ -83,7 +83,7 @@ class MasterNode(Node):
         self.peers = PeerWatch(self, on_change=self._on_peer)
         self.peers.probe('slave_tank', topics.channel_topic(topics.SLAVE_TX, 'energy'), UInt8MultiArray)
         if real_time:
-            self.create_timer(float(self.scenario['dt_s']), self._on_timer)
+            self.create_timer(self.scenario.dt_s, self._on_timer)
         else:
             self.create_subscription(Clock, trigger, self._on_tick, topics.CONTROL_QOS)
         announce_ready_when_matched(self, 'master', self.scenario)

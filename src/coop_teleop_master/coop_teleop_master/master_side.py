@@ -14,20 +14,19 @@ import numpy as np
 from coop_teleop_channel.tank import EnergyTank
 from coop_teleop_channel.tank_port import TankPort
 from coop_teleop_description.checks import real
-from coop_teleop_description.scenario_model import typed_scenario
+from coop_teleop_description.scenario_model import Scenario
 from coop_teleop_runtime.safe_state import Ramp, SafeState, SafeStateMachine, linear
 from coop_teleop_runtime.tunable import Prefixed, refuse_unknown
 
 
-def build_master_model(scenario):
+def build_master_model(sc: Scenario):
     """The master model a scenario asks for (operator + device)."""
-    sc = typed_scenario(scenario)
     if sc.kind == 'onedof':
         from .onedof import OneDofMaster
         return OneDofMaster(**dict(sc.master), velocity_scale=sc.operator.velocity_scale,
                             force_scale=sc.operator.force_scale)
     from .haptic import HapticMaster
-    return HapticMaster.from_scenario(scenario)
+    return HapticMaster.from_scenario(sc)
 
 
 @dataclass
@@ -52,8 +51,7 @@ class MasterSide:
     values to the live ones over ``clutch_ramp_s``, so nothing jumps.
     """
 
-    def __init__(self, scenario, clutch_ramp_s: float = 1.0) -> None:
-        sc = typed_scenario(scenario)
+    def __init__(self, sc: Scenario, clutch_ramp_s: float = 1.0) -> None:
         self.dt = sc.dt_s
         self.model = build_master_model(sc)
         self.port = TankPort.for_side(sc, 'master')

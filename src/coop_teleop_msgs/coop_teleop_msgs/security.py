@@ -40,11 +40,12 @@ _PLAIN = re.compile(rf'^{_NAME}$')
 _QUALIFIED = re.compile(rf'^(/{_NAME})+$')
 
 
-def scenario_arms(scenario: dict) -> list[str]:
-    """Slave arm names of the scenario (ROS-free, without loading the robots)."""
-    if scenario.get('kind') == 'onedof':
+def scenario_arms(scenario) -> list[str]:
+    """Slave arm names of the typed scenario (``coop_teleop_description.scenario_model``; ROS-free,
+    without loading the robots)."""
+    if scenario.kind == 'onedof':
         return ['slave']
-    return [str(spec['name']) for spec in scenario.get('arms') or [] if isinstance(spec, dict) and 'name' in spec]
+    return [arm.name for arm in scenario.arms]
 
 
 def guarded_topics(arms: list[str]) -> set[str]:
@@ -54,16 +55,14 @@ def guarded_topics(arms: list[str]) -> set[str]:
     return out
 
 
-def allowed_publishers(scenario: dict) -> dict[str, tuple[str, ...]]:
-    """The validated ``security.allowed_publishers`` of the scenario: topic -> node names.
+def allowed_publishers(scenario) -> dict[str, tuple[str, ...]]:
+    """The validated ``security.allowed_publishers`` of the typed scenario: topic -> node names.
 
     Empty when the scenario names none. Raises ValueError with the reason for anything
-    else than a mapping from a guarded topic of this graph to a non-empty list of node names.
+    else than a mapping from a guarded topic of this graph to a non-empty list of node names
+    (the model checks the types; the topics and names are checked here, against the graph).
     """
-    sec = scenario.get('security') or {}
-    if not isinstance(sec, dict):
-        raise ValueError(f'security must be a mapping, got {type(sec).__name__}')
-    spec = sec.get('allowed_publishers')
+    spec = scenario.security.allowed_publishers
     if spec is None:
         return {}
     if not isinstance(spec, dict):

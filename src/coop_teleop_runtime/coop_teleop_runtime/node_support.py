@@ -448,9 +448,9 @@ def guard_untrusted(node: Node, topic: str) -> bool:
     return guard is not None and not guard.trusted
 
 
-def guarded_subscription(node: Node, scenario: dict, msg_type, topic: str, callback, qos,
+def guarded_subscription(node: Node, scenario, msg_type, topic: str, callback, qos,
                          event_callbacks=None, **kwargs):
-    """``node.create_subscription``, guarded by a :class:`PublisherGuard` when the scenario's
+    """``node.create_subscription``, guarded by a :class:`PublisherGuard` when the typed scenario's
     ``security.allowed_publishers`` names ``topic``; otherwise exactly create_subscription
     (no guard object, no cost per message). Guards are kept in ``node.publisher_guards``."""
     from coop_teleop_msgs.security import allowed_publishers
@@ -520,7 +520,7 @@ def unmatched_endpoints(node: Node, key: str, arms, extra_readers: int = 0, skip
     return out
 
 
-def announce_ready_when_matched(node: Node, key: str, scenario: dict):
+def announce_ready_when_matched(node: Node, key: str, scenario):
     """Publish the node's name on ``topics.READY`` (transient local) once every endpoint it has on
     the lockstep path has matched its peers (:func:`unmatched_endpoints`), checked every 50 ms on
     the steady clock; the plant's first tick waits for these reports (its ``expected_ready``).

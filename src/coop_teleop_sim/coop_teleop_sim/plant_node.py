@@ -100,8 +100,8 @@ class PlantNode(Node):
         self.arm_states = {a: SafeStateMachine(f'plant/{a}', SafeState.WAITING) for a in self.world.arm_names}
         report_safe_states(self, *self.arm_states.values())
         self._held: dict[str, str] = {}          # arm -> why it is held in this tick
-        self.dt_ns = int(round(float(self.scenario['dt_s']) * 1e9))
-        self.n_ticks = int(round(float(self.scenario['duration_s']) / float(self.scenario['dt_s'])))
+        self.dt_ns = int(round(self.scenario.dt_s * 1e9))
+        self.n_ticks = int(round(self.scenario.duration_s / self.scenario.dt_s))
         self.k = 0
         self.done = False
         self.started = False

@@ -53,7 +53,7 @@ import pinocchio as pin
 
 from coop_teleop_description import load_arm
 from coop_teleop_description.scenario import ScenarioError
-from coop_teleop_description.scenario_model import TransportPlant, typed_scenario
+from coop_teleop_description.scenario_model import TransportPlant, TransportScenario
 
 from .object_model import GraspObject
 from .world import ArmReading
@@ -67,8 +67,7 @@ class TransportWorld:
     HOLD_DAMPING = TransportPlant.model_fields['hold_damping'].default       # D of hold_command [N m s/rad]
     HOLD_STIFFNESS = TransportPlant.model_fields['hold_stiffness'].default   # K_b of hold_command [N m/rad]
 
-    def __init__(self, scenario) -> None:
-        sc = typed_scenario(scenario)
+    def __init__(self, sc: TransportScenario) -> None:
         if sc.kind != 'transport':
             raise ScenarioError(f'TransportWorld needs a kind: transport scenario, got {sc.kind!r}')
         plant_cfg, obj_cfg = sc.plant, sc.object

@@ -16,7 +16,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from coop_teleop_description.scenario import ScenarioError
-from coop_teleop_description.scenario_model import typed_scenario
+from coop_teleop_description.scenario_model import Scenario
 
 
 @dataclass
@@ -64,9 +64,8 @@ class World(Protocol):
 class OneDofWorld:
     """The slave of 4.1.3: a prismatic joint against the wall (4.21), in PyBullet."""
 
-    def __init__(self, scenario) -> None:
+    def __init__(self, sc: Scenario) -> None:
         from .onedof_plant import OneDofPlant
-        sc = typed_scenario(scenario)
         self.dt = sc.dt_s
         self.arm_names = ['slave']
         self.joint_names = {'slave': ['slave_prismatic']}
@@ -108,9 +107,8 @@ class OneDofWorld:
         self.plant.close()
 
 
-def build_world(scenario) -> World:
+def build_world(sc: Scenario) -> World:
     """The world a scenario asks for."""
-    sc = typed_scenario(scenario)
     if sc.kind == 'onedof':
         return OneDofWorld(sc)
     if sc.kind == 'transport':

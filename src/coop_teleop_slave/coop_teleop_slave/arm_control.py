@@ -15,7 +15,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from coop_teleop_description.scenario import ScenarioError
-from coop_teleop_description.scenario_model import typed_scenario
+from coop_teleop_description.scenario_model import Scenario
 from coop_teleop_runtime.safe_state import SafeStateMachine
 from coop_teleop_runtime.tunable import refuse_unknown
 
@@ -128,8 +128,7 @@ class OneDofArmController:
         self.check_parameters(changes)
 
 
-def build_arm_controller(scenario, arm: str) -> ArmController:
-    sc = typed_scenario(scenario)
+def build_arm_controller(sc: Scenario, arm: str) -> ArmController:
     if sc.kind == 'onedof':
         if arm != 'slave':
             raise ScenarioError(f'the onedof scenario has one arm, "slave"; got {arm!r}')

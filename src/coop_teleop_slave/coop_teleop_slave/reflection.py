@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from coop_teleop_description.scenario_model import typed_scenario
+from coop_teleop_description.scenario_model import Scenario
 
 
-def slave_arms(scenario) -> list[tuple[str, int]]:
+def slave_arms(sc: Scenario) -> list[tuple[str, int]]:
     """(arm name, number of joints) of every slave arm in the scenario."""
-    sc = typed_scenario(scenario)
     if sc.kind == 'onedof':
         return [('slave', 1)]
     from coop_teleop_description import load_arm
@@ -31,8 +30,7 @@ class ForceReflection:
         self.force_scale = float(force_scale)
 
     @classmethod
-    def from_scenario(cls, scenario) -> 'ForceReflection':
-        sc = typed_scenario(scenario)
+    def from_scenario(cls, sc: Scenario) -> 'ForceReflection':
         if sc.kind == 'onedof':
             return cls()
         normals = {}

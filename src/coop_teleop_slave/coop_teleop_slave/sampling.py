@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 
 from coop_teleop_description import load_arm
-from coop_teleop_description.scenario_model import typed_scenario
+from coop_teleop_description.scenario_model import Scenario
 
 from .cooperative import gain_matrix
 from .dynamics import ArmDynamics
@@ -42,22 +42,20 @@ def damper_margin(dyn: ArmDynamics, K_d: np.ndarray, q, dt_s: float) -> float:
     return float(dt_s * np.max(np.real(np.linalg.eigvals(np.linalg.solve(M, K_d)))))
 
 
-def sampling_margin(scenario) -> list[Margin]:
+def sampling_margin(sc: Scenario) -> list[Margin]:
     """The margin of every torque-controlled arm of a transport scenario at its start pose q0.
 
     The true model (the plant's robot file) gives M(q0): the plant's inertia is what the
     sampled loop acts on. Empty for 1-DOF scenarios and position-controlled arms (no K_d).
     """
-    sc = typed_scenario(scenario)
     if sc.kind != 'transport' or sc.controller.mode != 'torque':
         return []
     return [Margin(spec.name, 'K_d', damper_margin(dyn, K_d, spec.q0, sc.dt_s), float(sc.dt_s))
             for spec, (dyn, K_d) in zip(sc.arms, arm_dampers(sc).values())]
 
 
-def arm_dampers(scenario) -> dict[str, tuple[ArmDynamics, np.ndarray]]:
+def arm_dampers(sc: Scenario) -> dict[str, tuple[ArmDynamics, np.ndarray]]:
     """Per arm of a transport scenario: the true model's dynamics and the K_d matrix of its controller."""
-    sc = typed_scenario(scenario)
     out = {}
     for spec in sc.arms:
         dyn = ArmDynamics(load_arm(spec.robot), gravity=sc.plant.gravity)
@@ -72,7 +70,7 @@ def sampling_warnings(scenario, limit: float = WARN_AT) -> list[str]:
     for m in sampling_margin(scenario):
         if m.value > limit:
             over.setdefault(m.gain, []).append(m)
-    name = typed_scenario(scenario).scenario
+    name = scenario.scenario
     return [f'{name}: dt·{g}/min eig M(q0) = {max(m.value for m in ms):.2f} at dt_s = {ms[0].dt_s:g} '
             f'(arms {", ".join(m.arm for m in ms)}; the sampled damper is unstable at 2, '
             f'warned above {limit:g}): lower {g} or dt_s'

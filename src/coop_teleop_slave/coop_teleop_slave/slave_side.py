@@ -40,7 +40,7 @@ import numpy as np
 
 from coop_teleop_channel.tank import EnergyTank
 from coop_teleop_channel.tank_port import TankPort
-from coop_teleop_description.scenario_model import typed_scenario
+from coop_teleop_description.scenario_model import Scenario
 from coop_teleop_runtime.safe_state import Ramp, SafeState, SafeStateMachine
 from coop_teleop_runtime.tunable import Prefixed
 
@@ -60,7 +60,7 @@ class SlaveTankOutput:
 def servo_model(scenario) -> tuple[float, float]:
     """(K_s [N m/rad], T_s [s]) of ``hardware.servo``: the position loop as a joint spring (module doc)."""
     from coop_teleop_description.scenario import ScenarioError
-    hw = typed_scenario(scenario).hardware
+    hw = scenario.hardware
     if hw is None or hw.servo is None:
         raise ScenarioError('controller.mode velocity (position-controlled arms) needs hardware.servo.stiffness '
                             '[N m/rad], the servo model the slave tank meters (2.11) with')
@@ -71,8 +71,7 @@ REJOIN_BLEND_S = 2.0    # a rejoining tank, once filled to E_d, blends its comma
 
 
 class SlaveTankSide:
-    def __init__(self, scenario) -> None:
-        sc = typed_scenario(scenario)
+    def __init__(self, sc: Scenario) -> None:
         self.dt = sc.dt_s
         self.arms = slave_arms(sc)
         self.reflection = ForceReflection.from_scenario(sc)

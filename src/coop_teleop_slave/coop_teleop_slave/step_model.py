@@ -26,18 +26,17 @@ import numpy as np
 import pinocchio as pin
 
 from coop_teleop_description.scenario import ScenarioError
-from coop_teleop_description.scenario_model import typed_scenario
+from coop_teleop_description.scenario_model import Scenario, TransportScenario
 
 from .dynamics import ArmDynamics
 from .transport_control import nominal_arm_model
 
 
 class NextStepModel:
-    def __init__(self, scenario: dict, margin: float = 1.5) -> None:
+    def __init__(self, sc: TransportScenario, margin: float = 1.5) -> None:
         if not (np.isfinite(margin) and margin >= 1.0):
             raise ScenarioError(f'mobility margin must be a number >= 1, got {margin!r}')
         self.margin = float(margin)
-        sc = typed_scenario(scenario)
         self.hold_damping = sc.controller.hold_damping
         self.brake_stiffness = sc.controller.brake_stiffness
         self.arms = []
@@ -48,9 +47,8 @@ class NextStepModel:
             self.arms.append((spec.name, arm, dyn, ee))
 
     @classmethod
-    def from_scenario(cls, scenario, margin: float = 1.5) -> 'NextStepModel | None':
+    def from_scenario(cls, sc: Scenario, margin: float = 1.5) -> 'NextStepModel | None':
         """The model for a torque-controlled transport; None for the 1-DOF testbed and position mode."""
-        sc = typed_scenario(scenario)
         if sc.kind != 'transport' or sc.controller.position_mode:
             return None
         return cls(sc, margin)

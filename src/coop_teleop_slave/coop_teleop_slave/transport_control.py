@@ -34,7 +34,7 @@ import numpy as np
 from coop_teleop_description import load_arm
 from coop_teleop_description.checks import real
 from coop_teleop_description.scenario import ScenarioError
-from coop_teleop_description.scenario_model import typed_scenario
+from coop_teleop_description.scenario_model import TransportScenario
 from coop_teleop_runtime.safe_state import Ramp, SafeState, SafeStateMachine
 from coop_teleop_runtime.tunable import refuse_unknown
 
@@ -48,10 +48,9 @@ def diagnostics_layout(n: int, m: int, n_b: int, n_a: int) -> list[tuple[str, in
             ('b_hat', n_b), ('a_hat', n_a), ('command_age_s', 1)]
 
 
-def nominal_arm_model(scenario, arm: str):
+def nominal_arm_model(sc: TransportScenario, arm: str):
     """The arm as its controller knows it: the robot file placed at the base, with the scenario's
     ``controller.nominal_error`` (4.1.4: kinematic and dynamic parameters 10 % high)."""
-    sc = typed_scenario(scenario)
     spec = sc.arm(arm)
     err = sc.controller.nominal_error
     nominal = load_arm(spec.robot).placed(spec.base_xyz, spec.base_rpy, name=arm)
@@ -89,8 +88,7 @@ class TransportArmController:
         self.layout = diagnostics_layout(self.n, controller.m, controller.l, n_a)
 
     @classmethod
-    def from_scenario(cls, scenario, arm: str) -> 'TransportArmController':
-        sc = typed_scenario(scenario)
+    def from_scenario(cls, sc: TransportScenario, arm: str) -> 'TransportArmController':
         spec = sc.arm(arm)
         index = sc.arms.index(spec)
         cfg, op = sc.controller, sc.operator

@@ -19,10 +19,10 @@ def bad_network_case(quick: bool = False) -> tuple[list[dict], dict]:
     sc = load_scenario(name, short if quick else full)
     fl = recorded_floor(sc)
     tr = fl['truth']
-    c = sc['channel']['master_to_slave']
-    fault = (f'bad network {sc["duration_s"]:g} s (GE loss '
-             f'{c["p_good_to_bad"] / (c["p_good_to_bad"] + c["p_bad_to_good"]):.0%}, dup {c["duplicate_p"]:.0%}, '
-             f'{c["delay_s"] * 1e3:g}-{c["delay_max_s"] * 1e3:g} ms reorder), floor')
+    c = sc.channel.master_to_slave
+    fault = (f'bad network {sc.duration_s:g} s (GE loss '
+             f'{c.p_good_to_bad / (c.p_good_to_bad + c.p_bad_to_good):.0%}, dup {c.duplicate_p:.0%}, '
+             f'{c.delay_s * 1e3:g}-{c.delay_max_s * 1e3:g} ms reorder), floor')
     rows = []
     min_dn = float(tr['dn'].min())
     rows.append(_row(fault, f'contact released: {tr["released"]} (min normal deformation {min_dn * 1e3:.2f} mm)',
@@ -44,5 +44,5 @@ def bad_network_case(quick: bool = False) -> tuple[list[dict], dict]:
     rows.append(_row(fault, f'duplicated/late energy packets rejected: master {dup["master"]}, '
                      f'slave tank {dup["slave_tank"]}', '> 0 each (duplicates arrive and are refused)',
                      dup['master'] > 0 and dup['slave_tank'] > 0, dup))
-    return rows, {'passivity': p, 'duration_s': sc['duration_s'], 'rejections': rej,
+    return rows, {'passivity': p, 'duration_s': sc.duration_s, 'rejections': rej,
                   'min_tank_level_J': p['min_tank_level_J']}

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from coop_teleop_description.scenario_model import Scenario
+
 from .. import analysis
 from ..floor import FloorObserver, run_floor
 
@@ -57,7 +59,7 @@ def _layout(sc: dict, arm: str) -> list[tuple[str, int]]:
     return TransportArmController.from_scenario(sc, arm).layout
 
 
-def recorded_floor(scenario: dict) -> dict:
+def recorded_floor(scenario: Scenario) -> dict:
     """run_floor(scenario) with a :class:`FloorRecorder`: its arrays, plus ``truth`` (the
     plant's ground truth per tick), ``diag`` (each arm's diagnostics blocks) and
     ``rejections`` (per node). The recorder only reads: the numbers are those of run_floor

@@ -71,7 +71,7 @@ def intruder_case(out_dir: Path, quick: bool = False, progress: bool = False) ->
 
     sc = load_scenario('transport_base')
     arms = [a for a, _ in slave_arms(sc)]
-    n = len(sc['arms'][0]['q0'])
+    n = len(sc.arms[0].q0)
     twist = topics.channel_topic(topics.SLAVE_RX, 'twist')
     effort = topics.arm_topic(arms[0], 'effort_command')
     reflected = topics.channel_topic(topics.MASTER_RX, 'reflected_force')

@@ -123,14 +123,14 @@ def numerical_case(out_dir: Path, quick: bool = False, progress: bool = False,
     out = Path(out_dir) / 'numerical'
     summary = run(name, out, overrides, progress=progress, plots=False, bag=True, extra_nodes=extra)
     inj = store[0]
-    fault = f'NaN/inf/absurd input on {target} sensors + slave_rx commands, {sc["duration_s"]:g} s, graph'
+    fault = f'NaN/inf/absurd input on {target} sensors + slave_rx commands, {sc.duration_s:g} s, graph'
     rows = []
     # effort_command: heard live and read back from the bag
     heard = [np.array(v, dtype=float) for a in arms for v in inj.efforts[a]]
     bag = open_bag(out / 'bag')
     recorded = [np.array(list(m.data), dtype=float) for a in arms
                 for _, m in bag(topics.arm_topic(a, 'effort_command'))]
-    n_ticks = int(round(sc['duration_s'] / sc['dt_s']))
+    n_ticks = int(round(sc.duration_s / sc.dt_s))
     finite = all(np.all(np.isfinite(v)) for v in heard + recorded)
     rows.append(_row(fault, f'effort_command messages: {len(recorded)} in the bag, {len(heard)} heard; '
                      f'all finite: {finite}', f'all finite, one per arm per tick ({len(arms) * n_ticks})',
@@ -142,8 +142,8 @@ def numerical_case(out_dir: Path, quick: bool = False, progress: bool = False,
         tau_ok = tau_ok and bool(np.all(np.isfinite(j[:, 1 + 2 * n:])))
     rows.append(_row(fault, f'applied torque (arm_<arm>_joints.csv tau) all finite: {tau_ok}', 'all finite',
                      tau_ok, tau_ok))
-    vmax = float(sc['controller']['max_velocity'])
-    gmax = float(sc['controller']['max_grasp_force_N'])
+    vmax = sc.controller.max_velocity
+    gmax = sc.controller.max_grasp_force_N
     v_peak, g_peak = _desired_peaks(out, sc, arms)
     rows.append(_row(fault, f'max desired velocity applied {v_peak:.4g} m/s (100 m/s injected)',
                      f'<= max_velocity {vmax:g} m/s', v_peak <= vmax * (1 + 1e-12), v_peak))

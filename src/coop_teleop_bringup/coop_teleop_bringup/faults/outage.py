@@ -35,11 +35,11 @@ STARTUP_S = 1.0             # the first second (grasp 2 N -> 10 N, first command
 def outage_case(quick: bool = False) -> tuple[list[dict], dict]:
     name, full, short = CASES['outage']
     sc = load_scenario(name, short if quick else full)
-    outages = [tuple(w) for w in (sc['channel']['master_to_slave'].get('outages') or [])]
-    if len(outages) != 1 or outages != [tuple(w) for w in sc['channel']['slave_to_master'].get('outages', [])]:
+    outages = list(sc.channel.master_to_slave.outages)
+    if len(outages) != 1 or outages != list(sc.channel.slave_to_master.outages):
         raise ValueError(f'{name}: expected one outage window, the same in both directions')
     t0, t1 = outages[0]
-    timeout = float(sc['controller']['command_timeout_s'])
+    timeout = sc.controller.command_timeout_s
     fl = recorded_floor(sc)
     tr = fl['truth']
     t = tr['t']
@@ -54,7 +54,7 @@ def outage_case(quick: bool = False) -> tuple[list[dict], dict]:
     min_dn = float(tr['dn'].min())
     rows.append(_row(fault, f'contact released: {tr["released"]} (min normal deformation {min_dn * 1e3:.2f} mm)',
                      'never released', (not tr['released']) and min_dn > 0.0, min_dn))
-    f_d = float(sc['master']['operator']['grasp_force_N']) * float(sc['operator'].get('grasp_scale', 1.0))
+    f_d = sc.master.operator.grasp_force_N * sc.operator.grasp_scale
     f_max = float(tr['f'].max())
     rows.append(_row(fault, f'max contact force (plant, true) {f_max:.2f} N', f'< 2 x {f_d:g} N = {2 * f_d:g} N',
                      f_max < 2 * f_d, f_max))
@@ -79,6 +79,6 @@ def outage_case(quick: bool = False) -> tuple[list[dict], dict]:
     p_ = analysis.passivity(fl['tank_master'], fl['tank_slave'])
     rows.append(_row(fault, f'max_created_J {p_["max_created_J"]:.3g}', '<= 1e-9', p_['max_created_J'] <= 1e-9,
                      p_['max_created_J']))
-    return rows, {'passivity': p_, 'outage_s': [t0, t1], 'duration_s': sc['duration_s'],
+    return rows, {'passivity': p_, 'outage_s': [t0, t1], 'duration_s': sc.duration_s,
                   'rejections': fl['rejections']}
 
