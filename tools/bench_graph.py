@@ -279,7 +279,7 @@ def run_floor(scenario_name: str, overrides: list[str], instrumented: bool) -> d
     finally:
         patches.undo()
     res = {'wall_time_s': out['wall_time_s'], 'ticks': out['ticks'],
-           'real_time_factor': scenario['duration_s'] / out['wall_time_s'],
+           'real_time_factor': scenario.duration_s / out['wall_time_s'],
            'cost_per_tick_us': out['cost_per_tick_us'], 'loadavg_before': la0, 'loadavg_after': loadavg()}
     if instrumented:
         res['cores'] = acc.data
@@ -620,8 +620,8 @@ def main(argv=None) -> int:
     arms = [a for a, _ in slave_arms(scenario)]
     work = Path(args.keep_runs) if args.keep_runs else Path(tempfile.mkdtemp(prefix='bench_graph-'))
     work.mkdir(parents=True, exist_ok=True)
-    res = {'meta': {'scenario': scenario['scenario'], 'scenario_file': scenario['_source'],
-                    'duration_s': scenario['duration_s'], 'dt_s': scenario['dt_s'], 'arms': arms,
+    res = {'meta': {'scenario': scenario.scenario, 'scenario_file': scenario.source,
+                    'duration_s': scenario.duration_s, 'dt_s': scenario.dt_s, 'arms': arms,
                     'overrides': overrides, 'cpus': os.cpu_count(), 'python': platform.python_version(),
                     'loadavg_start': loadavg()}}
     cal0 = calibration_s()

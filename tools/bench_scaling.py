@@ -55,13 +55,13 @@ def measure(scenario: str, overrides: list[str], work: Path, overhead_us: float)
     bg.log(f'{scenario} {overrides}: floor ...')
     floor = bg.run_floor(scenario, overrides, instrumented=False)
     bg.log(f'{scenario} {overrides}: in-process graph (uninstrumented) ...')
-    plain = bg.run_graph_plain(scenario, overrides, work / f'{sc["scenario"]}-{len(arms)}-plain')
+    plain = bg.run_graph_plain(scenario, overrides, work / f'{sc.scenario}-{len(arms)}-plain')
     bg.log(f'{scenario} {overrides}: in-process graph (timed) ...')
-    graph = bg.run_graph_in_process(scenario, overrides, work / f'{sc["scenario"]}-{len(arms)}')
+    graph = bg.run_graph_in_process(scenario, overrides, work / f'{sc.scenario}-{len(arms)}')
     b = bg.breakdown(graph, floor, None, arms, overhead_us)
     rows = {r['node']: r for r in b['rows']}
-    return {'scenario': sc['scenario'], 'n_arms': len(arms), 'joints': sum(n for _, n in slave_arms(sc)),
-            'duration_s': sc['duration_s'], 'dt_s': sc['dt_s'],
+    return {'scenario': sc.scenario, 'n_arms': len(arms), 'joints': sum(n for _, n in slave_arms(sc)),
+            'duration_s': sc.duration_s, 'dt_s': sc.dt_s,
             'rtf_graph': graph['real_time_factor'], 'rtf_floor': floor['real_time_factor'],
             'graph_us_per_tick': b['graph_wall_per_tick_us'], 'floor_us_per_tick': b['floor_wall_per_tick_us'],
             'missed_ticks': graph['missed_ticks'],

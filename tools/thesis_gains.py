@@ -36,18 +36,18 @@ SCENARIO = 'transport_thesis_gains'
 DESIRED_SPEED = 0.1 * np.pi / 16           # |pdot_o^d| of 4.1.4 [m/s]
 
 
-def reference_velocity(out: dict, sc: dict, t: np.ndarray) -> np.ndarray:
+def reference_velocity(out: dict, sc, t: np.ndarray) -> np.ndarray:
     """The master's object velocity as the slaves had it at ``t``: sent at the master's tick
     t - delay (the relay runs first in a tick, so a 0 s link delivers at the next tick)."""
     ms = np.asarray(out['master_state'])                  # t, p (3), v (3), ...
-    dt = float(sc['dt_s'])
-    lag = max(int(round(float(sc['channel']['master_to_slave']['delay_s']) / dt)), 1)
+    dt = sc.dt_s
+    lag = max(int(round(sc.channel.master_to_slave.delay_s / dt)), 1)
     k = np.round(t / dt).astype(int) - lag
     v = np.where((k >= 0)[:, None], ms[np.maximum(k, 0), 4:7], 0.0)
-    return sc['operator']['velocity_scale'] * v
+    return sc.operator.velocity_scale * v
 
 
-def run_metrics(sc: dict, windows: dict, margin_every_s: float = 0.01) -> dict:
+def run_metrics(sc, windows: dict, margin_every_s: float = 0.01) -> dict:
     """One floor run: the headline metrics over each of ``windows`` (name: (from_s, to_s)) and the
     damper margin along the run."""
     from coop_teleop_bringup import analysis
@@ -56,7 +56,7 @@ def run_metrics(sc: dict, windows: dict, margin_every_s: float = 0.01) -> dict:
     out = recorded_floor(sc)
     tr = out['truth']
     t = tr['t']
-    axes = list(sc['arms'][0]['task_axes'])
+    axes = list(sc.arms[0].task_axes)
     verr = tr['v_o'][:, axes] - reference_velocity(out, sc, t)[:, axes]
     arms = list(out['diag'])
     td = out['diag'][arms[0]]['t']
@@ -66,8 +66,8 @@ def run_metrics(sc: dict, windows: dict, margin_every_s: float = 0.01) -> dict:
     def rms(x, sel):
         return float(np.sqrt(np.mean(np.sum(np.atleast_2d(x[sel].T).T ** 2, axis=-1)))) if np.any(sel) else None
 
-    res = {'dt_s': float(sc['dt_s']), 'delay_s': float(sc['channel']['master_to_slave']['delay_s']),
-           'duration_s': float(sc['duration_s']), 'windows': {k: list(w) for k, w in windows.items()},
+    res = {'dt_s': sc.dt_s, 'delay_s': sc.channel.master_to_slave.delay_s,
+           'duration_s': sc.duration_s, 'windows': {k: list(w) for k, w in windows.items()},
            'wall_time_s': out['wall_time_s']}
     for name, (a, b) in windows.items():
         if name == 'first':                 # as analysis.transport_metrics: from the first controller step
@@ -80,12 +80,12 @@ def run_metrics(sc: dict, windows: dict, margin_every_s: float = 0.01) -> dict:
     res['released'] = bool(tr['released'] or tr['dn'].min() <= 0.0)
     res['max_created_J'] = analysis.passivity(out['tank_master'], out['tank_slave'])['max_created_J']
     res['rejected'] = out['rejected']
-    every = max(int(round(margin_every_s / float(sc['dt_s']))), 1)
+    every = max(int(round(margin_every_s / sc.dt_s)), 1)
     res['margin'] = {}
     for arm, (dyn, K_d) in arm_dampers(sc).items():
         j = np.asarray(out['joints'][arm])[::every]
         res['margin'][arm] = {'t': j[:, 0].tolist(),
-                              'value': [damper_margin(dyn, K_d, q, float(sc['dt_s'])) for q in j[:, 1:1 + dyn.n]]}
+                              'value': [damper_margin(dyn, K_d, q, sc.dt_s) for q in j[:, 1:1 + dyn.n]]}
     return res
 
 
@@ -195,7 +195,7 @@ def main(argv=None) -> int:
         p.error('--out is required')
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    dt = args.dt or float(load_scenario(SCENARIO)['dt_s'])
+    dt = args.dt or load_scenario(SCENARIO).dt_s
     ok = True
     if not args.no_criteria:
         print(f'## {SCENARIO}: {args.duration:g} s at dt {dt * 1e3:g} ms\n')

@@ -28,11 +28,11 @@ def csv(path: Path) -> np.ndarray:
     return np.loadtxt(path, delimiter=',', skiprows=1, ndmin=2)
 
 
-def settling(out: Path, scenario: dict, window_s: float) -> list[str]:
+def settling(out: Path, scenario, window_s: float) -> list[str]:
     obj = csv(out / 'timeseries/object.csv')
     lines = []
-    for spec in scenario['arms']:
-        arm = spec['name']
+    for spec in scenario.arms:
+        arm = spec.name
         b = diagnostics_blocks(csv(out / f'timeseries/arm_{arm}_diagnostics.csv'),
                                build_arm_controller(scenario, arm).layout)
         t = b['t']

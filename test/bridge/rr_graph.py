@@ -49,17 +49,17 @@ def run_rr_graph(duration_s: float, restart_at_s: float | None = None, outage_s:
     port = port or port_for(5)
     state_dir = state_dir or tempfile.mkdtemp(prefix='rr_graph_')
     base = load_scenario(scenario_name)
-    arms = {a['name']: a for a in base['arms']}
+    arms = {a.name: a for a in base.arms}
     overrides = []
     for a in arms:
-        st = style or base['hardware']['arms'][a].get('style', 'hsc')
+        st = style or base.hardware.arms[a].style
         suffix = '_robot' if st == 'robot' else ''
         overrides += [f'hardware.arms.{a}.url=rr+tcp://127.0.0.1:{port}?service={a}{suffix}',
                       f'hardware.arms.{a}.style={st}']
     scenario = load_scenario(scenario_name, overrides)
-    dt = float(scenario['dt_s'])
-    robot = RobotService(port, {a: spec['q0'] for a, spec in arms.items()},
-                         robot={a: spec['robot'] for a, spec in arms.items()},
+    dt = scenario.dt_s
+    robot = RobotService(port, {a: spec.q0 for a, spec in arms.items()},
+                         robot={a: spec.robot for a, spec in arms.items()},
                          state_file=os.path.join(state_dir, 'state.json')).start()
     ctx = Context()
     rclpy.init(context=ctx)
@@ -113,8 +113,8 @@ def run_rr_graph(duration_s: float, restart_at_s: float | None = None, outage_s:
         stats = bridge.stats()
         from coop_teleop_description import load_arm
         result = {'stats': stats, 'events': events, 't0': t0, 'dt': dt,
-                  'task_dims': {a: len(spec.get('task_axes', (0, 1, 2))) for a, spec in arms.items()},
-                  'joint_dims': {a: load_arm(spec['robot']).n for a, spec in arms.items()},
+                  'task_dims': {a: len(spec.task_axes or (0, 1, 2)) for a, spec in arms.items()},
+                  'joint_dims': {a: load_arm(spec.robot).n for a, spec in arms.items()},
                   'rejections': {n.get_name(): n.rejections.as_dict() for n in nodes if hasattr(n, 'rejections')},
                   'diag': {a: np.array(v) for a, v in rec['diag'].items()},
                   'joints': {a: np.array(v) for a, v in rec['joints'].items()},

@@ -1,12 +1,12 @@
 """Position-controlled slave mode, ROS-free: the servo-spring metering of the slave tank,
 the (4.30) contact force, the bridge's reference shaping and configuration checks."""
 
-import copy
 
 import numpy as np
 import pytest
 
 from coop_teleop_description.scenario import ScenarioError, load_scenario
+from coop_teleop_description.scenario_model import validate_scenario
 from coop_teleop_msgs.convert import BadMessage, position_request_from_msg, position_request_msg
 from coop_teleop_hardware.config import BridgeConfig
 from coop_teleop_hardware.force_model import deformation_forces, object_length_from_poses
@@ -61,10 +61,10 @@ def test_servo_metering_is_the_work_of_the_virtual_servo_torque_and_the_tank_nev
 
 
 def test_empty_tank_holds_the_arm_where_it_is(scenario):
-    s = copy.deepcopy(scenario)
+    s = scenario.mapping()
     s['tanks']['slave']['initial_J'] = 0.0
     s['tanks']['slave']['beta'] = 0.0
-    side = SlaveTankSide(s)
+    side = SlaveTankSide(validate_scenario(s))
     q = {'right': np.array([1.0, 1.5, 0.4]), 'left': np.array([2.0, -1.5, -0.4])}
     req = {a: q[a] + 0.05 for a in ARMS}
     out = side.serve_position(0, q, {a: np.zeros(3) for a in ARMS}, references(req), {a: np.zeros(3) for a in ARMS})
@@ -73,9 +73,9 @@ def test_empty_tank_holds_the_arm_where_it_is(scenario):
 
 
 def test_partly_full_tank_scales_the_reference_offset_by_k_s(scenario):
-    s = copy.deepcopy(scenario)
+    s = scenario.mapping()
     s['tanks']['slave'].update(initial_J=0.5, beta=0.0, limit=1e6)
-    side = SlaveTankSide(s)
+    side = SlaveTankSide(validate_scenario(s))
     q = {'right': np.array([1.0, 1.5, 0.4]), 'left': np.array([2.0, -1.5, -0.4])}
     req = {a: q[a] + np.array([0.001, -0.002, 0.0005]) for a in ARMS}
     out = side.serve_position(0, q, {a: np.zeros(3) for a in ARMS}, references(req), {a: np.zeros(3) for a in ARMS})
@@ -85,20 +85,20 @@ def test_partly_full_tank_scales_the_reference_offset_by_k_s(scenario):
 
 
 def test_position_mode_needs_a_servo_model(scenario):
-    s = copy.deepcopy(scenario)
+    s = scenario.mapping()
     del s['hardware']['servo']
     with pytest.raises(ScenarioError, match='hardware.servo.stiffness'):
-        SlaveTankSide(s)
+        SlaveTankSide(validate_scenario(s))
     s['hardware']['servo'] = {'stiffness': -1.0}
     with pytest.raises(ScenarioError, match='stiffness'):
-        SlaveTankSide(s)
+        SlaveTankSide(validate_scenario(s))
 
 
 def test_velocity_mode_controller_returns_the_integrated_reference_and_holds_in_place(scenario):
     from coop_teleop_slave.arm_control import MasterCommand
     c = TransportArmController.from_scenario(scenario, 'right')
     assert c.position_mode
-    q = np.array(scenario['arms'][0]['q0'])
+    q = np.array(scenario.arms[0].q0)
     q_ref, qdot_ref = c.hold_request(q, np.zeros(3)).arrays()
     np.testing.assert_array_equal(q_ref, q)
     assert not np.any(qdot_ref)
@@ -108,7 +108,7 @@ def test_velocity_mode_controller_returns_the_integrated_reference_and_holds_in_
     ee = c.ctrl.arm.ee_position(q)
     request, diag = c.request(1_000_000, q, np.zeros(3), np.array([-2.0, 0, 0]), ee, cmd)
     q_ref, qdot_ref = request.arrays()
-    np.testing.assert_allclose(q_ref, q + scenario['dt_s'] * qdot_ref, atol=1e-15)   # q_ref = integral of u
+    np.testing.assert_allclose(q_ref, q + scenario.dt_s * qdot_ref, atol=1e-15)   # q_ref = integral of u
     assert np.linalg.norm(qdot_ref) > 0 and diag is not None
 
 

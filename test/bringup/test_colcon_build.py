@@ -502,7 +502,7 @@ def test_transport_launch_graph(monkeypatch):
     _, nodes = _evaluate_with_fakes(monkeypatch, path, scenario='transport_3arms',
                                     overrides='tanks.enabled=false; seed=3')
     from coop_teleop_description.scenario import load_scenario
-    _check_graph(nodes, 'transport_3arms', [a['name'] for a in load_scenario('transport_3arms')['arms']])
+    _check_graph(nodes, 'transport_3arms', [a.name for a in load_scenario('transport_3arms').arms])
     assert all(n['params']['scenario_overrides'] == ['tanks.enabled=false', 'seed=3'] for n in nodes)
 
 
@@ -545,7 +545,7 @@ def test_hardware_launch_graph(monkeypatch):
     assert by_exe['relay_node'][0]['params']['poll_period_s'] > 0.0
     from coop_teleop_description.scenario import load_scenario
     assert [n['params']['arm'] for n in by_exe['arm_controller_node']] == [
-        a['name'] for a in load_scenario('transport_rr_planar')['arms']]
+        a.name for a in load_scenario('transport_rr_planar').arms]
 
 
 @pytest.mark.parametrize('name', LAUNCH_FILES)

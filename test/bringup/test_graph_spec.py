@@ -11,7 +11,7 @@ from coop_teleop_msgs.security import guarded_topics
                                         ('transport_3arms', None)])
 def test_one_node_per_role_and_one_arm_controller_per_arm(name, arms):
     sc = load_scenario(name)
-    arms = arms or [a['name'] for a in sc['arms']]
+    arms = arms or [a.name for a in sc.arms]
     g = graph_specs(sc)
     assert g.keys() == ['plant', 'relay', 'master', 'slave_tank'] + [f'arm_{a}' for a in arms]
     assert [s.name for s in g][4:] == [f'arm_controller_{a}' for a in arms]
@@ -22,7 +22,7 @@ def test_one_node_per_role_and_one_arm_controller_per_arm(name, arms):
 
 def test_clock_subscribers_count_every_time_source_once():
     sc = load_scenario('transport_3arms')
-    n = len(sc['arms'])
+    n = len(sc.arms)
     # relay, master, slave tank, n arms: one time source each, + the relay's own /clock subscription
     assert graph_specs(sc, separate_processes=True).clock_subscribers == 3 + n + 1
     # + the recorder's own subscription and its time source

@@ -134,7 +134,7 @@ def test_open_bag_matches_the_recorder_interface(transport_run):
     bag = open_bag(out / 'bag')
     assert {t for t, _, _ in bag.topics()} == {t for t, _ in topics.graph_topics(ARMS)}
     scenario = bag.scenario()
-    assert scenario['kind'] == 'transport' and bag.arms_for(scenario) == ARMS
+    assert scenario.kind == 'transport' and bag.arms_for(scenario) == ARMS
     rows = bag(topics.arm_topic('right', 'wrench'))
     assert isinstance(rows[0][1], WrenchStamped) and rows[0][0] <= rows[-1][0]
     assert bag('/not/a/topic') == []

@@ -81,8 +81,8 @@ def test_every_node_of_the_transport_graph_reports_ready_in_one_process(ros):
     from coop_teleop_runtime.node_support import unmatched_endpoints
     sc = load_scenario('transport_base', ['duration_s=0.1'])
     names = graph_specs(sc).ready_nodes
-    assert len(names) == 3 + len(sc['arms'])
-    nodes = create_graph(sc['_source'], ['duration_s=0.1'], sc, ros.context)
+    assert len(names) == 3 + len(sc.arms)
+    nodes = create_graph(sc.source, ['duration_s=0.1'], sc, ros.context)
     reported = set()
     probe = nodes['plant'].create_subscription(topics.READY_TYPE, topics.READY, lambda m: reported.add(m.data),
                                                topics.READY_QOS)

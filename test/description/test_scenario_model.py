@@ -10,19 +10,21 @@ from pathlib import Path
 
 import pytest
 
-from coop_teleop_description.scenario import ScenarioError, load_scenario, scenarios_dir
+from coop_teleop_description.scenario import ScenarioError, load_scenario, resolve_scenario_path, scenarios_dir
 from coop_teleop_description.scenario_model import (SCENARIO_MODELS, Gains, Link, Tank, TransportScenario,
-                                                    typed_scenario)
+                                                    validate_scenario)
 
 SHIPPED = sorted(p.stem for p in scenarios_dir().glob('*.yaml'))
 
 
 @pytest.mark.parametrize('name', SHIPPED)
 def test_every_shipped_scenario_validates_as_its_kind(name):
-    data = load_scenario(name)
-    sc = typed_scenario(data)
-    assert isinstance(sc, SCENARIO_MODELS[data['kind']])
-    assert sc.duration_s == data['duration_s'] and sc.seed == data['seed']
+    sc = load_scenario(name)
+    assert isinstance(sc, SCENARIO_MODELS[sc.kind])
+    assert sc.source == str(resolve_scenario_path(name))
+    mapping = sc.mapping()                      # the keys as loaded: validated again, the same scenario
+    assert mapping['_source'] == sc.source and mapping['seed'] == sc.seed
+    assert validate_scenario(mapping) == sc and validate_scenario(mapping).source == sc.source
 
 
 # (scenario, overrides, the line must start with this)
@@ -140,11 +142,11 @@ def test_a_section_default_is_the_cores_default():
 
 
 def test_typed_sections_carry_the_defaults():
-    sc = typed_scenario(load_scenario('transport_base', ['tanks.master={initial_J: 1.0}']))
+    sc = load_scenario('transport_base', ['tanks.master={initial_J: 1.0}'])
     assert isinstance(sc, TransportScenario)
     assert sc.tanks.master.desired_J == 1.0            # the tank's own default, not "missing"
     assert sc.controller.brake_stiffness == 1000.0 and not sc.controller.position_mode
-    assert typed_scenario(load_scenario('transport_rr_planar')).controller.position_mode
+    assert load_scenario('transport_rr_planar').controller.position_mode
     assert sc.arm('left').base_xyz == (-0.45, 0.0, 0.0)
     with pytest.raises(ScenarioError, match="arm 'middle' is not in the scenario"):
         sc.arm('middle')

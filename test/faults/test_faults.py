@@ -80,8 +80,8 @@ def test_outage_window_is_where_the_scenario_says():
     from coop_teleop_description.scenario import load_scenario
     sc = load_scenario('transport_outage')
     for d in ('master_to_slave', 'slave_to_master'):
-        assert sc['channel'][d]['outages'] == [[8.0, 10.0]]
-    assert sc['duration_s'] == 20.0
+        assert getattr(sc.channel, d).outages == ((8.0, 10.0),)
+    assert sc.duration_s == 20.0
 
 
 # ------------------------------------------------------------------ b. bad network

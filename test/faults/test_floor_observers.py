@@ -81,16 +81,16 @@ def test_observers_change_no_number_bit_for_bit(runs):
 
 def test_the_tank_death_and_rejoin_come_at_the_configured_ticks(runs):
     sc, plain, _, events, _ = runs
-    dt_ns = int(round(sc['dt_s'] * 1e9))
-    assert events.deaths == [int(round(DEATH.dies_s / sc['dt_s'])) * dt_ns] == [400_000_000]
-    assert events.rejoins == [int(round(DEATH.restarts_s / sc['dt_s'])) * dt_ns] == [700_000_000]
+    dt_ns = int(round(sc.dt_s * 1e9))
+    assert events.deaths == [int(round(DEATH.dies_s / sc.dt_s)) * dt_ns] == [400_000_000]
+    assert events.rejoins == [int(round(DEATH.restarts_s / sc.dt_s)) * dt_ns] == [700_000_000]
     dead_ticks = (events.rejoins[0] - events.deaths[0]) // dt_ns
     assert len(plain['tank_slave']) == plain['ticks'] - dead_ticks      # no tank, no tank telemetry
 
 
 def test_every_tick_reports_sensors_control_and_plant_step(runs):
     sc, plain, _, events, _ = runs
-    dt_ns = int(round(sc['dt_s'] * 1e9))
+    dt_ns = int(round(sc.dt_s * 1e9))
     ticks = [k * dt_ns for k in range(plain['ticks'])]
     arms = sorted(plain['joints'])
     assert [t for t, _ in events.sensors] == ticks and all(r == arms for _, r in events.sensors)
@@ -115,7 +115,7 @@ def test_the_recorder_has_one_truth_row_per_tick_and_the_diagnostics_of_each_com
     assert len(recorder.truth) == plain['ticks']
     assert [r['t'] for r in recorder.truth] == pytest.approx([t * 1e-9 for t, _ in events.sensors], abs=1e-12)
     assert sorted(recorder.diag) == sorted(plain['joints'])
-    ticks = np.arange(plain['ticks']) * sc['dt_s']
+    ticks = np.arange(plain['ticks']) * sc.dt_s
     dead = (ticks >= DEATH.dies_s - 1e-9) & (ticks < DEATH.restarts_s - 1e-9)
     for arm, rows in recorder.diag.items():
         t = np.array([r[0] for r in rows])

@@ -82,12 +82,12 @@ def run(tmp_path_factory, ros_module):
     out = tmp_path_factory.mktemp('node_death')
     logs = out / 'logs'
     sc = load_scenario('transport_base', SETTINGS)
-    arms = [a['name'] for a in sc['arms']]
+    arms = [a.name for a in sc.arms]
     rec = ros.add(Recorder(topics.graph_topics(arms), context=ros.context,
                            parameter_overrides=[Parameter('use_sim_time', Parameter.Type.BOOL, True)]))
     procs, restarted, kills, restarts = {}, {}, {}, {}
     try:
-        procs = runner.start_processes(sc['_source'], SETTINGS, sc, logs, ros.domain_id)
+        procs = runner.start_processes(sc.source, SETTINGS, sc, logs, ros.domain_id)
         plant = procs['plant'][0]
         for at, victim, _, _ in KILLS:
             ros.spin_until(lambda: rec._now * 1e-9 >= at or plant.poll() is not None, RUN_TIMEOUT_S)
@@ -102,10 +102,10 @@ def run(tmp_path_factory, ros_module):
                 victim != 'slave_tank' or _plant_noticed_the_slave_tank(logs, kills[victim]) is not None),
                 NOTICE_TIMEOUT_S)
             restarts[victim] = time.time()
-            restarted[victim] = _restart(victim, sc['_source'], logs, ros.domain_id)
+            restarted[victim] = _restart(victim, sc.source, logs, ros.domain_id)
         assert ros.spin_until(lambda: plant.poll() is not None, RUN_TIMEOUT_S), \
             'the run did not finish: a dead node froze the world'
-        n_ticks = int(round(3.2 / sc['dt_s']))
+        n_ticks = int(round(3.2 / sc.dt_s))
         ros.spin_until(lambda: all(len(rec.data[topics.arm_topic(a, 'joint_states')]) >= n_ticks
                                    and len(_stamps(rec, a)) >= n_ticks for a in arms),
                        NOTICE_TIMEOUT_S)                   # the last samples may come late on a loaded machine

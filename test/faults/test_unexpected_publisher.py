@@ -19,12 +19,12 @@ from std_msgs.msg import Float64MultiArray
 
 from coop_teleop_bringup import faults, runner
 from coop_teleop_bringup.faults import clock_intruder
+from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_runtime.node_support import PublisherGuard, RejectionCounter, guarded_subscription
 
 TOPIC = topics.arm_topic('left', 'effort_command')
-SCENARIO = {'kind': 'transport', 'arms': [{'name': 'left'}],
-            'security': {'allowed_publishers': {TOPIC: ['relay']}}}
+SCENARIO = load_scenario('transport_base', ['security.allowed_publishers={"%s": [relay]}' % TOPIC])
 _DOMAINS = itertools.count()
 
 

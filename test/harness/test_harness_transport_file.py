@@ -29,7 +29,7 @@ def test_transport_file_is_read_with_the_graphs_meaning():
     v2 = s2['desired']['velocity']
     assert v2['radius'] * 2 * math.pi / v2['period'] == pytest.approx(0.2 * math.pi / 16)
     assert s2['desired']['grasp_force_N'] == 5.0
-    bad = load_scenario('transport_base')
+    bad = load_scenario('transport_base').mapping()              # a mapping edited by hand is validated
     bad['controller']['max_velocty'] = 0.1
     with pytest.raises(HarnessError, match='max_velocty'):
         load_harness_scenario(bad)

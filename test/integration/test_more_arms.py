@@ -62,10 +62,10 @@ def test_squeeze_of_n_normals_is_internal(normals):
                                      ('transport_4arms', 8)])
 def test_ring_grasps_the_object_at_t0(name, n):
     sc = load_scenario(name, [f'arm_ring.n={n}'])
-    assert [a['name'] for a in sc['arms']] == [f'arm{i}' for i in range(n)]
+    assert [a.name for a in sc.arms] == [f'arm{i}' for i in range(n)]
     w = TransportWorld(sc)
     try:
-        p_o = np.array(sc['object']['position'])
+        p_o = np.array(sc.object.position)
         gt = w.ground_truth()
         normals = []
         for i, a in enumerate(w.arm_names):
@@ -123,7 +123,7 @@ def ring_run(request, tmp_path_factory):
 def test_ring_transport_meets_the_bounds(ring_run):
     out, s = ring_run
     arms = [a for a in s['rejections'] if a.startswith('arm_')]
-    n = len(load_scenario(s['scenario'])['arms'])
+    n = len(load_scenario(s['scenario']).arms)
     assert len(arms) == n
     m, p = s['metrics'], s['passivity']
     assert not m['contact_released'] and m['min_contact_deformation_m'] > 0.0   # never released

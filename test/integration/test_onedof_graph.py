@@ -94,7 +94,7 @@ def test_the_cases_settle_and_tanks_keep_them_passive(case):
     on the ROS-free loop the graph equals."""
     p, m = floor_summary(case, [f'duration_s={SETTLE_S[case]}'])
     assert m['settled'], m['slave_speed_max_last_5s']          # speed < 1e-3 m/s over the last 5 s
-    if load_scenario(case)['tanks']['enabled']:
+    if load_scenario(case).tanks.enabled:
         assert p['max_created_J'] <= 1e-9
         assert min(p['min_tank_level_J'].values()) >= 0.0
     else:
@@ -227,9 +227,9 @@ def test_the_plant_waits_for_a_recorder_and_goes_on_without_one(with_recorder, r
     from coop_teleop_sim.plant_node import PlantNode
     overrides = ['duration_s=0.3']
     sc = load_scenario('onedof_case4', overrides)
-    nodes = create_graph(sc['_source'], overrides, sc, ros.context)
+    nodes = create_graph(sc.source, overrides, sc, ros.context)
     nodes['plant'].destroy_node()
-    nodes['plant'] = PlantNode(context=ros.context, parameter_overrides=node_parameters(sc['_source'], overrides, False) + [
+    nodes['plant'] = PlantNode(context=ros.context, parameter_overrides=node_parameters(sc.source, overrides, False) + [
         Parameter('recorder_window_ticks', Parameter.Type.INTEGER, 60),
         Parameter('recorder_timeout_s', Parameter.Type.DOUBLE, 10.0 if with_recorder else 1.0)])
     if with_recorder:

@@ -54,8 +54,8 @@ def _errors(sc, out):
 
 def test_printed_gains_keep_the_grasp_and_the_errors_fall_in_the_plain_loop(floor):
     sc, out = floor
-    assert sc['dt_s'] == 0.0005 and sc['controller']['gains']['K_d'] == 20.0
-    assert sc['controller']['gains']['lambda_k'] == 1.0 and sc['controller']['gains']['Gamma_k'] == 100.0
+    assert sc.dt_s == 0.0005 and sc.controller.gains.K_d == 20.0
+    assert sc.controller.gains.lambda_k == 1.0 and sc.controller.gains.Gamma_k == 100.0
     tr = out['truth']
     assert not tr['released'] and tr['dn'].min() > 3e-3          # 4.0 mm measured: the initial squeeze
     t, verr, td, ferr, eps = _errors(sc, out)
@@ -105,7 +105,7 @@ def test_sampling_margin_is_dt_K_d_over_the_smallest_inertia_eigenvalue():
     from coop_teleop_description import load_arm
     from coop_teleop_slave.dynamics import ArmDynamics
     sc = load_scenario('transport_thesis_gains', ['dt_s=0.001'])
-    M = ArmDynamics(load_arm('planar3'), gravity=[0.0, 0.0, 0.0]).mass_matrix(np.array(sc['arms'][0]['q0']))
+    M = ArmDynamics(load_arm('planar3'), gravity=[0.0, 0.0, 0.0]).mass_matrix(np.array(sc.arms[0].q0))
     expected = 0.001 * 20.0 / np.linalg.eigvalsh(M).min()
     assert [m.value for m in sampling_margin(sc)] == pytest.approx([expected, expected])
     assert 1.9 < expected < 2.0                                     # at the limit: the warning's case

@@ -1,6 +1,8 @@
 """``security.allowed_publishers`` is validated before any node uses it.
 
-ROS-free: only the scenario mapping is checked (coop_teleop_msgs.security).
+ROS-free: only the typed scenario is checked (coop_teleop_msgs.security). The values below are set
+on a loaded scenario without the model's checks, so that these are the graph checks of
+``allowed_publishers`` itself (through a file or a ``--set``, the model refuses the wrong types first).
 """
 
 import pytest
@@ -15,13 +17,12 @@ TWIST = topics.channel_topic(topics.SLAVE_RX, 'twist')
 
 def scenario(spec, name='transport_base'):
     sc = load_scenario(name)
-    sc['security'] = {'allowed_publishers': spec}
-    return sc
+    return sc.model_copy(update={'security': sc.security.model_copy(update={'allowed_publishers': spec})})
 
 
 def test_absent_means_nothing_is_guarded():
     assert allowed_publishers(load_scenario('transport_base')) == {}
-    assert allowed_publishers({'kind': 'transport', 'arms': [], 'security': {}}) == {}
+    assert allowed_publishers(load_scenario('onedof_case2')) == {}
 
 
 def test_plain_and_fully_qualified_names_on_every_guarded_topic():

@@ -25,14 +25,14 @@ def test_arm_branches_are_the_tree_without_the_torso(scenario):
     tree = load_tree('motoman_dia10')
     B = tree.branch_base([0.0])
     rng = np.random.default_rng(3)
-    for spec in scenario['arms']:
-        arm = load_arm(spec['robot'])
+    for spec in scenario.arms:
+        arm = load_arm(spec.robot)
         assert arm.n == 7
         # the scenario's base is the torso frame 1 at q1 = 0
-        np.testing.assert_allclose(spec['base_xyz'], B[:3, 3], atol=1e-12)
-        np.testing.assert_allclose(spec['base_rpy'], matrix_to_rpy(B[:3, :3]), atol=1e-12)
-        placed = arm.placed(spec['base_xyz'], spec['base_rpy'])
-        chain = tree.chain(spec['name'])
+        np.testing.assert_allclose(spec.base_xyz, B[:3, 3], atol=1e-12)
+        np.testing.assert_allclose(spec.base_rpy, matrix_to_rpy(B[:3, :3]), atol=1e-12)
+        placed = arm.placed(spec.base_xyz, spec.base_rpy)
+        chain = tree.chain(spec.name)
         for _ in range(3):
             q = rng.uniform(-3, 3, 7)
             # torso held at 0: the 7-joint arm = the 8-row chain of Table D.1 with q1 = 0
@@ -50,13 +50,13 @@ def test_world_grasps_the_box_with_manipulability_in_the_thesis_band(scenario):
         np.testing.assert_allclose(r['left'].ee_position, [0.55, -0.15, 1.1], atol=1e-5)
         gt = w.ground_truth()
         np.testing.assert_allclose(gt['force_true']['right'], [0.0, -10.0, 0.0], atol=1e-3)
-        for spec in scenario['arms']:
-            arm = load_arm(spec['robot']).placed(spec['base_xyz'], spec['base_rpy'])
-            wm = arm.manipulability(spec['q0'])
+        for spec in scenario.arms:
+            arm = load_arm(spec.robot).placed(spec.base_xyz, spec.base_rpy)
+            wm = arm.manipulability(spec.q0)
             assert 0.1 <= wm <= 0.2, wm
             # the last link lies along the grasp normal (the hand points into the box)
-            z8 = arm.frame_transforms(spec['q0'])[-1, :3, 2]
-            np.testing.assert_allclose(z8, spec['grasp_normal'], atol=1e-5)
+            z8 = arm.frame_transforms(spec.q0)[-1, :3, 2]
+            np.testing.assert_allclose(z8, spec.grasp_normal, atol=1e-5)
         assert np.linalg.norm(w.hold_command('right')) > 10.0     # gravity acts on the arms
     finally:
         w.close()
@@ -155,9 +155,9 @@ def test_dia10_transport_settles_in_the_ros_free_loop(monkeypatch):
     speed = np.linalg.norm(v_ref, axis=1).mean()
     assert speed > 0.015 and np.all(np.ptp(v_ref, axis=0) > 1e-3)  # a 3-D path
     assert np.sqrt(np.mean(np.sum((v[late] - v_ref) ** 2, axis=1))) < 0.15 * speed
-    for spec in sc['arms']:
-        arm = load_arm(spec['robot']).placed(spec['base_xyz'], spec['base_rpy'])
-        q = np.asarray(out['joints'][spec['name']])[::100, 1:8]
+    for spec in sc.arms:
+        arm = load_arm(spec.robot).placed(spec.base_xyz, spec.base_rpy)
+        q = np.asarray(out['joints'][spec.name])[::100, 1:8]
         w = [arm.manipulability(qk) for qk in q]
         assert 0.1 <= min(w) and max(w) <= 0.2
     p = analysis.passivity(np.asarray(out['tank_master']), np.asarray(out['tank_slave']))

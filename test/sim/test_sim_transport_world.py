@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from coop_teleop_description.scenario import ScenarioError, load_scenario
+from coop_teleop_description.scenario_model import validate_scenario
 from coop_teleop_sim.transport_world import TransportWorld, save_snapshot
 from coop_teleop_sim.world import build_world
 
@@ -57,7 +58,7 @@ def test_sensor_shapes_and_attributes(base_world):
     for a, x in r.items():
         assert x.q.shape == x.dq.shape == x.effort.shape == (3,)
         assert x.force.shape == x.ee_position.shape == (3,)
-        np.testing.assert_allclose(x.q, scenario()['arms'][w.arm_names.index(a)]['q0'])
+        np.testing.assert_allclose(x.q, scenario().arms[w.arm_names.index(a)].q0)
         np.testing.assert_array_equal(x.effort, 0.0)
     np.testing.assert_allclose(r['right'].ee_position, [0.1, 0.5, 0.0], atol=1e-6)
     np.testing.assert_allclose(r['left'].ee_position, [-0.1, 0.5, 0.0], atol=1e-6)
@@ -122,10 +123,10 @@ def vertical_scenario(engine='pybullet'):
     sc = scenario('plant.gravity=[0.0, 0.0, -9.81]', 'plant.engine=' + engine,
                   'plant.force_noise_std=0.0',
                   'object.position=[0.0, 0.0, 0.5]', 'object.initial_squeeze_N=0.0',
-                  'object.stiffness=1.0e-6')
+                  'object.stiffness=1.0e-6').mapping()
     for spec in sc['arms']:
         spec['base_rpy'] = [math.pi / 2, 0.0, 0.0]
-    return sc
+    return validate_scenario(sc)
 
 
 @pytest.mark.parametrize('engine', ['pybullet', 'rigid'])
@@ -186,13 +187,13 @@ def test_hold_command_brakes_where_the_arm_is_with_the_grasp_it_had():
 
 
 def three_arm_scenario():
-    sc = scenario()
+    sc = scenario().mapping()
     base, target = (0.0, 1.1), (0.0, 0.6)
     q0 = planar3_ik(base, target, -math.pi / 2)
     sc['arms'].append({'name': 'top', 'robot': 'planar3', 'base_xyz': [0.0, 1.1, 0.0],
                        'base_rpy': [0.0, 0.0, 0.0], 'q0': q0, 'grasp_normal': [0.0, -1.0, 0.0],
                        'task_axes': [0, 1]})
-    return sc
+    return validate_scenario(sc)
 
 
 def test_three_arms_build_and_step():
@@ -212,7 +213,7 @@ def test_three_arms_build_and_step():
 
 
 def _bad(mutate):
-    sc = scenario()
+    sc = scenario().mapping()
     mutate(sc)
     return sc
 
@@ -241,7 +242,7 @@ def _bad(mutate):
 ])
 def test_bad_scenarios_are_rejected_with_a_clear_message(mutate, match):
     with pytest.raises(ScenarioError, match=match):
-        TransportWorld(_bad(mutate))
+        TransportWorld(validate_scenario(_bad(mutate)))
 
 
 def test_bad_commands_are_rejected_before_integration():

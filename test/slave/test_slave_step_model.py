@@ -18,8 +18,8 @@ def setup():
 def test_drift_plus_mobility_times_tau_is_the_nominal_forward_dynamics(setup):
     sc, model = setup
     rng = np.random.default_rng(3)
-    names = [a['name'] for a in sc['arms']]
-    q = {a['name']: np.array(a['q0']) + 0.1 * rng.standard_normal(3) for a in sc['arms']}
+    names = [a.name for a in sc.arms]
+    q = {a.name: np.array(a.q0) + 0.1 * rng.standard_normal(3) for a in sc.arms}
     dq = {a: rng.standard_normal(3) for a in names}
     g_c = {a: rng.standard_normal(3) for a in names}
     f = {a: 5 * rng.standard_normal(3) for a in names}
@@ -37,10 +37,10 @@ def test_margin_covers_the_true_inertia_of_the_ten_percent_high_nominal_model(se
     """tau^T kappa M_nominal^-1 tau >= tau^T M_true^-1 tau: the guard's work bound holds for the real arm."""
     sc, model = setup
     rng = np.random.default_rng(4)
-    for spec, (name, arm, dyn, _) in zip(sc['arms'], model.arms):
-        true = ArmDynamics(load_arm(spec['robot']).placed(spec['base_xyz'], name=name))
+    for spec, (name, arm, dyn, _) in zip(sc.arms, model.arms):
+        true = ArmDynamics(load_arm(spec.robot).placed(spec.base_xyz, name=name))
         for _ in range(50):
-            q = np.array(spec['q0']) + 0.5 * rng.standard_normal(3)
+            q = np.array(spec.q0) + 0.5 * rng.standard_normal(3)
             tau = rng.standard_normal(3)
             bound = model.margin * tau @ np.linalg.solve(dyn.mass_matrix(q), tau)
             assert bound >= tau @ np.linalg.solve(true.mass_matrix(q), tau)
