@@ -22,12 +22,12 @@ MASTER_SENDER_ID = 1
 SLAVE_SENDER_ID = 2
 
 
-def tank_config(scenario, side: str) -> TankConfig:
+def tank_config(scenario: Scenario, side: str) -> TankConfig:
     """The TankConfig of ``side`` ('master' or 'slave') from the scenario's typed ``tanks`` section."""
     return TankConfig.from_section(scenario.tanks, side)
 
 
-def hmac_key(scenario) -> bytes | None:
+def hmac_key(scenario: Scenario) -> bytes | None:
     """The shared energy-packet key named by the scenario (never stored in it).
 
     ``security: {hmac_key_env: NAME}`` reads the key from that environment

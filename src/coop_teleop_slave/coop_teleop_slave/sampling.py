@@ -63,7 +63,7 @@ def arm_dampers(sc: Scenario) -> dict[str, tuple[ArmDynamics, np.ndarray]]:
     return out
 
 
-def sampling_warnings(scenario, limit: float = WARN_AT) -> list[str]:
+def sampling_warnings(scenario: Scenario, limit: float = WARN_AT) -> list[str]:
     """One message per gain whose margin at q0 exceeds ``limit`` on some arm, naming the arms,
     the largest value and the step (the runner prints them once, before the run)."""
     over: dict[str, list[Margin]] = {}
@@ -77,7 +77,7 @@ def sampling_warnings(scenario, limit: float = WARN_AT) -> list[str]:
             for g, ms in over.items()]
 
 
-def warn_sampling(scenario, file=None) -> list[str]:
+def warn_sampling(scenario: Scenario, file=None) -> list[str]:
     """Print :func:`sampling_warnings` (``coop-teleop: warning: ...``, stderr by default); returns them."""
     lines = sampling_warnings(scenario)
     for line in lines:

@@ -57,7 +57,7 @@ class SlaveTankOutput:
     telemetry: list[float]               # tank telemetry (topics.TANK_FIELDS)
 
 
-def servo_model(scenario) -> tuple[float, float]:
+def servo_model(scenario: Scenario) -> tuple[float, float]:
     """(K_s [N m/rad], T_s [s]) of ``hardware.servo``: the position loop as a joint spring (module doc)."""
     from coop_teleop_description.scenario import ScenarioError
     hw = scenario.hardware

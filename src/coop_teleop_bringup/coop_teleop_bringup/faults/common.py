@@ -53,7 +53,7 @@ class FloorRecorder(FloorObserver):
         counts[reason] = counts.get(reason, 0) + 1
 
 
-def _layout(sc: dict, arm: str) -> list[tuple[str, int]]:
+def _layout(sc: Scenario, arm: str) -> list[tuple[str, int]]:
     """The blocks of ``arm``'s diagnostics rows (transport_control.diagnostics_layout)."""
     from coop_teleop_slave.transport_control import TransportArmController
     return TransportArmController.from_scenario(sc, arm).layout
@@ -87,7 +87,7 @@ def _timeseries(run_dir: Path, name: str) -> np.ndarray:
     return np.loadtxt(Path(run_dir) / 'timeseries' / f'{name}.csv', delimiter=',', skiprows=1, ndmin=2)
 
 
-def _desired_peaks(run_dir: Path, sc: dict, arms: list[str]) -> tuple[float, float]:
+def _desired_peaks(run_dir: Path, sc: Scenario, arms: list[str]) -> tuple[float, float]:
     """(largest |pdot_o^d|, largest |f^d|) the arm controllers applied, from their diagnostics."""
     v_peak = f_peak = 0.0
     for a in arms:
