@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from coop_teleop_description.scenario_model import Scenario
+
 from .. import analysis
 from ..floor import FloorObserver, run_floor
 
@@ -51,13 +53,13 @@ class FloorRecorder(FloorObserver):
         counts[reason] = counts.get(reason, 0) + 1
 
 
-def _layout(sc: dict, arm: str) -> list[tuple[str, int]]:
+def _layout(sc: Scenario, arm: str) -> list[tuple[str, int]]:
     """The blocks of ``arm``'s diagnostics rows (transport_control.diagnostics_layout)."""
     from coop_teleop_slave.transport_control import TransportArmController
     return TransportArmController.from_scenario(sc, arm).layout
 
 
-def recorded_floor(scenario: dict) -> dict:
+def recorded_floor(scenario: Scenario) -> dict:
     """run_floor(scenario) with a :class:`FloorRecorder`: its arrays, plus ``truth`` (the
     plant's ground truth per tick), ``diag`` (each arm's diagnostics blocks) and
     ``rejections`` (per node). The recorder only reads: the numbers are those of run_floor
@@ -85,7 +87,7 @@ def _timeseries(run_dir: Path, name: str) -> np.ndarray:
     return np.loadtxt(Path(run_dir) / 'timeseries' / f'{name}.csv', delimiter=',', skiprows=1, ndmin=2)
 
 
-def _desired_peaks(run_dir: Path, sc: dict, arms: list[str]) -> tuple[float, float]:
+def _desired_peaks(run_dir: Path, sc: Scenario, arms: list[str]) -> tuple[float, float]:
     """(largest |pdot_o^d|, largest |f^d|) the arm controllers applied, from their diagnostics."""
     v_peak = f_peak = 0.0
     for a in arms:
