@@ -142,9 +142,9 @@ def test_omega_minus_k_error_drives_the_orientation_to_the_desired_one():
     |Q̃_v| = sin(θ̃/2) obeys θ̃' = -K_o sin(θ̃/2), so near zero it decays as exp(-K_o t/2): below 1e-4 by 3 s."""
     Qd = QS[0]
     Q = qu.product(qu.from_axis_angle(random_axes(1)[0], math.radians(170.0)), Qd)
-    K, dt = 10.0, 1e-3
+    K, dt = 10.0, 1e-2
     e0 = np.linalg.norm(qu.error_vector(Q, Qd))
-    for _ in range(3000):
+    for _ in range(300):
         w = -K * qu.error_vector(Q, Qd)
         n = np.linalg.norm(w)
         Q = qu.product(qu.from_axis_angle(w / n, n * dt), Q) if n > 0 else Q
@@ -194,6 +194,8 @@ def test_agrees_with_pinocchio_quaternions_and_se3():
     (lambda: qu.from_matrix(2 * np.eye(3)), 'not a rotation matrix'),
     (lambda: qu.from_matrix(np.eye(4)), r'R: expected shape \(\.\.\., 3, 3\)'),
     (lambda: qu.derivative(qu.IDENTITY, [np.nan, 0, 0]), 'omega: every entry must be finite'),
+    (lambda: qu.product('abcd', qu.IDENTITY), 'Q1: expected an array of numbers'),
+    (lambda: qu.to_matrix(None), r'Q: expected shape \(\.\.\., 4\), got \(\)'),
 ])
 def test_bad_input_is_a_clear_value_error(call, match):
     with pytest.raises(ValueError, match=match):

@@ -85,12 +85,10 @@ def absolute_rate_vector(Q_1, Q_2) -> np.ndarray:
 
 
 def _jacobian_pair(J_1, J_2):
-    J_1, J_2 = np.asarray(J_1, dtype=float), np.asarray(J_2, dtype=float)
+    J_1, J_2 = qu.finite_array('J_1', J_1, ()), qu.finite_array('J_2', J_2, ())
     for name, J in (('J_1', J_1), ('J_2', J_2)):
         if J.ndim != 2 or J.shape[0] != 6:
             raise ValueError(f'{name}: expected a 6 x n geometric Jacobian [J_p; J_o], got shape {J.shape}')
-        if not np.all(np.isfinite(J)):
-            raise ValueError(f'{name}: every entry must be finite')
     if J_1.shape != J_2.shape:
         raise ValueError(f'J_1 and J_2 must act on the same joint vector (place each arm\'s columns with '
                          f'joint_space_jacobian), got {J_1.shape} and {J_2.shape}')

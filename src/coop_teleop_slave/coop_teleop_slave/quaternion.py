@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ['UNIT_TOL', 'IDENTITY', 'finite_array', 'as_quaternion', 'product', 'conjugate', 'norm', 'normalise', 'canonical',
-           'from_axis_angle', 'to_axis_angle', 'power', 'to_matrix', 'from_matrix', 'rotate', 'error_vector',
+__all__ = ['UNIT_TOL', 'IDENTITY', 'finite_array', 'as_quaternion', 'product', 'conjugate', 'norm', 'normalise',
+           'canonical', 'from_axis_angle', 'to_axis_angle', 'power', 'to_matrix', 'from_matrix', 'rotate', 'error_vector',
            'derivative', 'skew']
 
 UNIT_TOL = 1e-6
@@ -29,8 +29,11 @@ IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 # ---------------------------------------------------------------------------- checks
 def finite_array(name: str, value, last: tuple) -> np.ndarray:
     """``value`` as a float array whose shape ends in ``last``, every entry finite; else ValueError."""
-    a = np.asarray(value, dtype=float)
-    if a.shape[a.ndim - len(last):] != last or a.ndim < len(last):
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f'{name}: expected an array of numbers, got {value!r}') from None
+    if a.ndim < len(last) or a.shape[a.ndim - len(last):] != last:
         raise ValueError(f'{name}: expected shape (..., {", ".join(map(str, last))}), got {np.shape(value)}')
     if not np.all(np.isfinite(a)):
         raise ValueError(f'{name}: every entry must be finite')
