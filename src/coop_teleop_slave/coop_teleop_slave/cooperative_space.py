@@ -80,7 +80,8 @@ def hand_poses(p_a, Q_a, p_r, Q_r) -> HandPoses:
 def absolute_rate_vector(Q_1, Q_2) -> np.ndarray:
     """w = tan(ϑ/4) R_1 r = vec(Q_w) / (1 + Q_ws), Q_w = Q_2 * Q_1^{-1} with Q_ws >= 0 (the relative rotation
     in world axes): the term by which ω_a differs from (ω_1 + ω_2)/2 (module docstring)."""
-    Q_w = qu.canonical(qu.normalise(qu.product(qu.as_quaternion(Q_2, 'Q_2'), qu.conjugate(qu.as_quaternion(Q_1, 'Q_1')))))
+    Q_1, Q_2 = qu.as_quaternion(Q_1, 'Q_1'), qu.as_quaternion(Q_2, 'Q_2')
+    Q_w = qu.canonical(qu.normalise(qu.product(Q_2, qu.conjugate(Q_1))))
     return Q_w[..., 1:] / (1.0 + Q_w[..., :1])
 
 
@@ -150,9 +151,9 @@ def joint_space_jacobian(J_arm, columns, n: int) -> np.ndarray:
     0, 8..14 (the torso q_1 is in both), so [joint_space_jacobian(J_R, ...); joint_space_jacobian(J_L, ...)]
     is J_M; for two separate arms with n_1, n_2 joints they are 0..n_1-1 and n_1..n_1+n_2-1."""
     J_arm = qu.finite_array('J_arm', J_arm, ())
-    cols = np.asarray(columns, dtype=int)
+    cols = np.asarray(columns, dtype=int).reshape(-1)
     if J_arm.ndim != 2 or J_arm.shape[0] != 6 or cols.shape != (J_arm.shape[1],):
-        raise ValueError(f'J_arm: expected 6 x {len(cols)} (one column per entry of columns), got {J_arm.shape}')
+        raise ValueError(f'J_arm: expected 6 x {cols.size} (one column per entry of columns), got {J_arm.shape}')
     if len(set(cols.tolist())) != len(cols) or cols.min(initial=0) < 0 or cols.max(initial=-1) >= n:
         raise ValueError(f'columns: distinct indices in [0, {n}), got {cols.tolist()}')
     J = np.zeros((6, n))

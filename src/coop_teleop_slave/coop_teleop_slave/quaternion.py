@@ -172,7 +172,7 @@ def from_matrix(R, tol: float = UNIT_TOL) -> np.ndarray:
 
 
 def rotate(Q, v) -> np.ndarray:
-    """R(Q) v  (C.7) without forming R: v + 2 Q_s Q_v × v + 2 Q_v × (Q_v × v)."""
+    """R(Q) v of (C.8) without forming R: v + 2 Q_s Q_v × v + 2 Q_v × (Q_v × v)."""
     a, v = as_quaternion(Q), _vector('v', v)
     s, u = a[..., :1], a[..., 1:]
     c = np.cross(u, v)
