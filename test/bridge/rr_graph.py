@@ -23,7 +23,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(1, str(Path(__file__).resolve().parent.parent))
 from conftest import RobotService, port_for  # noqa: E402
+from ros_spin import RosSpin  # noqa: E402
 
 SCENARIO = 'transport_rr_planar'
 
@@ -37,8 +39,6 @@ def run_rr_graph(duration_s: float, restart_at_s: float | None = None, outage_s:
     import dataclasses
 
     import rclpy
-    from rclpy.context import Context
-    from rclpy.experimental.events_executor import EventsExecutor
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
@@ -61,8 +61,8 @@ def run_rr_graph(duration_s: float, restart_at_s: float | None = None, outage_s:
     robot = RobotService(port, {a: spec.q0 for a, spec in arms.items()},
                          robot={a: spec.robot for a, spec in arms.items()},
                          state_file=os.path.join(state_dir, 'state.json')).start()
-    ctx = Context()
-    rclpy.init(context=ctx)
+    ros = RosSpin(int(os.environ.get('ROS_DOMAIN_ID', '0')))
+    ctx = ros.context
     nodes = []
     try:
         graph = graph_specs(scenario, hardware=True)
@@ -84,15 +84,13 @@ def run_rr_graph(duration_s: float, restart_at_s: float | None = None, outage_s:
         for side in ('slave', 'master'):
             listener.create_subscription(Float64MultiArray, topics.tank_topic(side),
                                          lambda m, s=side: rec[f'tank_{s}'].append(list(m.data)), topics.PUBLISH_QOS)
-        executor = EventsExecutor(context=ctx)
-        for n in nodes + [listener]:
-            executor.add_node(n)
+        ros.add(*nodes, listener)
         t0 = time.time()
         events = {}
         stopped = False
         end_s = duration_s
         while time.time() - t0 < end_s:
-            executor.spin_once(timeout_sec=0.01)
+            ros.executor.spin_once(timeout_sec=0.01)
             now = time.time() - t0
             if stopped:                             # run on until the bridge is back, then after_reconnect_s more
                 if 'reconnected_at' not in events and 'restarted_at' in events and bridge.bridge.all_connected:
@@ -124,7 +122,7 @@ def run_rr_graph(duration_s: float, restart_at_s: float | None = None, outage_s:
     finally:
         for n in nodes:
             n.destroy_node()
-        rclpy.try_shutdown(context=ctx)
+        ros.close()
         robot.stop()
     return result
 
@@ -161,11 +159,14 @@ def figures(r: dict) -> dict:
 if __name__ == '__main__':
     import argparse
     ap = argparse.ArgumentParser()
-    ap.add_argument('--duration', type=float, default=20.0)
+    ap.add_argument('--duration', type=float, default=20.0,
+                    help='wall seconds (at least 8: the figures are taken from 5 s after the first command)')
     ap.add_argument('--restart-at', type=float, default=None)
     ap.add_argument('--style', default=None, choices=('hsc', 'robot'), help='default: as in the scenario')
     ap.add_argument('--scenario', default=SCENARIO)
     args = ap.parse_args()
+    if args.duration < 8.0:
+        ap.error('--duration: at least 8 s (the figures are taken from 5 s after the first command)')
     os.environ.setdefault('ROS_DOMAIN_ID', str(60 + os.getpid() % 10))
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     print(json.dumps(figures(run_rr_graph(args.duration, args.restart_at, style=args.style,
