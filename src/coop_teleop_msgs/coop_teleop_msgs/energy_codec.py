@@ -233,6 +233,14 @@ class Ack:
         object.__setattr__(self, 'energy_j', _check_energy(self.energy_j))
 
 
+def _checked(cls, **fields):
+    """An EnergyPacket or Ack from field values its caller has already checked (decode checks
+    what it unpacks): built without running the construction checks a second time."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(fields)
+    return obj
+
+
 def _check_key(key) -> bytes | None:
     if key is None:
         return None
@@ -270,7 +278,11 @@ def encode(packet: EnergyPacket, key: bytes | None = None) -> bytes:
     key = _check_key(key)
     # Re-run the field checks: a frozen dataclass can still be bypassed with
     # object.__setattr__, and a bad packet must never reach the wire.
-    p = EnergyPacket(packet.sender_id, packet.seq, packet.stamp_ns, packet.energy_j, packet.ack)
+    return _serialise(EnergyPacket(packet.sender_id, packet.seq, packet.stamp_ns, packet.energy_j, packet.ack), key)
+
+
+def _serialise(p: EnergyPacket, key: bytes | None) -> bytes:
+    """The wire bytes of ``p``, a packet validated by its construction, and a checked ``key``."""
     flags = (FLAG_HMAC if key is not None else 0) | (FLAG_ACK if p.ack is not None else 0)
     a = p.ack if p.ack is not None else Ack(0, 0, 0.0)
     header = _HEADER.pack(MAGIC, VERSION, flags, 0, p.sender_id, p.seq, p.stamp_ns, p.energy_j,
@@ -388,10 +400,11 @@ def decode(data, key: bytes | None = None, max_energy_j: float = 1e3) -> EnergyP
         if not (math.isfinite(ack_e) and ack_e >= 0.0) or ack_first > ack_seq:
             raise EnergyPacketError(BAD_ACK, f'acknowledgement L={ack_first} H={ack_seq} R={ack_e!r} J '
                                              f'(need L <= H, R finite and >= 0)')
-        ack = Ack(ack_first, ack_seq, ack_e)
+        ack = _checked(Ack, first_seq=ack_first, seq=ack_seq, energy_j=ack_e + 0.0)   # + 0.0: -0.0 -> +0.0
     elif ack_first or ack_seq or ack_e != 0.0 or math.copysign(1.0, ack_e) < 0:
         raise EnergyPacketError(BAD_ACK, 'acknowledgement fields set without the acknowledgement flag')
-    return EnergyPacket(sender, seq, stamp, energy, ack)
+    # the struct formats bound the integers (u32, u64, i64) as the packet's fields require
+    return _checked(EnergyPacket, sender_id=sender, seq=seq, stamp_ns=stamp, energy_j=energy + 0.0, ack=ack)
 
 
 class EnergyReceiver:
@@ -638,7 +651,7 @@ class EnergySender:
         if self._next_seq > _U64_MAX:
             raise OverflowError(f'sender {self._sender_id} exhausted its u64 sequence numbers')
         packet = EnergyPacket(self._sender_id, self._next_seq, stamp_ns, energy_j, ack)
-        data = encode(packet, self._key)
+        data = _serialise(packet, self._key)             # the packet and the key are checked
         self._next_seq += 1
         self._sent_count += 1
         self._sent_energy_j += packet.energy_j

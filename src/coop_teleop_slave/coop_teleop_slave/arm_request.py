@@ -46,13 +46,26 @@ class _JointPair:
         for name, v in zip(names, _joint_vectors(type(self).__name__, names, *(getattr(self, f) for f in names))):
             object.__setattr__(self, name, v)
 
+    @classmethod
+    def of_fresh(cls, a: np.ndarray, b: np.ndarray):
+        """From two new float joint vectors of one length that nobody else holds (a controller's
+        own results): taken without a copy, made read-only; finite values are checked, and a
+        non-finite one raises the ValueError of construction."""
+        if not (np.isfinite(a).all() and np.isfinite(b).all()):
+            return cls(a, b)
+        a.setflags(write=False)
+        b.setflags(write=False)
+        obj = object.__new__(cls)
+        obj.__dict__.update(zip(cls.__dataclass_fields__, (a, b)))
+        return obj
+
     @property
     def n(self) -> int:
         return self.arrays()[0].size
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """The two vectors in field order."""
-        return tuple(getattr(self, f.name) for f in fields(self))
+        return tuple(getattr(self, name) for name in self.__dataclass_fields__)
 
 
 @dataclass(frozen=True, eq=False)

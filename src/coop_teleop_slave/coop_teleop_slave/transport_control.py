@@ -29,6 +29,9 @@ position-mode analogue of the damping-plus-gravity hold of torque mode.
 
 from __future__ import annotations
 
+import math
+from functools import cached_property
+
 import numpy as np
 
 from coop_teleop_description import load_arm
@@ -133,6 +136,25 @@ class TransportArmController:
         grasp = min(max(self.grasp_scale * float(command.grasp_force), 0.0), self.max_grasp)
         return v, grasp, age_ns * 1e-9
 
+    @cached_property
+    def _contact_terms(self) -> tuple[np.ndarray, np.ndarray]:
+        """desired_contact_forces' terms that do not change from tick to tick: the unit normals
+        d_i of all arms and this arm's share s_i m_o (p̈_o^d - g) with p̈_o^d = 0 (3.21)."""
+        desired_contact_forces(self.normals, 0.0, self.object_mass, None, self.gravity)   # checks them
+        n = self.normals.shape[0]
+        d = self.normals / np.linalg.norm(self.normals, axis=1)[:, None]
+        share = np.full(n, 1.0 / n)[:, None] * (self.object_mass * (np.zeros(3) - self.gravity))[None, :]
+        return d, share[self.index]
+
+    def desired_contact_force(self, grasp: float) -> np.ndarray:
+        """This arm's f_i^d of :func:`desired_contact_forces` (3.21) for the grasp force ``grasp``,
+        without p̈_o^d: the same numbers, from the terms of ``_contact_terms``."""
+        if not math.isfinite(grasp):
+            raise ValueError('grasp_force must be finite')
+        d, share = self._contact_terms
+        internal = grasp * d
+        return internal[self.index] - internal.mean(axis=0) + share
+
     def gravity_torque(self, q) -> np.ndarray:
         """g^(q) = Y(q, 0, 0, 0) a^ of the nominal model (zero in velocity mode)."""
         if self.ctrl.dyn is None:
@@ -149,7 +171,7 @@ class TransportArmController:
             # nothing from the master yet: hold, do not squeeze or let go on a guess
             return self.hold_request(q, dq, force), None
         v, grasp, age = self.desired(t_ns, command)
-        f_d = desired_contact_forces(self.normals, grasp, self.object_mass, None, self.gravity)[self.index]
+        f_d = self.desired_contact_force(grasp)
         gravity = self.gravity_torque(q)
         out = self.ctrl.step(q, dq, ee, force, v, f_d)
         self.last_output = out
@@ -166,7 +188,7 @@ class TransportArmController:
             s = self._join.advance()
             metered = s * metered + (1.0 - s) * self.hold_request(q, dq, force).metered
         self._running_when_blended(t_ns)
-        return TorqueRequest(metered, gravity), diag
+        return TorqueRequest.of_fresh(metered, gravity), diag
 
     def _running_when_blended(self, t_ns: int) -> None:
         if self._resume.done and self._join.done:
