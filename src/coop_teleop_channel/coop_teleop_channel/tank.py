@@ -211,7 +211,7 @@ class EnergyTank:
         must not be passed here (Remark 4): the caller adds it after saturation.
         """
         tau = np.asarray(command, dtype=float)
-        if not np.all(np.isfinite(tau)):
+        if not np.isfinite(tau).all():
             raise ValueError('command to saturate must be finite')
         cfg = self.config
         if not cfg.enabled:
@@ -241,10 +241,10 @@ class EnergyTank:
                 else:
                     c = budget / a
                 out = out * min(max(c, 0.0), 1.0)
-        nominal = float(np.max(np.abs(tau))) if tau.size else 0.0
-        achieved = float(np.max(np.abs(out))) if out.size else 0.0
+        nominal = float(np.abs(tau).max()) if tau.size else 0.0
+        achieved = float(np.abs(out).max()) if out.size else 0.0
         self.last_scale = achieved / nominal if nominal > 0.0 else 1.0
-        self.last_saturated = bool(np.any(np.abs(out) < np.abs(tau) * (1.0 - 1e-12)))
+        self.last_saturated = bool((np.abs(out) < np.abs(tau) * (1.0 - 1e-12)).any())
         if self.last_saturated:
             self.ledger.saturated_samples += 1
         return out

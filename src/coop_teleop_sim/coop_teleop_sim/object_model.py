@@ -177,11 +177,16 @@ class GraspObject:
         (δ_i·d_i <= 0) give f_i = 0 and, if ``record``, set ``released[i]`` (and the
         latched ``ever_released[i]``).  The arm i feels -f_i, eq. (3.32).
         """
-        f, active = self._forces_from_delta(self.deformations(p_ee))
+        return self.contact_forces_and_deformations(p_ee, record)[0]
+
+    def contact_forces_and_deformations(self, p_ee, record: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """(:meth:`contact_forces`, :meth:`deformations`) of ``p_ee``, the deformations computed once."""
+        delta = self.deformations(p_ee)
+        f, active = self._forces_from_delta(delta)
         if record:
             self.released = ~active
             self.ever_released |= ~active
-        return f
+        return f, delta
 
     def potentials(self, p_ee) -> np.ndarray:
         """Contact potentials P(δ_i) = ½ δ_iᵀ K_i δ_i (0 when released), eqs. (3.4)-(3.5); (n,)."""

@@ -168,8 +168,7 @@ def measured_state(t, q, dq, p_ee, obj, force_noise_std, rng, tau) -> tuple['Pla
     n = len(q)
     if obj is not None:
         points = np.array(p_ee)
-        f = obj.contact_forces(points)
-        delta = obj.deformations(points)
+        f, delta = obj.contact_forces_and_deformations(points)
         released = [bool(r) for r in obj.released]
         p_o, v_o = obj.position, obj.velocity
     else:

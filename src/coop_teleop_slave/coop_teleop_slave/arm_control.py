@@ -96,7 +96,7 @@ class OneDofArmController:
     def request(self, t_ns, q, dq, force, ee, command: MasterCommand) -> tuple[TorqueRequest, np.ndarray]:
         p_m = float(command.position[0]) if command.stamp_ns >= 0 else float(q[0])
         f_s = onedof_slave_force(q[0], dq[0], p_m, self.k_p, self.k_v)     # (4.19b)
-        return TorqueRequest([f_s], np.zeros(1)), np.array([p_m, f_s])
+        return TorqueRequest.of_fresh(np.array([f_s], dtype=float), np.zeros(1)), np.array([p_m, f_s])
 
     def hold_request(self, q, dq, force=None) -> TorqueRequest:
         """Safe command when the inputs cannot be used: damping only."""

@@ -22,6 +22,8 @@ nominal inertias are 10 % high in 4.1.4, so the true M^-1 is ~1.1 times the nomi
 
 from __future__ import annotations
 
+from functools import cache
+
 import numpy as np
 import pinocchio as pin
 
@@ -31,6 +33,12 @@ from coop_teleop_description.scenario_model import typed_scenario
 from .dynamics import ArmDynamics
 from .transport_control import nominal_arm_model
 
+
+
+@cache
+def _upper(n: int) -> np.ndarray:
+    """The mask of the upper triangle (with the diagonal) of an n x n matrix."""
+    return np.triu(np.ones((n, n), dtype=bool))
 
 class NextStepModel:
     def __init__(self, scenario: dict, margin: float = 1.5) -> None:
@@ -100,7 +108,7 @@ class NextStepModel:
             model, data = dyn.model, dyn.data
             qi, dqi = np.asarray(q[name], float), np.asarray(dq[name], float)
             Minv = pin.computeMinverse(model, data, qi)                     # upper triangle filled
-            Minv = np.triu(Minv) + np.triu(Minv, 1).T
+            Minv = np.where(_upper(Minv.shape[0]), Minv, Minv.T)           # mirrored to the lower one
             blocks.append(self.margin * Minv)
             J = pin.computeFrameJacobian(model, data, qi, ee, pin.LOCAL_WORLD_ALIGNED)[:3]
             tau_rest = np.asarray(gravity_comp[name], float) - J.T @ np.asarray(forces[name], float)
