@@ -8,6 +8,8 @@ a NaN.
 
 from __future__ import annotations
 
+import array
+
 import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -22,7 +24,7 @@ class BadMessage(ValueError):
 
 
 def _finite(values: np.ndarray, what: str) -> np.ndarray:
-    if not np.all(np.isfinite(values)):
+    if not np.isfinite(values).all():
         raise BadMessage(f'{what} contains non-finite values')
     return values
 
@@ -42,6 +44,11 @@ def clock_msg(ns: int) -> Clock:
 
 
 # ------------------------------------------------------------------ vectors
+def _doubles(values) -> array.array:
+    """The value of a float64[] field: the doubles of ``values`` in C order (no Python float each)."""
+    return array.array('d', np.asarray(values, dtype=float).tobytes())
+
+
 def _vec3(v) -> np.ndarray:
     a = np.asarray(v, dtype=float).ravel()
     if a.size > 3:
@@ -59,7 +66,8 @@ def _stamped(msg, stamp_ns: int, frame_id: str):
 
 def _set_xyz(target, values) -> None:
     """Write a 3-vector into a Vector3 or Point message field."""
-    target.x, target.y, target.z = map(float, _vec3(values))
+    a = np.asarray(values, dtype=float).ravel()
+    target.x, target.y, target.z = (a if a.size == 3 else _vec3(a)).tolist()
 
 
 def _xyz(source, what: str) -> np.ndarray:
@@ -114,9 +122,7 @@ def joint_state_msg(names, q, dq, effort, stamp_ns: int) -> JointState:
     m = JointState()
     m.header.stamp = time_msg(stamp_ns)
     m.name = list(names)
-    m.position = [float(x) for x in np.ravel(q)]
-    m.velocity = [float(x) for x in np.ravel(dq)]
-    m.effort = [float(x) for x in np.ravel(effort)]
+    m.position, m.velocity, m.effort = _doubles(q), _doubles(dq), _doubles(effort)
     return m
 
 
@@ -141,7 +147,7 @@ def array_msg(values, labels: tuple[str, ...] = ()) -> Float64MultiArray:
     for size, label in zip(a.shape, names):
         m.layout.dim.append(MultiArrayDimension(label=label, size=int(size), stride=int(stride)))
         stride //= max(int(size), 1)
-    m.data = [float(x) for x in a.ravel()]
+    m.data = _doubles(a)
     return m
 
 
