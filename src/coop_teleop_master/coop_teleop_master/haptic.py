@@ -120,9 +120,13 @@ class HapticMaster:
         return self.plane_point + p - depth * self.normal, v
 
     def operator_force(self) -> np.ndarray:
+        return self._operator_force()[0]
+
+    def _operator_force(self) -> tuple[np.ndarray, np.ndarray]:
+        """(the operator's force, the reference position it follows) at the device's time."""
         p_ref, v_ref = self._reference(self.t)
         e = p_ref - self.p
-        return self.kp * e + self.kd * (v_ref - self.v) + self.ki * self._integral
+        return self.kp * e + self.kd * (v_ref - self.v) + self.ki * self._integral, p_ref
 
     # ------------------------------------------------------------------ interface
     @property
@@ -146,9 +150,8 @@ class HapticMaster:
         return self.p.copy(), self.velocity_scale * v_plane, self.k_plane * self.penetration()
 
     def step(self, actuator_force: np.ndarray, dt: float) -> None:
-        f_op = self.operator_force()
+        f_op, p_ref = self._operator_force()
         self.last_operator_force = f_op
-        p_ref, _ = self._reference(self.t)
         self._integral += (p_ref - self.p) * dt
         a = (f_op + np.asarray(actuator_force, dtype=float) - self.damping * self.v) / self.mass
         self.v = self.v + a * dt
@@ -214,9 +217,8 @@ class Phantom3RMaster(HapticMaster):
         return float(abs(np.linalg.det(J)))
 
     def step(self, actuator_force: np.ndarray, dt: float) -> None:
-        f_op = self.operator_force()
+        f_op, p_ref = self._operator_force()
         self.last_operator_force = f_op
-        p_ref, _ = self._reference(self.t)
         self._integral += (p_ref - self.p) * dt
         J = self.jacobian()
         M = self.mass * J.T @ J + self.ROTOR_INERTIA * np.eye(3)

@@ -47,7 +47,7 @@ def as_vec3(name: str, value) -> np.ndarray:
         raise ValueError(f'{name} must be a 3-vector of reals, got {value!r}') from exc
     if arr.shape != (3,):
         raise ValueError(f'{name} must have shape (3,), got {arr.shape}')
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise ValueError(f'{name} must be finite, got {arr}')
     return arr
 
@@ -64,7 +64,7 @@ def as_points(name: str, value, n: int | None = None) -> np.ndarray:
         raise ValueError(f'{name} must have shape (n, 3), got {arr.shape}')
     if n is not None and arr.shape[0] != n:
         raise ValueError(f'{name} must have {n} rows (one per contact), got {arr.shape[0]}')
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise ValueError(f'{name} must be finite')
     return arr
 
@@ -124,7 +124,7 @@ class GraspObject:
             raise ValueError('contact normals must be non-zero vectors')
         d = d / norms[:, None]
         s = np.broadcast_to(np.asarray(squeeze, dtype=float), (p_ee.shape[0],))
-        if not np.all(np.isfinite(s)):
+        if not np.isfinite(s).all():
             raise ValueError('squeeze must be finite')
         p_o = p_ee.mean(axis=0) if position is None else as_vec3('position', position)
         r = p_ee - s[:, None] * d - p_o[None, :]

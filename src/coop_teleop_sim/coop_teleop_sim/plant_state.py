@@ -120,7 +120,7 @@ def check_gravity(gravity) -> np.ndarray:
         g = np.array(gravity, dtype=float).reshape(-1)
     except (TypeError, ValueError) as exc:
         raise ValueError(f'gravity must be a 3-vector, got {gravity!r}') from exc
-    if g.shape != (3,) or not np.all(np.isfinite(g)):
+    if g.shape != (3,) or not np.isfinite(g).all():
         raise ValueError(f'gravity must be a finite 3-vector, got {gravity!r}')
     return g
 
@@ -147,7 +147,7 @@ def check_joint_vectors(name: str, values, sizes, allow_none: bool = False) -> l
             raise ValueError(f'{name}[{i}] must be a vector of {n} reals') from exc
         if a.shape != (n,):
             raise ValueError(f'{name}[{i}] must have {n} entries, got {a.size}')
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():
             raise ValueError(f'{name}[{i}] must be finite, got {a}')
         out.append(a)
     return out

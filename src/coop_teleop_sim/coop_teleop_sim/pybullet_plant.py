@@ -92,7 +92,7 @@ class PyBulletArmsPlant(OwnsPhysicsClient):
         self.arms, self.obj, self.dt, self.gravity, self.force_noise_std = check_plant_arguments(
             arms, grasp_object, dt, gravity, force_noise_std)
         he = np.asarray(object_half_extents, dtype=float).reshape(-1)
-        if he.shape != (3,) or not np.all(np.isfinite(he)) or np.any(he <= 0):
+        if he.shape != (3,) or not np.isfinite(he).all() or (he <= 0).any():
             raise ValueError('object_half_extents must be three positive numbers')
         self._half_extents = he
         self._seed = seed
@@ -245,12 +245,12 @@ class PyBulletArmsPlant(OwnsPhysicsClient):
         for i, (body, idx) in enumerate(zip(self._bodies, self._joints)):
             p.setJointMotorControlArray(body, idx, p.TORQUE_CONTROL, forces=taus[i].tolist(),
                                         physicsClientId=cid)
-            if self.obj is not None and np.any(f[i] != 0.0):
+            if self.obj is not None and (f[i] != 0.0).any():
                 p.applyExternalForce(body, self._ee[i], (-f[i]).tolist(), self._p_ee[i].tolist(),
                                      p.WORLD_FRAME, physicsClientId=cid)
         if self.obj is not None:
             total = f.sum(axis=0)
-            if np.any(total != 0.0):
+            if (total != 0.0).any():
                 p.applyExternalForce(self._obj_body, -1, total.tolist(),
                                      self.obj.position.tolist(), p.WORLD_FRAME,
                                      physicsClientId=cid)
@@ -319,7 +319,7 @@ class PyBulletArmsPlant(OwnsPhysicsClient):
             self.obj.p = np.array(pos, dtype=float)
             self.obj.v = np.array(vel, dtype=float)
         for arr in self._q + self._dq + self._p_ee:
-            if not np.all(np.isfinite(arr)):  # pragma: no cover - defensive
+            if not np.isfinite(arr).all():  # pragma: no cover - defensive
                 raise RuntimeError('PyBullet returned a non-finite state')
 
     def _stored_energy(self) -> PlantEnergy:

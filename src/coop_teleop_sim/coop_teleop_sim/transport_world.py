@@ -216,7 +216,7 @@ class TransportWorld:
                 raise ValueError(f'command for {a!r} is not a vector of numbers') from None
             if tau.shape != (self._sizes[a],):
                 raise ValueError(f'command for {a!r} has {tau.size} entries, expected {self._sizes[a]}')
-            if not np.all(np.isfinite(tau)):
+            if not np.isfinite(tau).all():
                 raise ValueError(f'command for {a!r} is not finite: {tau}')
             taus.append(tau)
         self._state = self.plant.step(taus)

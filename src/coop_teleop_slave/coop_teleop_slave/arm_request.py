@@ -29,7 +29,7 @@ def _joint_vectors(kind: str, names: tuple[str, str], a, b) -> tuple[np.ndarray,
         v = np.array(x, dtype=float)
         if v.ndim != 1:
             raise ValueError(f'{kind}.{name} must be a joint vector, got shape {v.shape}')
-        if not np.all(np.isfinite(v)):
+        if not np.isfinite(v).all():
             raise ValueError(f'{kind}.{name} is not finite: {v}')
         v.setflags(write=False)
         out.append(v)

@@ -44,5 +44,7 @@ class ForceReflection:
     def force(self, forces: dict[str, np.ndarray]) -> np.ndarray:
         if self.normals is None:
             return np.asarray(forces['slave'], dtype=float)
-        squeeze = np.mean([float(forces[a] @ d) for a, d in self.normals.items()])
+        # np.mean's own sum and division, without its dispatch
+        squeeze = float(np.add.reduce(np.array([float(forces[a] @ d) for a, d in self.normals.items()]))) \
+            / len(self.normals)
         return np.array([self.force_scale * squeeze, 0.0, 0.0])

@@ -78,11 +78,11 @@ class NextStepModel:
         q = np.asarray(q, float)
         if applied is not None:
             tau = np.asarray(applied, float)
-            if tau.shape == q.shape and np.all(np.isfinite(tau)):
+            if tau.shape == q.shape and np.isfinite(tau).all():
                 return tau - np.array(pin.computeGeneralizedGravity(dyn.model, dyn.data, q))
         if force is not None:
             f = np.asarray(force, float)
-            if f.shape == (3,) and np.all(np.isfinite(f)):
+            if f.shape == (3,) and np.isfinite(f).all():
                 J = pin.computeFrameJacobian(dyn.model, dyn.data, q, ee, pin.LOCAL_WORLD_ALIGNED)[:3]
                 return J.T @ f
         return np.zeros(len(q))

@@ -261,6 +261,6 @@ class TransportArmController:
         metered = -self.hold_damping * np.asarray(dq, dtype=float)
         if force is not None:
             f = np.asarray(force, dtype=float)
-            if f.shape == (3,) and np.all(np.isfinite(f)):
+            if f.shape == (3,) and np.isfinite(f).all():
                 metered = metered + self.ctrl.kin.terms(np.asarray(q, float), None).F(f) @ self.ctrl.b_hat
         return TorqueRequest(metered, self.gravity_torque(q))
