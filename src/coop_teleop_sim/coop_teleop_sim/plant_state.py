@@ -176,14 +176,15 @@ def measured_state(t, q, dq, p_ee, obj, force_noise_std, rng, tau) -> tuple['Pla
         delta = np.zeros((n, 3))
         released = [True] * n
         p_o = v_o = None
-    f_meas = [fi.copy() for fi in f]
     if force_noise_std > 0.0:
         f_meas = [fi + rng.normal(0.0, force_noise_std, 3) for fi in f]
+    else:
+        f_meas = [fi.copy() for fi in f]
     state = PlantState(
         t=t, q=[x.copy() for x in q], dq=[x.copy() for x in dq],
         p_ee=[x.copy() for x in p_ee], f_meas=f_meas, f_true=[fi.copy() for fi in f],
         p_o=p_o, v_o=v_o, deformation=[d.copy() for d in delta], released=released,
-        tau=[np.array(x, dtype=float).copy() for x in tau])
+        tau=[np.array(x, dtype=float) for x in tau])
     return state, f
 
 
