@@ -153,7 +153,8 @@ class TransportArmController:
             raise ValueError('grasp_force must be finite')
         d, share = self._contact_terms
         internal = grasp * d
-        return internal[self.index] - internal.mean(axis=0) + share
+        # internal.mean(axis=0): its sum and division, without its dispatch
+        return internal[self.index] - np.add.reduce(internal, axis=0) / internal.shape[0] + share
 
     def gravity_torque(self, q) -> np.ndarray:
         """g^(q) = Y(q, 0, 0, 0) a^ of the nominal model (zero in velocity mode)."""
