@@ -34,11 +34,11 @@ from .dynamics import ArmDynamics
 from .transport_control import nominal_arm_model
 
 
-
 @cache
 def _upper(n: int) -> np.ndarray:
     """The mask of the upper triangle (with the diagonal) of an n x n matrix."""
     return np.triu(np.ones((n, n), dtype=bool))
+
 
 class NextStepModel:
     def __init__(self, scenario: dict, margin: float = 1.5) -> None:
