@@ -210,10 +210,17 @@ class EnergyPacket:
         object.__setattr__(self, 'seq', _check_int('seq', self.seq, 0, _U64_MAX))
         object.__setattr__(self, 'stamp_ns', _check_int('stamp_ns', self.stamp_ns, _I64_MIN, _I64_MAX))
         object.__setattr__(self, 'energy_j', _check_energy(self.energy_j))
-        if self.ack is not None:
-            if not isinstance(self.ack, Ack):
-                raise TypeError(f'ack must be an Ack or None, got {type(self.ack).__name__}')
-            object.__setattr__(self, 'ack', Ack(self.ack.first_seq, self.ack.seq, self.ack.energy_j))
+        object.__setattr__(self, 'ack', _check_ack(self.ack))
+
+
+def _check_ack(ack) -> 'Ack | None':
+    """None, or a checked copy of the Ack ``ack`` (its fields are checked again: a frozen
+    dataclass can still be changed with object.__setattr__)."""
+    if ack is None:
+        return None
+    if not isinstance(ack, Ack):
+        raise TypeError(f'ack must be an Ack or None, got {type(ack).__name__}')
+    return Ack(ack.first_seq, ack.seq, ack.energy_j)
 
 
 @dataclass(frozen=True)
@@ -650,7 +657,10 @@ class EnergySender:
         """Encode one packet carrying ``energy_j`` joules, sent at ``stamp_ns`` (and ``ack``)."""
         if self._next_seq > _U64_MAX:
             raise OverflowError(f'sender {self._sender_id} exhausted its u64 sequence numbers')
-        packet = EnergyPacket(self._sender_id, self._next_seq, stamp_ns, energy_j, ack)
+        # the checks of EnergyPacket's construction that the sender's own id and number do not need
+        packet = _checked(EnergyPacket, sender_id=self._sender_id, seq=self._next_seq,
+                          stamp_ns=_check_int('stamp_ns', stamp_ns, _I64_MIN, _I64_MAX),
+                          energy_j=_check_energy(energy_j), ack=_check_ack(ack))
         data = _serialise(packet, self._key)             # the packet and the key are checked
         self._next_seq += 1
         self._sent_count += 1
