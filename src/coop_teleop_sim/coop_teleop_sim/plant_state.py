@@ -120,7 +120,7 @@ def check_gravity(gravity) -> np.ndarray:
         g = np.array(gravity, dtype=float).reshape(-1)
     except (TypeError, ValueError) as exc:
         raise ValueError(f'gravity must be a 3-vector, got {gravity!r}') from exc
-    if g.shape != (3,) or not np.all(np.isfinite(g)):
+    if g.shape != (3,) or not np.isfinite(g).all():
         raise ValueError(f'gravity must be a finite 3-vector, got {gravity!r}')
     return g
 
@@ -147,7 +147,7 @@ def check_joint_vectors(name: str, values, sizes, allow_none: bool = False) -> l
             raise ValueError(f'{name}[{i}] must be a vector of {n} reals') from exc
         if a.shape != (n,):
             raise ValueError(f'{name}[{i}] must have {n} entries, got {a.size}')
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():
             raise ValueError(f'{name}[{i}] must be finite, got {a}')
         out.append(a)
     return out
@@ -168,8 +168,7 @@ def measured_state(t, q, dq, p_ee, obj, force_noise_std, rng, tau) -> tuple['Pla
     n = len(q)
     if obj is not None:
         points = np.array(p_ee)
-        f = obj.contact_forces(points)
-        delta = obj.deformations(points)
+        f, delta = obj.contact_forces_and_deformations(points)
         released = [bool(r) for r in obj.released]
         p_o, v_o = obj.position, obj.velocity
     else:
@@ -177,14 +176,15 @@ def measured_state(t, q, dq, p_ee, obj, force_noise_std, rng, tau) -> tuple['Pla
         delta = np.zeros((n, 3))
         released = [True] * n
         p_o = v_o = None
-    f_meas = [fi.copy() for fi in f]
     if force_noise_std > 0.0:
         f_meas = [fi + rng.normal(0.0, force_noise_std, 3) for fi in f]
+    else:
+        f_meas = [fi.copy() for fi in f]
     state = PlantState(
         t=t, q=[x.copy() for x in q], dq=[x.copy() for x in dq],
         p_ee=[x.copy() for x in p_ee], f_meas=f_meas, f_true=[fi.copy() for fi in f],
         p_o=p_o, v_o=v_o, deformation=[d.copy() for d in delta], released=released,
-        tau=[np.array(x, dtype=float).copy() for x in tau])
+        tau=[np.array(x, dtype=float) for x in tau])
     return state, f
 
 
