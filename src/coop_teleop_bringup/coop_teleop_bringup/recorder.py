@@ -45,9 +45,16 @@ class RecordedTopics:
     data: dict[str, list[tuple[int, bytes]]]
 
     def messages(self, topic: str):
-        """(receive time ns, message) of every message recorded on ``topic``."""
-        msg_type = self.topic_types[topic]
-        return [(t, deserialize_message(raw, msg_type)) for t, raw in self.data[topic]]
+        """(receive time ns, message) of every message recorded on ``topic`` (a list the caller
+        must not change). Each message is deserialized once: the summary, the CSVs and the figures
+        read the same topics, and deserializing is most of what they cost."""
+        rows = self.data[topic]
+        cache = self.__dict__.setdefault('_deserialized', {})
+        done = cache.setdefault(topic, [])
+        if len(done) < len(rows):
+            msg_type = self.topic_types[topic]
+            done.extend((t, deserialize_message(raw, msg_type)) for t, raw in rows[len(done):])
+        return done
 
     def count(self) -> dict[str, int]:
         return {t: len(v) for t, v in self.data.items()}
