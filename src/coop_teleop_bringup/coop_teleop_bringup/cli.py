@@ -45,6 +45,16 @@ def _parser() -> argparse.ArgumentParser:
     p_f.add_argument('--out', help='results folder (default runs/faults-<time>)')
     p_f.add_argument('--quick', action='store_true', help='shortened durations (as the tests use)')
 
+    p_sw = sub.add_parser('sweep', help='run a parameter sweep or multi-objective search (docs/sweeps.md)')
+    p_sw.add_argument('sweep', help='sweep YAML')
+    p_sw.add_argument('--out', help='results folder (default runs/sweep-<name>-<time>); an existing one is resumed')
+    p_sw.add_argument('--workers', type=int, default=1, help='local worker processes (default 1)')
+    p_sw.add_argument('--scheduler', metavar='ADDRESS',
+                      help='run the points on a Dask cluster instead, e.g. tcp://HOST:8786')
+    p_sw.add_argument('--engine', choices=('floor', 'graph'), default='floor',
+                      help='engine of every point (default floor; graph for small sweeps)')
+    p_sw.add_argument('--no-progress', action='store_true')
+
     p_ref = sub.add_parser('scenario-reference', help='print the scenario reference (docs/scenario-reference.md)')
     p_ref.add_argument('--out', help='write it to this file instead')
 
@@ -68,6 +78,8 @@ def main(argv: list[str] | None = None) -> int:
         return _plot(args)
     if args.command == 'harness':
         return _harness(args)
+    if args.command == 'sweep':
+        return _sweep(args)
     if args.command == 'run':
         from coop_teleop_description.scenario import ScenarioError
         from .runner import run
@@ -116,6 +128,31 @@ def _harness(args) -> int:
         return 2
     print(f'results: {out}')
     print(json.dumps(summary, indent=2, default=float))
+    return 0
+
+
+def _sweep(args) -> int:
+    from datetime import datetime
+    from pathlib import Path
+    from .sweep import SweepError, load_sweep, run_sweep
+    try:
+        spec = load_sweep(args.sweep)
+        out = Path(args.out) if args.out else Path('runs') / (
+            f'sweep-{Path(args.sweep).stem}-{datetime.now().strftime("%Y%m%d-%H%M%S")}')
+        outcome = run_sweep(spec, out, workers=args.workers, scheduler=args.scheduler, engine=args.engine,
+                            progress=not args.no_progress)
+    except (SweepError, OSError) as exc:
+        print(f'coop-teleop: {exc}', file=sys.stderr)
+        return 2
+    done = f'{outcome.ran} point(s) run, {outcome.skipped} finished one(s) skipped, {outcome.failed} failed'
+    if outcome.stopped_by is not None:
+        print(f'coop-teleop: sweep stopped by {outcome.stopped_by}: {done}; {outcome.remaining} point(s) remain '
+              f'(the same command with --out {out} resumes)')
+        return 0
+    print(f'sweep: {done}')
+    for name, best in outcome.best.items():
+        print(f'best ({name}): configuration {best["config"]}: {best["file"]}')
+    print(f'results: {out}')
     return 0
 
 
