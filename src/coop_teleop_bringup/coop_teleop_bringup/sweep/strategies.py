@@ -107,7 +107,7 @@ class RandomStrategy(GridStrategy):
 class OptunaStrategy:
     """An Optuna study, asked ``strategy.batch`` trials per round until ``budget`` trials; each
     trial's values are its objectives aggregated over the conditions, and its constraints
-    (Optuna's ``constraints_func``) the largest violation of each under any condition. A trial
+    (``Trial.set_constraint``, <= 0 feasible) the largest violation of each under any condition. A trial
     with a failed point is told as failed."""
 
     def __init__(self, spec: SweepSpec) -> None:
@@ -117,13 +117,10 @@ class OptunaStrategy:
         warnings.filterwarnings('ignore', category=optuna.exceptions.ExperimentalWarning)
         self.spec, self.total_configs = spec, spec.budget
         self.distributions = {k: _distribution(p) for k, p in spec.parameters.items()}
-        constraints = (lambda trial: trial.user_attrs['constraints']) if spec.constraints else None
         if spec.strategy.sampler == 'nsga2':
-            sampler = optuna.samplers.NSGAIISampler(seed=spec.seed, population_size=max(2, spec.strategy.batch),
-                                                    constraints_func=constraints)
+            sampler = optuna.samplers.NSGAIISampler(seed=spec.seed, population_size=max(2, spec.strategy.batch))
         else:
-            sampler = optuna.samplers.TPESampler(seed=spec.seed, constraints_func=constraints,
-                                                 n_startup_trials=max(spec.strategy.batch, 4))
+            sampler = optuna.samplers.TPESampler(seed=spec.seed, n_startup_trials=max(spec.strategy.batch, 4))
         self.study = optuna.create_study(sampler=sampler, directions=[o.direction for o in spec.objectives])
         self._trials: dict[int, object] = {}
 
@@ -140,8 +137,9 @@ class OptunaStrategy:
         from optuna.trial import TrialState
         for res in sorted(results, key=lambda r: r.config):
             trial = self._trials[res.config]
-            trial.set_user_attr('constraints', list(res.violations) or [0.0])
             if res.status == 'ok':
+                for c, violation in zip(self.spec.constraints, res.violations):
+                    trial.set_constraint(c.path, violation)
                 self.study.tell(trial, [res.objectives[o.label] for o in self.spec.objectives])
             else:
                 self.study.tell(trial, state=TrialState.FAIL)
