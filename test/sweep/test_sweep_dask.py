@@ -8,54 +8,18 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
 from conftest import N_POINTS, read_table, sweep_cli, without_wall_time
 
-DASK = str(Path(sys.executable).with_name('dask'))
-
-
-def _stop(procs) -> None:
-    for proc in procs:
-        if proc.poll() is None:
-            proc.terminate()
-    for proc in procs:
-        try:
-            proc.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-
 
 @pytest.fixture(scope='module')
-def cluster(tmp_path_factory):
+def cluster():
     """(scheduler address, {worker name: process}) of a scheduler and two one-thread workers."""
-    from distributed import Client
-    folder = tmp_path_factory.mktemp('dask')
-    sched_file = folder / 'scheduler.json'
-    common = ['--no-dashboard', '--host', '127.0.0.1']
-    procs = []
-    try:
-        procs.append(subprocess.Popen([DASK, 'scheduler', '--port', '0', '--scheduler-file', str(sched_file), *common],
-                                      stdout=subprocess.DEVNULL, stderr=open(folder / 'scheduler.log', 'w'),
-                                      cwd=folder))
-        for i in range(2):
-            procs.append(subprocess.Popen([DASK, 'worker', '--scheduler-file', str(sched_file), '--nthreads', '1',
-                                           '--no-nanny', '--name', f'w{i}', *common],
-                                          stdout=subprocess.DEVNULL, stderr=open(folder / f'worker{i}.log', 'w'),
-                                          cwd=folder))
-        deadline = time.monotonic() + 60
-        while not sched_file.exists():
-            assert time.monotonic() < deadline and procs[0].poll() is None, (folder / 'scheduler.log').read_text()
-            time.sleep(0.1)
-        with Client(scheduler_file=str(sched_file), timeout='30s') as client:
-            client.wait_for_workers(2, timeout=60)
-            address = client.scheduler.address
-        yield address, {f'w{i}': p for i, p in enumerate(procs[1:])}
-    finally:
-        _stop(procs)
+    from coop_teleop_bringup.sweep.cluster import loopback_cluster
+    with loopback_cluster(2) as running:
+        yield running
 
 
 def test_a_dask_cluster_gives_the_local_table(cluster, grid_file, one_worker, tmp_path, capsys):
@@ -94,7 +58,9 @@ def test_a_worker_killed_mid_sweep_leaves_every_point_once(cluster, grid_file, o
         workers[victim].wait()
         stdout, stderr = sweep.communicate(timeout=300)
     finally:
-        _stop([sweep])
+        if sweep.poll() is None:
+            sweep.kill()
+            sweep.wait()
     assert sweep.returncode == 0, stderr
     rows = read_table(out / 'results.csv')
     assert sorted(r['key'] for r in rows) == sorted(r['key'] for r in read_table(one_worker / 'results.csv'))
