@@ -28,6 +28,7 @@ class SweepOutcome:
     skipped: int = 0              # finished points found in results.csv
     failed: int = 0               # rows whose status is not ok
     finished: int = 0             # points with a row (this call's and earlier ones)
+    keys: list = field(default_factory=list)      # the points' keys in the sweep's order
     remaining: int = 0            # points without a result (interrupted)
     stopped_by: str | None = None
     files: list = field(default_factory=list)
@@ -79,7 +80,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, workers: int = 1, scheduler: str
     if outcome.stopped_by is not None:
         outcome.remaining = strategy.total_configs * n_cond - outcome.finished
         return outcome
-    results.finish()
+    results.finish(outcome.keys)
     tables = write_tables(out, spec, configs)
     from .figures import write_figures
     outcome.files = [out / 'results.csv', out / 'configs.csv', out / 'pareto.csv'] + \
@@ -91,6 +92,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, workers: int = 1, scheduler: str
 def _run_round(spec, round_configs, results, pool, engine, bar, stop, outcome) -> list:
     """Run the points of one round that results.csv lacks; the round's configuration results."""
     points = points_of(spec, round_configs)
+    outcome.keys += [p.key for p in points]
     todo = list({p.key: p for p in points if p.key not in results.rows}.values())
     outcome.planned += len(points)
     outcome.skipped += len(points) - len(todo)

@@ -86,9 +86,11 @@ class ResultsFile:
         self.rows[point.key] = row
         return row
 
-    def finish(self) -> None:
-        """Rewrite the file in the points' order (configuration, then condition)."""
-        self._rewrite(sorted(self.rows.values(), key=lambda r: (int(r['config']), int(r['condition']))))
+    def finish(self, keys: list[str]) -> None:
+        """Rewrite the file in the points' order ``keys``; rows of other points (a sweep file whose
+        values changed since they ran) follow."""
+        planned = list(dict.fromkeys(k for k in keys if k in self.rows))
+        self._rewrite([self.rows[k] for k in planned] + [r for k, r in self.rows.items() if k not in set(planned)])
 
 
 def _cell(value) -> str:
