@@ -51,3 +51,17 @@ def test_random_is_seeded_and_a_point_sets_its_condition_keys_before_its_paramet
     point = points_of(spec, a.configs[:1])[0]
     beta = a.configs[0][1]['tanks.master.beta']
     assert point_overrides(spec, point)[:3] == ['x.y=0.2', 'x.z=0.2', f'tanks.master.beta={beta!r}']
+
+
+def test_the_sweep_file_of_docs_sweeps_md_loads(tmp_path):
+    from pathlib import Path
+    from coop_teleop_bringup.sweep import load_sweep
+    text = (Path(__file__).resolve().parents[2] / 'docs' / 'sweeps.md').read_text()
+    block = text.split('```yaml\n', 1)[1].split('```', 1)[0]
+    (tmp_path / 'doc.yaml').write_text(block)
+    spec = load_sweep(tmp_path / 'doc.yaml')
+    strategy = make_strategy(spec)
+    assert strategy.total_configs == 36 and len(spec.condition_list()) == 8
+    point = points_of(spec, strategy.configs[:1])[0]
+    from coop_teleop_description.scenario import load_scenario
+    load_scenario(spec.base, point_overrides(spec, point))     # a valid scenario

@@ -16,7 +16,7 @@ from coop_teleop_runtime.node_support import StopSignals
 
 from .execution import make_pool
 from .results import ResultsFile, aggregate, write_tables
-from .spec import SweepSpec
+from .spec import SweepError, SweepSpec
 from .strategies import make_strategy, point_overrides, points_of
 
 
@@ -54,6 +54,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, workers: int = 1, scheduler: str
               engine: str = 'floor', progress: bool = True) -> SweepOutcome:
     """Run (or resume) the sweep into ``out``; see the module and docs/sweeps.md."""
     out = Path(out)
+    _check_same_runs(out / 'sweep.json', spec, engine)
     out.mkdir(parents=True, exist_ok=True)
     (out / 'sweep.json').write_text(json.dumps(spec.model_dump(mode='json') | {'source': spec.source,
                                                                                 'engine': engine}, indent=2))
@@ -87,6 +88,19 @@ def run_sweep(spec: SweepSpec, out: str | Path, workers: int = 1, scheduler: str
         [Path(b['file']) for b in tables['best'].values()] + write_figures(out, spec, configs, tables['front'])
     outcome.best = tables['best']
     return outcome
+
+
+def _check_same_runs(path: Path, spec: SweepSpec, engine: str) -> None:
+    """A resumed folder must have been run with the same base, fixed overrides and engine: a point's
+    key covers only its parameters and condition."""
+    if not path.exists():
+        return
+    before = json.loads(path.read_text())
+    now = {'base': spec.base, 'overrides': list(spec.overrides), 'engine': engine}
+    changed = [k for k, v in now.items() if before.get(k) != v]
+    if changed:
+        raise SweepError(f'{path.parent}: ran with another {", ".join(changed)} ({before.get(changed[0])!r}); '
+                         'give another --out')
 
 
 def _run_round(spec, round_configs, results, pool, engine, bar, stop, outcome) -> list:
