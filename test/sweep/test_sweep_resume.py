@@ -78,6 +78,7 @@ def test_a_local_worker_killed_mid_point_has_its_points_run_again(one_worker, tm
             sweep.kill()
             sweep.wait()
     assert sweep.returncode == 0, stderr
+    assert 'a worker process died; ' in stderr
     rows = read_table(out / 'results.csv')
     full = {r['key']: r for r in read_table(one_worker / 'results.csv')}
     assert len(rows) == 4 and len({r['key'] for r in rows}) == 4

@@ -17,9 +17,9 @@ without a result.
 from __future__ import annotations
 
 import contextlib
-import io
 import os
 import shutil
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -28,9 +28,8 @@ ATTEMPTS = 3        # runs of a point whose worker died each time before it is a
 POLL_S = 0.2        # how often the pools look at stop() while they wait
 
 
-def _one_line(exc: BaseException) -> str:
-    return ' '.join(f'{type(exc).__name__}: {exc}'.split()) if not isinstance(exc, ValueError) \
-        else ' '.join(str(exc).split())
+def _one_line(exc: BaseException, with_type: bool = True) -> str:
+    return ' '.join((f'{type(exc).__name__}: {exc}' if with_type else str(exc)).split())
 
 
 def run_point(base: str, overrides: list[str], engine: str, scratch: str | None = None) -> dict:
@@ -42,13 +41,12 @@ def run_point(base: str, overrides: list[str], engine: str, scratch: str | None 
     from ..runner import run
     t0 = time.monotonic()
     out = Path(scratch) if scratch else Path(tempfile.mkdtemp(prefix='coop-teleop-point-'))
-    said = io.StringIO()
     try:
-        with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
+        with open(os.devnull, 'w') as quiet, contextlib.redirect_stdout(quiet), contextlib.redirect_stderr(quiet):
             summary = run(base, out, overrides, engine=engine, progress=False, plots=False, bag=False,
                           snapshots=False)
     except ScenarioError as exc:
-        return {'status': 'invalid', 'error': _one_line(exc), 'wall_time_s': time.monotonic() - t0}
+        return {'status': 'invalid', 'error': _one_line(exc, with_type=False), 'wall_time_s': time.monotonic() - t0}
     except Exception as exc:                      # a run that fails is a row, not a dead sweep
         return {'status': 'failed', 'error': _one_line(exc), 'wall_time_s': time.monotonic() - t0}
     finally:
@@ -61,10 +59,16 @@ def run_point(base: str, overrides: list[str], engine: str, scratch: str | None 
 
 
 def _worker_init() -> None:
-    """A local worker leaves Ctrl-C to the sweep (its own process group; SIGINT ignored)."""
+    """A local worker leaves Ctrl-C to the sweep (its own process group; SIGINT ignored) and the
+    terminal to its progress bar (what the libraries print at file-descriptor level, e.g. the
+    graph engine's node logs, goes to /dev/null; a point's error is in its row)."""
     import signal
     os.setpgrp()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    quiet = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(quiet, 1)
+    os.dup2(quiet, 2)
+    os.close(quiet)
 
 
 def _died(attempts: int) -> dict:
@@ -113,6 +117,8 @@ class LocalPool:
             if broken:
                 self._pool.shutdown(wait=True)
                 self._pool = None
+                print(f'coop-teleop sweep: a worker process died; {len(pending)} point(s) run again in a new pool',
+                      file=sys.stderr)
             pending += list(futures.values())
         self._stopped = bool(pending)
         return pending
