@@ -63,3 +63,34 @@ def one_worker(grid_file, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp('one_worker') / 'out'
     assert main(['sweep', str(grid_file), '--out', str(out), '--workers', '1', '--no-progress']) == 0
     return out
+
+
+def sweep_in_child(args, act, timeout: float = 120.0) -> tuple[int, str, str]:
+    """``coop-teleop sweep ARGS`` as a child process in a session of its own (as a shell runs a
+    command); ``act(proc)`` is called every 0.1 s until it returns True (it did what the test
+    does to the sweep), then the sweep is awaited: (exit code, stdout, stderr). The child is
+    killed whatever happens."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    proc = subprocess.Popen([sys.executable, '-m', 'coop_teleop_bringup.cli', 'sweep', *map(str, args),
+                             '--no-progress'], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        deadline = time.monotonic() + timeout
+        while not act(proc):
+            assert proc.poll() is None, f'the sweep ended before the test acted: {proc.communicate()}'
+            assert time.monotonic() < deadline, 'the test never got to act'
+            time.sleep(0.1)
+        stdout, stderr = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    return proc.returncode, stdout, stderr
+
+
+def rows_in(path: Path) -> int:
+    return len(read_table(path)) if path.exists() else 0

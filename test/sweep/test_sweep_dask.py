@@ -5,13 +5,10 @@ still leaves every point in the table once, with the same figures."""
 
 import os
 import signal
-import subprocess
-import sys
-import time
 
 import pytest
 
-from conftest import N_POINTS, read_table, sweep_cli, without_wall_time
+from conftest import N_POINTS, read_table, sweep_cli, sweep_in_child, without_wall_time
 
 
 @pytest.fixture(scope='module')
@@ -44,24 +41,16 @@ def _busy_worker(address: str) -> str | None:
 
 def test_a_worker_killed_mid_sweep_leaves_every_point_once(cluster, grid_file, one_worker, tmp_path):
     address, workers = cluster
+
+    def kill_a_busy_worker(_sweep) -> bool:
+        victim = _busy_worker(address)
+        if victim is not None:
+            os.kill(workers[victim].pid, signal.SIGKILL)
+            workers[victim].wait()
+        return victim is not None
     out = tmp_path / 'killed'
-    sweep = subprocess.Popen([sys.executable, '-m', 'coop_teleop_bringup.cli', 'sweep', str(grid_file), '--out',
-                              str(out), '--scheduler', address, '--no-progress'],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        victim, deadline = None, time.monotonic() + 120
-        while victim is None and sweep.poll() is None and time.monotonic() < deadline:
-            victim = _busy_worker(address)
-            time.sleep(0.1)
-        assert victim is not None, 'no worker ever ran a point'
-        os.kill(workers[victim].pid, signal.SIGKILL)
-        workers[victim].wait()
-        stdout, stderr = sweep.communicate(timeout=300)
-    finally:
-        if sweep.poll() is None:
-            sweep.kill()
-            sweep.wait()
-    assert sweep.returncode == 0, stderr
+    code, _, stderr = sweep_in_child([grid_file, '--out', out, '--scheduler', address], kill_a_busy_worker)
+    assert code == 0, stderr
     rows = read_table(out / 'results.csv')
     assert sorted(r['key'] for r in rows) == sorted(r['key'] for r in read_table(one_worker / 'results.csv'))
     assert without_wall_time(rows) == without_wall_time(read_table(one_worker / 'results.csv'))
