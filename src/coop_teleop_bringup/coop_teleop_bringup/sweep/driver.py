@@ -23,7 +23,6 @@ from .strategies import make_strategy, point_overrides, points_of
 @dataclass
 class SweepOutcome:
     out: Path
-    planned: int = 0              # points the sweep has (so far, for a search that stopped)
     ran: int = 0                  # points run by this call
     skipped: int = 0              # finished points found in results.csv
     failed: int = 0               # rows whose status is not ok
@@ -31,7 +30,6 @@ class SweepOutcome:
     keys: list = field(default_factory=list)      # the points' keys in the sweep's order
     remaining: int = 0            # points without a result (interrupted)
     stopped_by: str | None = None
-    files: list = field(default_factory=list)
     best: dict = field(default_factory=dict)
 
 
@@ -55,10 +53,9 @@ def run_sweep(spec: SweepSpec, out: str | Path, workers: int = 1, scheduler: str
     """Run (or resume) the sweep into ``out``; see the module and docs/sweeps.md."""
     out = Path(out)
     _check_same_runs(out / 'sweep.json', spec, engine)
-    out.mkdir(parents=True, exist_ok=True)
+    results = ResultsFile(out / 'results.csv', spec)           # refuses another sweep's file
     (out / 'sweep.json').write_text(json.dumps(spec.model_dump(mode='json') | {'source': spec.source,
                                                                                 'engine': engine}, indent=2))
-    results = ResultsFile(out / 'results.csv', spec)
     strategy = make_strategy(spec)
     n_cond = len(spec.condition_list())
     outcome = SweepOutcome(out)
@@ -84,8 +81,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, workers: int = 1, scheduler: str
     results.finish(outcome.keys)
     tables = write_tables(out, spec, configs)
     from .figures import write_figures
-    outcome.files = [out / 'results.csv', out / 'configs.csv', out / 'pareto.csv'] + \
-        [Path(b['file']) for b in tables['best'].values()] + write_figures(out, spec, configs, tables['front'])
+    write_figures(out, spec, configs, tables['front'])
     outcome.best = tables['best']
     return outcome
 
@@ -108,7 +104,6 @@ def _run_round(spec, round_configs, results, pool, engine, bar, stop, outcome) -
     points = points_of(spec, round_configs)
     outcome.keys += [p.key for p in points]
     todo = list({p.key: p for p in points if p.key not in results.rows}.values())
-    outcome.planned += len(points)
     outcome.skipped += len(points) - len(todo)
     bar.update(len(points) - len(todo), 0)
 

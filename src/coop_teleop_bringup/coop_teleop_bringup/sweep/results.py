@@ -11,6 +11,7 @@ order (configuration, then condition), so the table does not depend on which wor
 from __future__ import annotations
 
 import csv
+import json
 import math
 import os
 from dataclasses import dataclass, field
@@ -68,13 +69,17 @@ class ResultsFile:
         os.replace(tmp, self.path)
 
     def add(self, point: Point, result: dict) -> dict:
-        """Append the row of a point that ended (status ok, invalid or failed) and flush it."""
+        """Append the row of a point that ended (status ok, invalid or failed) and flush it; an ok
+        point's whole summary goes to ``points/<key>.json``."""
         row = {'key': point.key, 'config': point.config, 'condition': point.condition,
                **{k: _cell(v) for k, v in point.parameters.items()},
                **{k: _cell(v) for k, v in point.conditions.items()},
                'status': result['status'], 'error': result.get('error', ''),
                'wall_time_s': repr(float(result.get('wall_time_s', 0.0)))}
         if result['status'] == 'ok':
+            summaries = self.path.parent / 'points'
+            summaries.mkdir(exist_ok=True)
+            (summaries / f'{point.key}.json').write_text(json.dumps(result['summary'], indent=2, default=float))
             try:
                 row.update({p: repr(summary_value(result['summary'], p)) for p in self.spec.paths()})
             except KeyError as exc:
