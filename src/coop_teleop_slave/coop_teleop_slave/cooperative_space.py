@@ -134,10 +134,11 @@ def hand_pose(T):
     return T[..., :3, 3].copy(), qu.from_matrix(T[..., :3, :3])
 
 
-def hand_jacobian(arm, q) -> np.ndarray:
+def hand_jacobian(arm, q, frames=None) -> np.ndarray:
     """Geometric Jacobian J = [J_p; J_o] (6 x n, world frame) of an ArmDescription's end-effector  (D.2):
-    column i is [z_{i-1} × (p_n - o_{i-1}); z_{i-1}] for a revolute joint, [z_{i-1}; 0] for a prismatic one."""
-    F = arm.frame_transforms(q)
+    column i is [z_{i-1} × (p_n - o_{i-1}); z_{i-1}] for a revolute joint, [z_{i-1}; 0] for a prismatic one.
+    ``frames``: ``arm.frame_transforms(q)`` when the caller has it already (then q is not used)."""
+    F = arm.frame_transforms(q) if frames is None else frames
     z, o, p = F[:-1, :3, 2], F[:-1, :3, 3], F[-1, :3, 3]
     revolute = np.array([j.kind == 'revolute' for j in arm.joints])[:, None]
     J_p = np.where(revolute, np.cross(z, p - o), z)
