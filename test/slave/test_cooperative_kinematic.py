@@ -2,7 +2,10 @@
 the laws against finite differences of the DIA10's forward kinematics, the closed loop's e^{-Kt} decay, and
 the experiment's errors against the thesis's bounds (±2e-3 m, ±5e-3 rad at h = 0.1 s, K = 1)."""
 
+import importlib.util
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -146,6 +149,19 @@ def test_4_1_1_at_1_ms_meets_the_bounds_and_its_error_is_the_thesis_steps_scaled
     assert fine['position_error_max'] < 2e-3 and fine['orientation_error_max'] < 5e-3
     for k in ('position_error_max', 'orientation_error_max'):
         assert 70 < coarse[k] / fine[k] < 130, (k, coarse[k], fine[k])
+
+
+def test_the_tool_prints_the_metrics_and_writes_the_json_and_both_figures(tmp_path, capsys):
+    spec = importlib.util.spec_from_file_location(
+        'coop_planar_tool', Path(__file__).resolve().parents[2] / 'tools' / 'coop_planar.py')
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    assert tool.main(['--out', str(tmp_path), '--steps', '0.1', '--duration', '2']) == 0
+    summary = json.loads((tmp_path / 'coop_planar.json').read_text())
+    assert summary['0.1']['run'] == cp.metrics(cp.run(0.1, duration=2.0, arms=ARMS))
+    assert 'position_error_max' in capsys.readouterr().out
+    for name in ('errors', 'joints'):
+        assert (tmp_path / f'coop_planar_{name}_h0p1.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
 
 
 # ---------------------------------------------------------------------------- input checks
