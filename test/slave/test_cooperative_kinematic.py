@@ -128,6 +128,34 @@ def test_an_initial_planar_pose_error_decays_as_e_to_the_minus_k_t():
     assert np.abs(r.e_hands[-1]).max() < 0.03 * np.abs(e0).max()     # e^{-4} = 1.8 %
 
 
+def test_the_dia10_loop_4_28_4_29_takes_both_hands_to_their_poses_at_the_gains_rates():
+    """J_M† of the 12 x 15 J_M (D.3b), torso shared: J_M J_M† = I, so each hand's position error decays as
+    e^{-K_p t} and its orientation error Q̃_v as e^{-K_o t/2} (small angles); Euler at h = 2 ms over 1 s."""
+    K, h, rng = 2.0, 2e-3, np.random.default_rng(7)
+    q = rng.uniform(-1.0, 1.0, TREE.n)
+    cols = {b: TREE.branch_indices(b) for b in ('right', 'left')}
+
+    def hands_and_jacobian(q):
+        T = TREE.ee_transforms(q)
+        J = np.vstack([cs.joint_space_jacobian(cs.hand_jacobian(TREE.chain(b), q[c]), c, TREE.n) for b, c in cols.items()])
+        return [cs.hand_pose(T[b]) for b in cols], J
+    start = hands_and_jacobian(q)[0]
+    goal = [(p + rng.normal(scale=0.02, size=3), qu.product(qu.from_axis_angle([0.0, 0.0, 1.0], 0.1), Q)) for p, Q in start]
+    errors = []
+    for _ in range(int(round(1.0 / h)) + 1):
+        hands, J_M = hands_and_jacobian(q)
+        e = [(p - pd, qu.error_vector(Q, Qd)) for (p, Q), (pd, Qd) in zip(hands, goal)]
+        errors.append(e)
+        v = np.concatenate([ck.twist_command(np.zeros(3), np.zeros(3), ep, eo, K, K) for ep, eo in e])
+        q = q + h * ck.joint_velocity(J_M, v)
+    for i in range(2):
+        (p0, o0), (p1, o1) = errors[0][i], errors[-1][i]
+        # each step moves the hand by h J q̇ = -h K p̃ up to the O(h²) curvature of the arm (5e-6 m here)
+        np.testing.assert_allclose(p1, p0 * (1 - h * K) ** (len(errors) - 1), atol=2e-5)
+        assert abs(np.linalg.norm(p1) / np.linalg.norm(p0) - math.exp(-K)) < 0.01
+        assert abs(np.linalg.norm(o1) / np.linalg.norm(o0) - math.exp(-K / 2)) < 0.01
+
+
 # ---------------------------------------------------------------------------- the 4.1.1 experiment
 def test_4_1_1_at_the_thesis_step_meets_its_bounds_over_the_40_s():
     r = cp.run(0.1, duration=40.0, arms=ARMS)
