@@ -204,6 +204,10 @@ def test_the_tool_prints_the_metrics_and_writes_the_json_and_both_figures(tmp_pa
     (lambda: ck.twist_command(np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), [1.0, 2.0], 1.0), 'K_p'),
     (lambda: ck.planar_pose_error(np.zeros(2), np.zeros(3)), r'x: expected shape \(\.\.\., 3\)'),
     (lambda: cp.run(0.0, duration=1.0, arms=ARMS), 'h and duration must be finite and > 0'),
+    (lambda: cp.run(0.1, duration=1.0, arms=ARMS, q0=np.zeros(5)), r'q0: expected shape \(\.\.\., 6\)'),
+    (lambda: cp.run(0.1, duration=1.0, arms=ARMS, q0=np.zeros((2, 6))), 'q0: expected the 6 joints'),
+    (lambda: cp.run(0.1, duration=1.0, arms=ARMS, q0=[np.nan] * 6), 'q0: every entry must be finite'),
+    (lambda: cp.metrics(cp.run(0.1, duration=1.0, arms=ARMS), since=2.0), 'after the end of the run'),
     (lambda: cp.initial_joints(ARMS[0], [0.0, 2.0, 0.0], iterations=20), 'no joint solution'),
 ])
 def test_bad_input_is_a_clear_value_error(call, match):

@@ -36,8 +36,9 @@ from coop_teleop_description import load_tree
 
 from . import cooperative_kinematic as ck
 from . import cooperative_space as cs
+from . import quaternion as qu
 
-__all__ = ['R_C', 'L_C', 'OMEGA', 'P_A_O', 'PHI_A_O', 'PHI_R', 'HANDS', 'PlanarArm', 'PlanarReference',
+__all__ = ['R_C', 'L_C', 'OMEGA', 'P_A_O', 'PHI_A_O', 'PHI_R', 'HANDS', 'ACTIVE', 'PlanarArm', 'PlanarReference',
            'reference', 'planar_arms', 'initial_joints', 'PlanarRun', 'run', 'metrics']
 
 R_C, L_C, OMEGA = 0.1, 0.25, math.pi / 8         # (4.2): radius, hand distance, π/8 rad/s
@@ -131,7 +132,10 @@ def run(h: float, duration: float = 40.0, K: float = 1.0, mu: float = 0.0, arms=
     if q0 is None:
         hands_d = ck.planar_hand_poses(*reference(0.0)[:2])
         q0 = np.concatenate([initial_joints(a, x) for a, x in zip(arms, hands_d)])
-    q = np.array(q0, dtype=float).reshape(6)
+    q = qu.finite_array('q0', q0, (6,))
+    if q.shape != (6,):
+        raise ValueError(f'q0: expected the 6 joints [hand-1 arm, hand-2 arm], got shape {q.shape}')
+    q = q.copy()
     out = {k: [] for k in PlanarRun._fields if k != 't'}
     for tk in t:
         ref = reference(tk)
@@ -153,6 +157,8 @@ def metrics(r: PlanarRun, since: float = 0.0) -> dict:
     """position_error_max (m: the larger of |p̃_a|, |p̃_r|), orientation_error_max (rad: of |φ̃_a|, |φ̃_r|),
     joint_speed_max (rad/s), manipulability per arm {min, mean, max}, over t >= since."""
     k = r.t >= since - 1e-12
+    if not k.any():
+        raise ValueError(f'since = {since} s is after the end of the run ({r.t[-1]} s)')
     pos = np.maximum(np.linalg.norm(r.e_a[k, :2], axis=1), np.linalg.norm(r.e_r[k, :2], axis=1))
     ori = np.maximum(np.abs(r.e_a[k, 2]), np.abs(r.e_r[k, 2]))
     w = r.manipulability[k]
