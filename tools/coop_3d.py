@@ -24,6 +24,7 @@ matplotlib.use('Agg')
 from matplotlib import pyplot as plt  # noqa: E402
 
 from coop_teleop_slave import coop_3d as c3  # noqa: E402
+from coop_teleop_slave.coop_planar import metrics_text  # noqa: E402
 
 SPANS = {'run': 0.0, 'after_2s': 2.0}        # plus 'last_20s', from the duration
 
@@ -60,9 +61,10 @@ def figure_errors(r: c3.Run3D, case: int, h: float, path: Path) -> None:
 
 def figure_joints(r: c3.Run3D, case: int, h: float, path: Path) -> None:
     fig, ax = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
-    for i in range(r.q.shape[1]):
-        ax[0].plot(r.t, r.qdot[:, i], label=f'q{i + 1}')
-        ax[1].plot(r.t, r.q[:, i], label=f'q{i + 1}')
+    for i in range(r.q.shape[1]):            # 15 joints, 10 colours: the left arm's last five dashed
+        style = '--' if i >= 10 else '-'
+        ax[0].plot(r.t, r.qdot[:, i], style, label=f'q{i + 1}')
+        ax[1].plot(r.t, r.q[:, i], style, label=f'q{i + 1}')
     for a, y in zip(ax, ('joint velocity [rad/s]', 'joint position [rad]')):
         a.set_ylabel(y)
         a.grid(True)
@@ -117,10 +119,7 @@ def main(argv=None) -> int:
             figure_errors(r, case, h, args.out / f'coop_3d_{_tag(case, h)}_errors.png')
             figure_joints(r, case, h, args.out / f'coop_3d_{_tag(case, h)}_joints.png')
             for span, v in m.items():
-                w = ', '.join(f"{b} {x['min']:.4f}/{x['mean']:.4f}/{x['max']:.4f}" for b, x in v['manipulability'].items())
-                print(f"case {case}, h = {h:g} s, {span}: position_error_max {v['position_error_max']:.3e} m, "
-                      f"orientation_error_max {v['orientation_error_max']:.3e} rad, "
-                      f"joint_speed_max {v['joint_speed_max']:.4f} rad/s, manipulability min/mean/max {w}")
+                print(f'case {case}, h = {h:g} s, {span}: {metrics_text(v)}')
     (args.out / 'coop_3d.json').write_text(json.dumps(summary, indent=2) + '\n')
     print(f'wrote {args.out}')
     return 0

@@ -81,10 +81,7 @@ def main(argv=None) -> int:
         figure_errors(r, h, args.out / f'coop_planar_errors_h{tag}.png')
         figure_joints(r, h, args.out / f'coop_planar_joints_h{tag}.png')
         for span, v in m.items():
-            w = ', '.join(f"{b} {x['min']:.4f}/{x['mean']:.4f}/{x['max']:.4f}" for b, x in v['manipulability'].items())
-            print(f"h = {h:g} s, {span}: position_error_max {v['position_error_max']:.3e} m, "
-                  f"orientation_error_max {v['orientation_error_max']:.3e} rad, "
-                  f"joint_speed_max {v['joint_speed_max']:.4f} rad/s, manipulability min/mean/max {w}")
+            print(f'h = {h:g} s, {span}: {cp.metrics_text(v)}')
     (args.out / 'coop_planar.json').write_text(json.dumps(summary, indent=2) + '\n')
     print(f'wrote {args.out}')
     return 0

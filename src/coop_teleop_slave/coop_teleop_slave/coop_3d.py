@@ -54,11 +54,11 @@ HANDS = ('left', 'right')                                  # hand 1, hand 2
 _X, _Y, _Z = np.eye(3)
 R_1_O = np.column_stack([_Z, _X, _Y])                      # Fig. 4.14: hand 1 at φ = 0
 PREMULTIPLY = (qu.from_axis_angle(_X, math.pi / 2), qu.from_axis_angle(_X, -math.pi / 2))   # C_1, C_2
-# q_M (D.3a) near the hand poses of case 1 at t = 0 (manipulability 0.164 left, 0.176 right): of 150 Newton
-# solutions from random seeds, among those with the largest smallest singular value of each arm's 6 x 8 Jacobian,
-# the one with the lowest joint speeds over the three 40 s cases (docs/cooperative.md#421-3-d-experiment)
-SEED = (0.08961, 1.11298, -0.9135, -0.46023, 1.4335, 3.06495, -0.89857, 3.03592,
-        2.00642, -1.1824, 2.75553, -1.3824, -0.10064, -0.69038, 2.95402)
+# q_M (D.3a) near the hand poses of case 1 at t = 0: of 150 Newton solutions from random seeds, the 8 whose
+# arms' 6 x 8 Jacobians have the largest smallest singular value were run through the three cases, and this
+# one needed the lowest largest joint speed (docs/cooperative.md#421-3-d-experiment)
+SEED = (-0.43514, -2.36764, 1.28041, -0.63844, -1.10299, 0.1236, -1.24993, 2.6265,
+        -1.08659, 1.41302, -0.13788, -1.08817, -2.47814, 1.1464, -0.87471)
 
 
 class Case(NamedTuple):

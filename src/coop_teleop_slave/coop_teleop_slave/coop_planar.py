@@ -39,7 +39,7 @@ from . import cooperative_space as cs
 from . import quaternion as qu
 
 __all__ = ['R_C', 'L_C', 'OMEGA', 'P_A_O', 'PHI_A_O', 'PHI_R', 'HANDS', 'ACTIVE', 'PlanarArm', 'PlanarReference',
-           'reference', 'planar_arms', 'initial_joints', 'PlanarRun', 'run', 'metrics']
+           'reference', 'planar_arms', 'initial_joints', 'PlanarRun', 'run', 'metrics', 'metrics_text']
 
 R_C, L_C, OMEGA = 0.1, 0.25, math.pi / 8         # (4.2): radius, hand distance, π/8 rad/s
 P_A_O, PHI_A_O, PHI_R = (0.0, 0.4), math.pi / 2, math.pi     # (4.3), (4.2b)
@@ -166,3 +166,10 @@ def metrics(r: PlanarRun, since: float = 0.0) -> dict:
             'joint_speed_max': float(np.abs(r.qdot[k]).max()),
             'manipulability': {b: {'min': float(w[:, i].min()), 'mean': float(w[:, i].mean()),
                                    'max': float(w[:, i].max())} for i, b in enumerate(HANDS)}}
+
+
+def metrics_text(m: dict) -> str:
+    """One line of a :func:`metrics` dict (the cooperative experiments' metrics share its keys)."""
+    w = ', '.join(f"{b} {x['min']:.4f}/{x['mean']:.4f}/{x['max']:.4f}" for b, x in m['manipulability'].items())
+    return (f"position_error_max {m['position_error_max']:.3e} m, orientation_error_max {m['orientation_error_max']:.3e}"
+            f" rad, joint_speed_max {m['joint_speed_max']:.4f} rad/s, manipulability min/mean/max {w}")
