@@ -27,7 +27,7 @@ Integration: explicit Euler, q_{k+1} = q_k + h q̇_k.  Kinematic, as the thesis'
 position mode: no dynamics, no joint limits, no collision checking.
 
 Initial joints: the exact solution of the hand poses at τ = 4 s (zero initial error) by Newton steps from
-:data:`SEED`, a configuration found by a search over seeds for the largest smaller manipulability.
+:data:`SEED` (how it was chosen: the comment above it).
 """
 
 from __future__ import annotations
