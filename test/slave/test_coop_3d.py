@@ -19,7 +19,8 @@ CASES = sorted(c3.CASES)
 
 
 def tool():
-    spec = importlib.util.spec_from_file_location('coop_3d_tool', Path(__file__).resolve().parents[2] / 'tools' / 'coop_3d.py')
+    path = Path(__file__).resolve().parents[2] / 'tools' / 'coop_3d.py'
+    spec = importlib.util.spec_from_file_location('coop_3d_tool', path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -99,9 +100,10 @@ FULL_RUN = {1: (0.1726, 0.1178), 2: (0.2625, 0.1309), 3: (0.1094, 0.1346)}
 def test_over_the_40_s_the_errors_joint_speeds_and_manipulability_stay_within_the_bounds(case):
     """The whole 40 s (2.5 periods of the reference) at h = 50 ms (800 steps; hK = 0.5, stable).  The errors
     are the O(h) lag, 50 times the 1 ms run's (measured 45-51 times), and within a tenth of 5 mm and 0.02 rad
-    after the first 2 s (measured 5.8e-5 m, 3.3e-4 rad at most), so the 1 ms run is within 1/500 of them.  Joint speeds and manipulability follow the
-    configuration path, which the step changes by O(h) only: within 2 % of the 1 ms run's (FULL_RUN).  Case
-    2 needs 0.26 rad/s, above the issue's 0.2 rad/s (docs/deviations.md); cases 1 and 3 stay below it."""
+    after the first 2 s (measured 5.8e-5 m, 3.3e-4 rad at most), so the 1 ms run is within 1/500 of them.
+    Joint speeds and manipulability follow the configuration path, which the step changes by O(h) only:
+    within 2 % of the 1 ms run's (FULL_RUN).  Case 2 needs 0.26 rad/s, above the issue's 0.2 rad/s
+    (docs/deviations.md); cases 1 and 3 stay below it."""
     m = c3.metrics(c3.run(case, h=0.05, duration=40.0, robot=ROBOT), since=2.0)
     assert m['position_error_max'] < 5e-3 / 10 and m['orientation_error_max'] < 0.02 / 10
     speed, w_min = FULL_RUN[case]

@@ -145,7 +145,8 @@ def initial_joints(robot: Dia10Hands, case, p_a_o=P_A_O, seed=SEED, iterations: 
         if np.abs(e).max() < 1e-13:
             return q
         q = q - ck.joint_velocity(J, e, MU if np.abs(e).max() > 1e-4 else 0.0)
-    raise ValueError(f'case {case}: no joint solution for the hand poses at p_a° = {tuple(p_a_o)} (out of reach?)')
+    raise ValueError(f'case {case}: no joint solution for the hand poses at p_a° = {tuple(p_a_o)} '
+                     '(out of reach?)')
 
 
 class Run3D(NamedTuple):

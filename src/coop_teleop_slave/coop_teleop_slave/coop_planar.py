@@ -171,5 +171,6 @@ def metrics(r: PlanarRun, since: float = 0.0) -> dict:
 def metrics_text(m: dict) -> str:
     """One line of a :func:`metrics` dict (the cooperative experiments' metrics share its keys)."""
     w = ', '.join(f"{b} {x['min']:.4f}/{x['mean']:.4f}/{x['max']:.4f}" for b, x in m['manipulability'].items())
-    return (f"position_error_max {m['position_error_max']:.3e} m, orientation_error_max {m['orientation_error_max']:.3e}"
-            f" rad, joint_speed_max {m['joint_speed_max']:.4f} rad/s, manipulability min/mean/max {w}")
+    return (f"position_error_max {m['position_error_max']:.3e} m, "
+            f"orientation_error_max {m['orientation_error_max']:.3e} rad, "
+            f"joint_speed_max {m['joint_speed_max']:.4f} rad/s, manipulability min/mean/max {w}")
