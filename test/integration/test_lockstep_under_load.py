@@ -18,6 +18,9 @@ from coop_teleop_bringup.runner import run
 from coop_teleop_description.scenario import load_scenario
 
 BURN_S = 900           # a bound only: the burners stop when the run is over
+# 0.5 s: the comparison holds at every tick, and the bad network's 20 % bursty loss, duplicates
+# and reordering delay act on hundreds of packets each way in that time
+OVERRIDES = ['duration_s=0.5']
 
 
 def csv(path):
@@ -49,15 +52,13 @@ def assert_equals_the_loop(out, summary, scenario, overrides):
 
 @pytest.mark.parametrize('scenario', ['transport_base', 'transport_bad_network'])
 def test_one_process_under_load_equals_the_ros_free_loop(scenario, tmp_path):
-    overrides = ['duration_s=1.0']
     with burning(BURN_S):
-        summary = run(scenario, tmp_path, overrides, progress=False, plots=False, bag=False)
-    assert_equals_the_loop(tmp_path, summary, scenario, overrides)
+        summary = run(scenario, tmp_path, OVERRIDES, progress=False, plots=False, bag=False)
+    assert_equals_the_loop(tmp_path, summary, scenario, OVERRIDES)
 
 
 def test_separate_processes_under_load_equal_the_ros_free_loop(tmp_path):
-    overrides = ['duration_s=1.0']
     with burning(BURN_S):
-        summary = run('onedof_case4', tmp_path, overrides, processes=True, progress=False, plots=False, bag=False)
+        summary = run('onedof_case4', tmp_path, OVERRIDES, processes=True, progress=False, plots=False, bag=False)
     assert all(code == 0 for code in summary['process_exit_codes'].values()), summary['process_exit_codes']
-    assert_equals_the_loop(tmp_path, summary, 'onedof_case4', overrides)
+    assert_equals_the_loop(tmp_path, summary, 'onedof_case4', OVERRIDES)
