@@ -557,12 +557,16 @@ def baseline_checkout(spec: str, stack: contextlib.ExitStack) -> Path:
 
 
 def baseline_runs(tree: Path, scenario: str, duration: float, overrides: list[str], processes: bool) -> dict:
-    """:func:`rtf_runs` of the baseline checkout ``tree``, in a subprocess of this script whose
-    imports, and whose node processes' imports, find that checkout's packages first."""
+    """:func:`rtf_runs` of the baseline checkout ``tree``, in a subprocess whose imports, and whose
+    node processes' imports, find that checkout's packages first. The subprocess is the checkout's
+    own copy of this script where it has one with ``--rtf-only`` (it speaks that checkout's API),
+    else this script."""
     dirs = package_dirs(tree / 'src')
     env = dict(os.environ, **{SRC_ENV: str(tree / 'src')},
                PYTHONPATH=os.pathsep.join(dirs + [p for p in [os.environ.get('PYTHONPATH')] if p]))
-    cmd = [sys.executable, str(Path(__file__).resolve()), '--rtf-only', '--scenario', scenario,
+    own = tree / 'tools' / 'bench_graph.py'
+    script = own if own.is_file() and '--rtf-only' in own.read_text() else Path(__file__).resolve()
+    cmd = [sys.executable, str(script), '--rtf-only', '--scenario', scenario,
            '--duration', repr(duration)] + [f'--set={o}' for o in overrides]
     if not processes:
         cmd.append('--skip-processes')
