@@ -59,7 +59,7 @@ from .kinematics import ArmKinematics, parse_task_axes
 
 __all__ = ['CooperativeGains', 'CooperativeArmController', 'ControllerOutput', 'ControllerModel',
            'ControllerState', 'CooperativeLaw', 'TorqueLaw', 'PositionLaw', 'kinematic_adaptation',
-           'desired_contact_forces', 'damped_pseudo_inverse', 'force_filter_step',
+           'desired_contact_forces', 'ContactForces', 'damped_pseudo_inverse', 'force_filter_step',
            'KINEMATIC_LAWS', 'MODES']
 
 MODES = ('torque', 'velocity')
@@ -164,30 +164,46 @@ def desired_contact_forces(normals, grasp_force, object_mass: float = 0.0, pddot
     Hence Σ_i f_i^d = m_o (p̈_o^d - g), i.e. (3.21) (= m_o p̈_o^d without gravity).
     Returns (n, 3).
     """
-    d = np.asarray(normals, dtype=float)
-    if d.ndim != 2 or d.shape[1] != 3 or d.shape[0] < 1:
-        raise ValueError(f'normals must have shape (n, 3), got {d.shape}')
-    nrm = np.linalg.norm(d, axis=1)
-    if np.any(nrm < 1e-12) or not np.all(np.isfinite(nrm)):
-        raise ValueError('normals must be finite non-zero vectors')
-    d = d / nrm[:, None]
-    n = d.shape[0]
-    g = np.broadcast_to(np.asarray(grasp_force, dtype=float), (n,))
-    if not np.all(np.isfinite(g)):
-        raise ValueError('grasp_force must be finite')
-    internal = g[:, None] * d
-    internal = internal - internal.mean(axis=0)
-    acc = np.zeros(3) if pddot_o_d is None else _finite_vector('pddot_o_d', pddot_o_d, (3,))
-    grav = _finite_vector('gravity', gravity, (3,))
-    m_o = real('object_mass', object_mass, 0.0)
-    if shares is None:
-        s = np.full(n, 1.0 / n)
-    else:
-        s = np.asarray(shares, dtype=float)
-        if s.shape != (n,) or not np.all(np.isfinite(s)) or abs(s.sum()) < 1e-12:
-            raise ValueError(f'shares must be {n} finite numbers with a non-zero sum')
-        s = s / s.sum()
-    return internal + s[:, None] * (m_o * (acc - grav))[None, :]
+    return ContactForces(normals, object_mass, gravity, shares)(grasp_force, pddot_o_d)
+
+
+class ContactForces:
+    """:func:`desired_contact_forces` (3.21) for fixed normals, object mass, gravity and shares:
+    what does not change from tick to tick (the unit normals d_i, the shares s_i and, without an
+    acceleration, s_i m_o (-g)) is checked and computed once; a call gives the (n, 3) forces."""
+
+    def __init__(self, normals, object_mass: float = 0.0, gravity=(0.0, 0.0, 0.0), shares=None) -> None:
+        d = np.asarray(normals, dtype=float)
+        if d.ndim != 2 or d.shape[1] != 3 or d.shape[0] < 1:
+            raise ValueError(f'normals must have shape (n, 3), got {d.shape}')
+        nrm = np.linalg.norm(d, axis=1)
+        if np.any(nrm < 1e-12) or not np.all(np.isfinite(nrm)):
+            raise ValueError('normals must be finite non-zero vectors')
+        self.unit_normals = d / nrm[:, None]
+        n = d.shape[0]
+        self.gravity = _finite_vector('gravity', gravity, (3,))
+        self.object_mass = real('object_mass', object_mass, 0.0)
+        if shares is None:
+            self.shares = np.full(n, 1.0 / n)
+        else:
+            sh = np.asarray(shares, dtype=float)
+            if sh.shape != (n,) or not np.all(np.isfinite(sh)) or abs(sh.sum()) < 1e-12:
+                raise ValueError(f'shares must be {n} finite numbers with a non-zero sum')
+            self.shares = sh / sh.sum()
+        self._still = self._carried(np.zeros(3))        # the weight's share, p̈_o^d = 0
+
+    def _carried(self, acc: np.ndarray) -> np.ndarray:
+        return self.shares[:, None] * (self.object_mass * (acc - self.gravity))[None, :]
+
+    def __call__(self, grasp_force, pddot_o_d=None) -> np.ndarray:
+        d = self.unit_normals
+        g = np.broadcast_to(np.asarray(grasp_force, dtype=float), (d.shape[0],))
+        if not np.isfinite(g).all():
+            raise ValueError('grasp_force must be finite')
+        internal = g[:, None] * d
+        internal = internal - internal.mean(axis=0)
+        carried = self._still if pddot_o_d is None else self._carried(_finite_vector('pddot_o_d', pddot_o_d, (3,)))
+        return internal + carried
 
 
 # ---------------------------------------------------------------------------- gains / output

@@ -7,7 +7,7 @@ what the node graph adds around the control law:
   ``controller.nominal_error`` (4.1.4: kinematic and dynamic parameters 10 %
   high); the plant's true parameters are never read;
 * the desired contact force of this arm from the delivered grasp force,
-  (3.21) via :func:`desired_contact_forces`;
+  (3.21) via :class:`ContactForces`;
 * what the slave side does not trust from the wire: the commanded velocity
   and grasp force are limited to configured bounds, and a command older than
   ``command_timeout_s`` (lost link) makes the desired velocity zero; when
@@ -29,9 +29,6 @@ position-mode analogue of the damping-plus-gravity hold of torque mode.
 
 from __future__ import annotations
 
-import math
-from functools import cached_property
-
 import numpy as np
 
 from coop_teleop_description import load_arm
@@ -42,7 +39,7 @@ from coop_teleop_runtime.safe_state import Ramp, SafeState, SafeStateMachine
 from coop_teleop_runtime.tunable import refuse_unknown
 
 from .arm_request import ArmRequest, PositionRequest, TorqueRequest
-from .cooperative import CooperativeArmController, CooperativeGains, desired_contact_forces
+from .cooperative import ContactForces, CooperativeArmController, CooperativeGains
 
 
 def diagnostics_layout(n: int, m: int, n_b: int, n_a: int) -> list[tuple[str, int]]:
@@ -68,9 +65,7 @@ class TransportArmController:
         self.ctrl = controller
         self.n = controller.n
         self.index = arm_index
-        self.normals = np.asarray(normals, dtype=float)
-        self.object_mass = float(object_mass)
-        self.gravity = np.asarray(gravity, dtype=float)
+        self._contact = ContactForces(normals, object_mass, gravity)   # f_i^d of (3.21)
         self.command_timeout_ns = int(command_timeout_s * 1e9)
         self.max_velocity = float(max_velocity)
         self.max_grasp = float(max_grasp_force_N)
@@ -134,25 +129,9 @@ class TransportArmController:
         grasp = min(max(self.grasp_scale * float(command.grasp_force), 0.0), self.max_grasp)
         return v, grasp, age_ns * 1e-9
 
-    @cached_property
-    def _contact_terms(self) -> tuple[np.ndarray, np.ndarray]:
-        """desired_contact_forces' terms that do not change from tick to tick: the unit normals
-        d_i of all arms and this arm's share s_i m_o (p̈_o^d - g) with p̈_o^d = 0 (3.21)."""
-        desired_contact_forces(self.normals, 0.0, self.object_mass, None, self.gravity)   # checks them
-        n = self.normals.shape[0]
-        d = self.normals / np.linalg.norm(self.normals, axis=1)[:, None]
-        share = np.full(n, 1.0 / n)[:, None] * (self.object_mass * (np.zeros(3) - self.gravity))[None, :]
-        return d, share[self.index]
-
     def desired_contact_force(self, grasp: float) -> np.ndarray:
-        """This arm's f_i^d of :func:`desired_contact_forces` (3.21) for the grasp force ``grasp``,
-        without p̈_o^d: the same numbers, from the terms of ``_contact_terms``."""
-        if not math.isfinite(grasp):
-            raise ValueError('grasp_force must be finite')
-        d, share = self._contact_terms
-        internal = grasp * d
-        # internal.mean(axis=0): its sum and division, without its dispatch
-        return internal[self.index] - np.add.reduce(internal, axis=0) / internal.shape[0] + share
+        """This arm's f_i^d of (3.21) for the grasp force ``grasp``, with p̈_o^d = 0."""
+        return self._contact(grasp)[self.index]
 
     def gravity_torque(self, q) -> np.ndarray:
         """g^(q) = Y(q, 0, 0, 0) a^ of the nominal model (zero in velocity mode)."""
