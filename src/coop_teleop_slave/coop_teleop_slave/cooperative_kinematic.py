@@ -30,7 +30,7 @@ import math
 
 import numpy as np
 
-from . import quaternion as qu
+from . import cooperative, quaternion as qu
 
 __all__ = ['damped_pseudo_inverse', 'joint_velocity', 'task_command', 'wrap_angle', 'planar_pose_error',
            'planar_absolute_relative', 'planar_hand_poses', 'twist_command', 'virtual_stick_twist']
@@ -38,7 +38,8 @@ __all__ = ['damped_pseudo_inverse', 'joint_velocity', 'task_command', 'wrap_angl
 
 # ---------------------------------------------------------------------------- inverse of J
 def damped_pseudo_inverse(J, mu: float = 0.0) -> np.ndarray:
-    """J† = Jᵀ (J Jᵀ + μ² I)⁻¹ (n x m) of an m x n Jacobian with m <= n; μ >= 0 the damping (row units of J).
+    """J† = Jᵀ (J Jᵀ + μ² I)⁻¹ (n x m) of an m x n Jacobian with m <= n; μ >= 0 the damping (row units of J):
+    the checked input of :func:`cooperative.damped_pseudo_inverse` (3.16).
 
     μ = 0 is the Moore-Penrose inverse of a full-row-rank J (J⁻¹ for a square J); a rank-deficient J with
     μ = 0 is a ValueError (no joint velocity realises every v there: pass μ > 0)."""
@@ -48,10 +49,10 @@ def damped_pseudo_inverse(J, mu: float = 0.0) -> np.ndarray:
     mu = float(mu)
     if not math.isfinite(mu) or mu < 0.0:
         raise ValueError(f'mu: the damping must be finite and >= 0, got {mu!r}')
-    A = J @ J.T + (mu * mu) * np.eye(J.shape[0])
-    if mu == 0.0 and np.linalg.cond(A) > 1e12:
-        raise ValueError('J: singular (rank-deficient) Jacobian; a damped inverse needs mu > 0')
-    return np.linalg.solve(A, J).T
+    try:
+        return cooperative.damped_pseudo_inverse(J, mu)          # (3.16), the slave controllers' inverse
+    except ValueError as exc:
+        raise ValueError(f'J: singular (rank-deficient) Jacobian; a damped inverse needs mu > 0 ({exc})') from None
 
 
 def joint_velocity(J, v, mu: float = 0.0) -> np.ndarray:
