@@ -8,8 +8,8 @@ ROS-free: numpy and PyYAML only.
 """
 
 from .paths import config_dir
-from .arm import DHJoint, LinkInertia, ArmDescription, load_arm, available_arms, rpy_to_matrix, matrix_to_rpy
+from .arm import DHJoint, LinkInertia, ArmDescription, load_arm, available_arms, rpy_to_matrix, matrix_to_rpy, manipulability
 from .tree import RobotTree, load_tree
 
 __all__ = ['DHJoint', 'LinkInertia', 'ArmDescription', 'load_arm', 'config_dir',
-           'available_arms', 'rpy_to_matrix', 'matrix_to_rpy', 'RobotTree', 'load_tree']
+           'available_arms', 'rpy_to_matrix', 'matrix_to_rpy', 'manipulability', 'RobotTree', 'load_tree']

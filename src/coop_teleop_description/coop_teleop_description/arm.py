@@ -26,7 +26,7 @@ from .checks import real
 from .paths import config_dir
 
 __all__ = ['DHJoint', 'LinkInertia', 'ArmDescription', 'load_arm', 'available_arms',
-           'rpy_to_matrix', 'matrix_to_rpy']
+           'rpy_to_matrix', 'matrix_to_rpy', 'manipulability']
 
 JOINT_KINDS = ('revolute', 'prismatic')
 
@@ -45,6 +45,13 @@ def _rot_y(t: float) -> np.ndarray:
 def _rot_z(t: float) -> np.ndarray:
     c, s = math.cos(t), math.sin(t)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def manipulability(J) -> float:
+    """Yoshikawa's w = sqrt(det(J Jᵀ)) of position Jacobian rows ``J``: the measure the thesis keeps
+    within 0.1-0.2 for the DIA10 arms (0 at a singularity)."""
+    J = np.asarray(J, dtype=float)
+    return float(math.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
 
 
 def rpy_to_matrix(rpy) -> np.ndarray:
@@ -385,12 +392,9 @@ class ArmDescription:
         return J
 
     def manipulability(self, q, axes=None) -> float:
-        """Yoshikawa's w = sqrt(det(J Jᵀ)) of the position Jacobian rows ``axes`` (default all 3):
-        the measure the thesis keeps within 0.1-0.2 for the DIA10 arms."""
+        """:func:`manipulability` of the position Jacobian rows ``axes`` (default all 3) at ``q``."""
         J = self.position_jacobian(q)
-        if axes is not None:
-            J = J[list(axes)]
-        return float(math.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
+        return manipulability(J if axes is None else J[list(axes)])
 
     # ------------------------------------------------------------------ URDF
     def urdf(self, prefix: str = '', include_base: bool = True) -> str:

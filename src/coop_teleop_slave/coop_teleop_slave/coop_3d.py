@@ -37,7 +37,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from coop_teleop_description import load_tree
+from coop_teleop_description import load_tree, manipulability
 
 from . import cooperative_kinematic as ck
 from . import cooperative_space as cs
@@ -96,7 +96,7 @@ class Dia10Hands:
             F = chain.frame_transforms(q[c])
             hands.append((F[-1, :3, 3].copy(), qu.from_matrix(F[-1, :3, :3] @ C)))
             rows.append(cs.joint_space_jacobian(cs.hand_jacobian(chain, None, frames=F), c, self.n))
-        w = [math.sqrt(max(np.linalg.det(J[:3] @ J[:3].T), 0.0)) for J in rows]
+        w = [manipulability(J[:3]) for J in rows]
         return hands, np.vstack(rows), np.array(w)
 
 

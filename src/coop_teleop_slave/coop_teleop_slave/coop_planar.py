@@ -32,7 +32,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from coop_teleop_description import load_tree
+from coop_teleop_description import load_tree, manipulability
 
 from . import cooperative_kinematic as ck
 from . import cooperative_space as cs
@@ -147,7 +147,7 @@ def run(h: float, duration: float = 40.0, K: float = 1.0, mu: float = 0.0, arms=
         qdot = ck.joint_velocity(np.block([[J[0], np.zeros((3, 3))], [np.zeros((3, 3)), J[1]]]), v, mu)
         e_a, e_r = ck.planar_absolute_relative(*e)
         for k, val in (('q', q.copy()), ('qdot', qdot), ('e_a', e_a), ('e_r', e_r), ('e_hands', np.array(e)),
-                       ('manipulability', [math.sqrt(max(np.linalg.det(Ji[:2] @ Ji[:2].T), 0.0)) for Ji in J])):
+                       ('manipulability', [manipulability(Ji[:2]) for Ji in J])):
             out[k].append(val)
         q = q + h * qdot
     return PlanarRun(t=t, **{k: np.array(v) for k, v in out.items()})
