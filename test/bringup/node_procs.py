@@ -7,7 +7,9 @@ given DDS domain, and a log file of its combined stdout and stderr.
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -36,6 +38,22 @@ def node_args(exe: str, path: str, overrides=()) -> list[str]:
     return args
 
 
+def stacks_of(pid: int) -> str:
+    """The native and Python stacks of every thread of a process that does not stop, for the failure
+    message: py-spy beside this interpreter if installed, else gdb, else a line saying neither is."""
+    spy = Path(sys.executable).with_name('py-spy')
+    commands = ([[str(spy), 'dump', '--native', '--pid', str(pid)]] if spy.exists() else []) + \
+        ([['gdb', '-p', str(pid), '-batch', '-ex', 'thread apply all bt 25']] if shutil.which('gdb') else [])
+    out = []
+    for cmd in commands:
+        try:
+            run = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+            out.append(f'$ {" ".join(cmd)}\n{run.stdout}{run.stderr}')
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            out.append(f'$ {" ".join(cmd)}: {exc}')
+    return '\n'.join(out) or '(no py-spy or gdb here to show where it waits)'
+
+
 class Graph:
     """The processes of one graph, started on entering ``with``; whatever still runs is killed on leaving."""
 
@@ -43,6 +61,7 @@ class Graph:
         self.executables, self.log_dir, self.env, self.overrides = dict(executables), log_dir, env, overrides
         self.extra_args = dict(extra_args or {})      # exe -> more ROS arguments, after node_args'
         self.procs: dict[str, subprocess.Popen] = {}
+        self.stacks: dict[str, str] = {}     # exe -> its threads' stacks, taken when it did not stop
 
     def __enter__(self) -> 'Graph':
         try:
@@ -95,12 +114,13 @@ class Graph:
                 codes[exe] = p.wait(timeout=STOP_TIMEOUT_S)
             except subprocess.TimeoutExpired:
                 codes[exe] = 'still running'
+                self.stacks[exe] = stacks_of(p.pid)
         return codes
 
     def assert_clean(self, codes: dict) -> None:
         """Every process exited with 0 and printed no traceback, FATAL or RCLError."""
         for exe in self.procs:
             out = self.log(exe)
-            assert codes[exe] == 0, f'{exe}: exit {codes[exe]}:\n{out[-3000:]}'
+            assert codes[exe] == 0, f'{exe}: exit {codes[exe]}:\n{out[-3000:]}\n{self.stacks.get(exe, "")}'
             bad = [w for w in BAD_WORDS if w in out]
             assert not bad, f'{exe} printed {bad}:\n{out[-3000:]}'

@@ -135,7 +135,10 @@ def run_node(factory, args=None, done=None, on_exit=None) -> None:
     2. ``on_exit(node)`` runs while the context is still valid, so it can still
        publish and wait for acknowledgements (the plant brakes the arms and flushes
        its publishers; a hardware bridge sends its hold reference here);
-    3. the node is destroyed and rclpy shut down.
+    3. the node is destroyed and rclpy shut down. This middleware teardown is bounded: the
+       process ends at most :data:`~coop_teleop_runtime.exit_guard.TEARDOWN_TIMEOUT_S` later
+       whatever the middleware does (:mod:`~coop_teleop_runtime.exit_guard` says why), so
+       ``run_node`` is the last thing an executable's ``main`` does.
 
     Returns normally (exit code 0) when the run ended or a signal stopped it. A node that
     cannot be built from its scenario or parameters raises ``SystemExit`` with
@@ -144,7 +147,9 @@ def run_node(factory, args=None, done=None, on_exit=None) -> None:
     import rclpy
     from rclpy.experimental.events_executor import EventsExecutor
     from rclpy.signals import SignalHandlerOptions
-    node = None
+
+    from .exit_guard import end_process_after
+    node, guarded = None, False
     with StopSignals() as stop:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         try:
@@ -164,9 +169,12 @@ def run_node(factory, args=None, done=None, on_exit=None) -> None:
                 node.get_logger().info(f'{stop.received}: stopping')
             if on_exit is not None:
                 on_exit(node)
+            guarded = end_process_after(code=0)
             executor.shutdown()
         finally:
             if node is not None:
+                if not guarded:             # leaving on an error: bounded too, with its exit code
+                    end_process_after(code=1)
                 node.destroy_node()
             rclpy.try_shutdown()
 
