@@ -232,6 +232,11 @@ class Link:
         return self._cfg
 
     @property
+    def now_ns(self) -> int | None:
+        """The newest sim time the link was given (by send or poll); None before the first."""
+        return self._now
+
+    @property
     def stats(self) -> LinkStats:
         return LinkStats(self._sent, self._delivered, self._lost, self._duplicated,
                          self._dropped_outage, len(self._heap))

@@ -110,7 +110,7 @@ class RelayNode(Node):
     def _on_message(self, direction: str, name: str, raw: bytes) -> None:
         if self.poll_period_s > 0.0:
             self.now_ns = self.get_clock().now().nanoseconds
-            self.links[direction].send(self.now_ns, (name, raw))
+            self.links[direction].send(self._link_time(direction, self.now_ns), (name, raw))
             return
         self.books[direction].pending.append((name, digest(raw), raw))
         self._book(direction)
@@ -138,12 +138,23 @@ class RelayNode(Node):
                 self.links[direction].send(max(t, self.now_ns), item)
         self._try_clock()
 
+    def _link_time(self, direction: str, t: int) -> int:
+        """``t``, or the link's own newer time: a manifest of a tick ahead of the relay's clock (a
+        sender of another graph on this DDS domain) has moved the link on, and a link's time never
+        goes back. Counted (``ahead_of_clock``) when it does not equal ``t``."""
+        link_now = self.links[direction].now_ns
+        if link_now is None or link_now <= t:
+            return t
+        self.rejections.reject('ahead_of_clock', f'{direction}: booked at {link_now * 1e-9:.3f} s, after the '
+                               f'relay clock {t * 1e-9:.3f} s (a manifest of a later tick came first)')
+        return link_now
+
     def _flush(self, direction: str) -> None:
         """Book what a sender's manifests do not account for (a foreign publisher, a timed-out
         tick) at the newest tick handled, as it came."""
         book = self.books[direction]
         for name, _, raw in book.pending:
-            self.links[direction].send(self.now_ns, (name, raw))
+            self.links[direction].send(self._link_time(direction, self.now_ns), (name, raw))
         book.pending = []
         for old in [s for s in book.manifests if s <= self.now_ns]:
             del book.manifests[old]
@@ -151,7 +162,7 @@ class RelayNode(Node):
     def _deliver(self, now_ns: int) -> list[list[int]]:
         delivered = {dst: [] for dst in topics.MANIFEST_TOPICS['delivered']}
         for direction, link in self.links.items():
-            for name, raw in link.poll(now_ns):
+            for name, raw in link.poll(self._link_time(direction, now_ns)):
                 self.pubs[(direction, name)].publish(raw)
                 delivered[topics.channel_topic(topics.SLAVE_RX if direction == 'master_to_slave'
                                                else topics.MASTER_RX, name)].append(digest(raw))
