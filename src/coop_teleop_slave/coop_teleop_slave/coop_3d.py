@@ -44,7 +44,8 @@ from . import cooperative_space as cs
 from . import quaternion as qu
 
 __all__ = ['D', 'L_C', 'OMEGA', 'T_START', 'K_P', 'K_O', 'MU', 'P_A_O', 'HANDS', 'CASES', 'Case', 'Dia10Hands',
-           'Reference', 'reference', 'hand_references', 'initial_joints', 'Run3D', 'run', 'metrics', 'angle']
+           'Reference', 'reference', 'hand_references', 'initial_joints', 'Run3D', 'run', 'metrics', 'pose_metrics',
+           'angle']
 
 D, L_C, OMEGA, T_START = 0.1, 0.3, math.pi / 8, 4.0       # (4.22): m, m, rad/s, s (start at an extreme)
 K_P = K_O = 10.0                                           # 4.2.1
@@ -79,14 +80,15 @@ def _case(case) -> Case:
 
 
 class Dia10Hands:
-    """The DIA10 tree's two hands: poses (p, Q) with Q premultiplied by C_i, J_M (D.3b), manipulability."""
+    """The DIA10 tree's two hands: poses (p, Q) with Q premultiplied by C_i (``premultiply``, default
+    :data:`PREMULTIPLY`; the identity for the hands' own frames), J_M (D.3b), manipulability."""
 
-    def __init__(self, tree=None):
+    def __init__(self, tree=None, premultiply=PREMULTIPLY):
         self.tree = tree if tree is not None else load_tree('motoman_dia10')
         self.chains = [self.tree.chain(b) for b in HANDS]
         self.columns = [self.tree.branch_indices(b) for b in HANDS]
         self.n = self.tree.n
-        self._C = [qu.to_matrix(C) for C in PREMULTIPLY]
+        self._C = [qu.to_matrix(C) for C in premultiply]
 
     def state(self, q):
         """([(p_1, Q_1 C_1), (p_2, Q_2 C_2)], J_M (12 x n), manipulability (2,)): w_i = sqrt(det(J_pi J_piᵀ))
@@ -201,12 +203,19 @@ def angle(Q_v) -> np.ndarray:
 def metrics(r: Run3D, since: float = 0.0) -> dict:
     """position_error_max (m: the larger of |p̃_a|, |p̃_r|), orientation_error_max (rad: the larger rotation
     angle of Q̃_a, Q̃_r), joint_speed_max (rad/s), manipulability per arm {min, mean, max}, over t >= since."""
-    k = r.t >= since - 1e-12
+    return pose_metrics(r.t, r.e_p, r.e_o, r.qdot, r.manipulability, since)
+
+
+def pose_metrics(t, e_p, e_o, qdot, w, since: float = 0.0) -> dict:
+    """The cooperative experiments' metrics over t >= since of position errors e_p (N, k, 3), error quaternion
+    vector parts e_o (N, k, 3), joint velocities qdot (N, n) and each arm's manipulability w (N, 2): the
+    largest |e_p| and rotation angle, the largest |q̇_j|, and w's min/mean/max per arm of :data:`HANDS`."""
+    k = t >= since - 1e-12
     if not k.any():
-        raise ValueError(f'since = {since} s is after the end of the run ({r.t[-1]} s)')
-    w = r.manipulability[k]
-    return {'position_error_max': float(np.linalg.norm(r.e_p[k], axis=-1).max()),
-            'orientation_error_max': float(angle(r.e_o[k]).max()),
-            'joint_speed_max': float(np.abs(r.qdot[k]).max()),
+        raise ValueError(f'since = {since} s is after the end of the run ({t[-1]} s)')
+    w = w[k]
+    return {'position_error_max': float(np.linalg.norm(e_p[k], axis=-1).max()),
+            'orientation_error_max': float(angle(e_o[k]).max()),
+            'joint_speed_max': float(np.abs(qdot[k]).max()),
             'manipulability': {b: {'min': float(w[:, i].min()), 'mean': float(w[:, i].mean()),
                                    'max': float(w[:, i].max())} for i, b in enumerate(HANDS)}}
