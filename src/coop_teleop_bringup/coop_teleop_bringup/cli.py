@@ -20,6 +20,9 @@ def _parser() -> argparse.ArgumentParser:
                        help='graph: the ROS 2 node graph (default); floor: the same cores and numbers in the '
                             'ROS-free loop, the same results folder, cheaper (docs/benchmarks.md)')
     p_run.add_argument('--processes', action='store_true', help='one process per node (console scripts)')
+    p_run.add_argument('--real-time', action='store_true',
+                       help='run the graph on wall-clock deadlines instead of lockstep: the plant steps every dt_s '
+                            'whether or not the commands are in, misses are counted (docs/realtime.md)')
     p_run.add_argument('--no-progress', action='store_true')
     p_run.add_argument('--no-bag', action='store_true', help='skip the rosbag2 recording')
     p_run.add_argument('--no-plots', action='store_true')
@@ -85,6 +88,7 @@ def main(argv: list[str] | None = None) -> int:
         from .runner import run
         if args.engine == 'floor':
             given = [opt for opt, on in (('--processes', args.processes), ('--gui', args.gui),
+                                         ('--real-time', args.real_time),
                                          ('--domain-id', args.domain_id is not None)) if on]
             if given:
                 print(f'coop-teleop: {", ".join(given)}: only for --engine graph (the floor engine has no nodes)',
@@ -94,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
             summary = run(args.scenario, args.out, args.overrides, processes=args.processes,
                           progress=not args.no_progress, plots=not args.no_plots, bag=not args.no_bag,
                           domain_id=args.domain_id, snapshots=not args.no_snapshots, gui=args.gui,
-                          engine=args.engine)
+                          engine=args.engine, real_time=args.real_time)
         except (ScenarioError, ValueError) as exc:     # ValueError: a scenario the floor cannot run
             print(f'coop-teleop: {exc}', file=sys.stderr)
             return 2
@@ -109,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
                   f'{summary["sim_time_s"]:.3f} s of {args.scenario}; what ran is kept', file=sys.stderr)
         print(f'results: {summary["out_dir"]}')
         print(json.dumps({k: summary[k] for k in ('scenario', 'sim_time_s', 'wall_time_s', 'real_time_factor',
-                                                  'passivity', 'metrics') if k in summary}, indent=2))
+                                                  'passivity', 'metrics', 'realtime') if k in summary}, indent=2))
         return 0
     return 1
 

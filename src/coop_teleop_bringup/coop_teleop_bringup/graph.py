@@ -25,6 +25,15 @@ Lockstep roles (README, "lockstep"):
 * ``sim_time``: every other node of a simulated graph (use_sim_time).
 * ``wall_source`` / ``wall``: the hardware graph: the bridge samples the robots on wall
   time, every node runs on wall time (no /clock anywhere).
+
+Real time (``real_time``, the simulated graph for a person at the master): the same roles,
+but nobody waits on a lockstep trigger. The plant steps on wall-clock deadlines
+(``real_time``, coop_teleop_sim.plant_node), the relay books what comes as it comes and
+delivers on a timer of sim time (``poll_period_s`` = dt_s), the master samples on every
+/clock (``trigger_topic``; one master sample per plant step, stamped in the one time base
+every node and the tanks' packets use), the other nodes run on arrival. The start gate only
+waits for the /clock readers and the plant's own endpoints (the ready reports are for the
+lockstep path, which is not there).
 """
 
 from __future__ import annotations
@@ -121,6 +130,7 @@ class GraphSpec:
     nodes: tuple
     arms: tuple
     recorder: bool                # a recorder in another process reads the graph (processes mode)
+    real_time: bool = False       # the plant on wall-clock deadlines, nobody waits (module docstring)
 
     def __iter__(self):
         return iter(self.nodes)
@@ -137,9 +147,10 @@ class GraphSpec:
     @property
     def clock_subscribers(self) -> int:
         """/clock subscriptions that exist once every node listens: one time source per
-        sim-time node, the relay's own, and (with a recorder) the recorder's own and its
-        time source."""
-        n = sum(spec.sim_time for spec in self.nodes) + sum(spec.role == 'relay' for spec in self.nodes)
+        sim-time node, the relay's own (real time: the master's trigger instead), and (with a
+        recorder) the recorder's own and its time source."""
+        own = 'master' if self.real_time else 'relay'
+        n = sum(spec.sim_time for spec in self.nodes) + sum(spec.key == own for spec in self.nodes)
         return n + (2 if self.recorder else 0)
 
     @property
@@ -168,7 +179,8 @@ def _guards_of(side: str) -> tuple:
 
 
 def graph_specs(scenario: Scenario, *, separate_processes: bool = False, recorder: bool = False,
-                hardware: bool = False, snapshot_dir: str | Path | None = None) -> GraphSpec:
+                hardware: bool = False, snapshot_dir: str | Path | None = None,
+                real_time: bool = False) -> GraphSpec:
     """The node graph of ``scenario``.
 
     ``separate_processes``: every node in a process of its own (process runner, launch
@@ -178,17 +190,23 @@ def graph_specs(scenario: Scenario, *, separate_processes: bool = False, recorde
     (the process runner): the plant also waits for it and does not run more than
     :data:`RECORDER_WINDOW_TICKS` ahead of it. ``hardware``: the bridge in place of the plant,
     everything on wall time. ``snapshot_dir``: the plant renders its pictures there.
+    ``real_time``: the simulated graph on wall-clock deadlines (module docstring).
     """
+    if real_time and hardware:
+        raise ValueError('real_time is for the simulated graph; the hardware graph runs on wall time anyway')
     arms = tuple(scenario_arms(scenario))
     slave_rx = _guards_of(topics.SLAVE_RX)
     tank_guards = (_channel(topics.SLAVE_RX, [n for n in slave_rx if n == 'energy'])
                    + tuple(topics.arm_topic(a, n) for a in arms for n in GUARDED_ARM if n.endswith('_request')))
     sim = 'wall' if hardware else 'sim_time'
+    relay = {'poll_period_s': HARDWARE_RELAY_POLL_S} if hardware else {'poll_period_s': scenario.dt_s} \
+        if real_time else {}
+    master = {'real_time': True} if hardware else {'trigger_topic': topics.CLOCK} if real_time else {}
     nodes = [
         NodeSpec('relay', 'relay', 'coop_teleop_channel', 'relay_node', 'RelayNode', 'wall' if hardware else 'relay',
-                 {'poll_period_s': HARDWARE_RELAY_POLL_S} if hardware else {}),
+                 relay),
         NodeSpec('master', 'master', 'coop_teleop_master', 'master_node', 'MasterNode', sim,
-                 {'real_time': True} if hardware else {}, guards=_channel(topics.MASTER_RX, _guards_of(topics.MASTER_RX))),
+                 master, guards=_channel(topics.MASTER_RX, _guards_of(topics.MASTER_RX))),
         NodeSpec('slave_tank', 'slave_tank', 'coop_teleop_slave', 'slave_tank_node', 'SlaveTankNode', sim,
                  guards=tank_guards),
     ]
@@ -203,19 +221,23 @@ def graph_specs(scenario: Scenario, *, separate_processes: bool = False, recorde
     else:
         source = NodeSpec('plant', 'plant', 'coop_teleop_sim', 'plant_node', 'PlantNode', 'clock',
                           guards=tuple(topics.arm_topic(a, 'effort_command') for a in arms))
-    graph = GraphSpec((source, *nodes), arms, recorder)
+    graph = GraphSpec((source, *nodes), arms, recorder, real_time)
     if hardware:
         return graph
     plant = {'snapshot_dir': str(Path(snapshot_dir).resolve())} if snapshot_dir else {}
+    if real_time:
+        plant['real_time'] = True
     if separate_processes:
-        plant.update(expected_clock_subscribers=graph.clock_subscribers, start_delay_s=PROCESS_START_DELAY_S,
-                     expected_ready=graph.ready_nodes)
+        plant.update(expected_clock_subscribers=graph.clock_subscribers, start_delay_s=PROCESS_START_DELAY_S)
+        if not real_time:
+            plant['expected_ready'] = graph.ready_nodes
         if recorder:
-            plant.update(extra_sensor_subscribers=graph.extra_sensor_readers,
-                         recorder_window_ticks=RECORDER_WINDOW_TICKS)
+            plant['extra_sensor_subscribers'] = graph.extra_sensor_readers
+            if not real_time:           # real time waits for nobody: a recorder that falls behind loses samples
+                plant['recorder_window_ticks'] = RECORDER_WINDOW_TICKS
             nodes = [replace(spec, parameters={**spec.parameters, 'extra_readers': graph.extra_sensor_readers})
                      for spec in nodes]
-    return GraphSpec((replace(source, parameters=plant), *nodes), arms, recorder)
+    return GraphSpec((replace(source, parameters=plant), *nodes), arms, recorder, real_time)
 
 
 def launch_nodes(graph: GraphSpec, scenario_file: str, overrides: list[str], end_reason: str) -> list:

@@ -14,14 +14,19 @@ def split_list(text: str, sep: str) -> list[str]:
     return [s.strip() for s in text.split(sep) if s.strip()]
 
 
-def declare_arguments(default_scenario: str, what: str) -> list:
+def declare_arguments(default_scenario: str, what: str, real_time: bool = True) -> list:
     """The launch arguments every launch file declares: ``scenario`` (``what``: which kind of
-    scenario YAML) and ``overrides``."""
+    scenario YAML) and ``overrides``; and ``real_time`` (simulated graphs: ``real_time``)."""
     from launch.actions import DeclareLaunchArgument
-    return [DeclareLaunchArgument('scenario', default_value=default_scenario,
+    args = [DeclareLaunchArgument('scenario', default_value=default_scenario,
                                   description=f'{what}: a name under config/scenarios or a path'),
             DeclareLaunchArgument('overrides', default_value='',
                                   description="';'-separated key.sub=value scenario overrides (optional)")]
+    if real_time:
+        args.append(DeclareLaunchArgument('real_time', default_value='false', choices=['true', 'false'],
+                                          description='true: the plant steps on wall-clock deadlines, nobody '
+                                                      'waits (docs/realtime.md); false: lockstep'))
+    return args
 
 
 def graph_actions(context, kind: str, hardware: bool = False) -> list:
@@ -43,5 +48,6 @@ def graph_actions(context, kind: str, hardware: bool = False) -> list:
     if scenario.kind != kind:
         raise ScenarioError(f'{name}: a {scenario.kind} scenario; this launch file starts {kind} graphs')
     check_scenario(scenario)
-    graph = graph_specs(scenario, separate_processes=True, hardware=hardware)
+    real_time = not hardware and LaunchConfiguration('real_time').perform(context) == 'true'
+    graph = graph_specs(scenario, separate_processes=True, hardware=hardware, real_time=real_time)
     return launch_nodes(graph, name, overrides, 'ended the run' if not hardware else 'exited')

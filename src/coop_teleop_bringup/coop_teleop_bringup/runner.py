@@ -1,4 +1,4 @@
-"""Scenario runner: brings up the graph, runs it in lockstep, writes the results.
+"""Scenario runner: brings up the graph, runs it in lockstep (or in real time), writes the results.
 
 The graph's nodes are those of :func:`coop_teleop_bringup.graph.graph_specs`. In one
 process (default, :class:`InProcessGraph`) every node is created in one rclpy context
@@ -10,6 +10,10 @@ process only records. Both are driven through one small interface by :func:`run`
 ``engine='floor'`` (:func:`run_floor_engine`) runs the same cores in the ROS-free loop
 instead (floor.py) and writes the same results from the messages the graph would record.
 SIGINT and SIGTERM end a graph run early and keep what ran (``"interrupted": true``).
+``real_time=True`` runs the graph on wall-clock deadlines instead of lockstep (graph.py,
+docs/realtime.md); ``summary.json`` then has a ``realtime`` section: per node that keeps
+them, its deadline statistics (in one process from the node, with processes from its last
+status on ``/diagnostics``).
 
 Results go to ``out_dir``: ``summary.json``, ``bag/`` (rosbag2: metadata.yaml
 + MCAP), ``timeseries/*.csv``, ``*.png`` figures and, for a transport, the
@@ -66,10 +70,10 @@ def node_parameters(scenario_path: str, overrides: list[str], sim_time: bool = T
 
 
 def create_graph(scenario_path: str, overrides: list[str], scenario: Scenario, context: Context,
-                 snapshot_dir: str | Path | None = None) -> dict:
+                 snapshot_dir: str | Path | None = None, real_time: bool = False) -> dict:
     """Every node of the scenario's graph (:func:`graph.graph_specs`), in one context (not yet spinning)."""
     return {spec.key: spec.build(context, scenario_path, overrides)
-            for spec in graph_specs(scenario, snapshot_dir=snapshot_dir)}
+            for spec in graph_specs(scenario, snapshot_dir=snapshot_dir, real_time=real_time)}
 
 
 def _executable(name: str) -> str:
@@ -87,9 +91,10 @@ def private_domain_id() -> int:
 
 def start_processes(scenario_path: str, overrides: list[str], scenario: Scenario, log_dir: Path,
                     domain_id: int, snapshot_dir: str | Path | None = None, node_prefix: dict | None = None,
-                    env: dict | None = None) -> dict:
+                    env: dict | None = None, real_time: bool = False) -> dict:
     """Every node as its own process via its console script, all on ``domain_id``, with a
-    recorder in this process (:func:`graph.graph_specs` with ``recorder``).
+    recorder in this process (:func:`graph.graph_specs` with ``recorder``; ``real_time``: on
+    wall-clock deadlines).
 
     ``node_prefix`` maps a node key ('plant', 'relay', 'master', 'slave_tank', 'arm_<name>')
     to a command its process is started under, e.g. ``['ip', 'netns', 'exec', 'master_host']``
@@ -97,7 +102,8 @@ def start_processes(scenario_path: str, overrides: list[str], scenario: Scenario
     ``env``: more environment variables for the node processes.
     """
     node_prefix = dict(node_prefix or {})
-    graph = graph_specs(scenario, separate_processes=True, recorder=True, snapshot_dir=snapshot_dir)
+    graph = graph_specs(scenario, separate_processes=True, recorder=True, snapshot_dir=snapshot_dir,
+                        real_time=real_time)
     unknown = sorted(set(node_prefix) - set(graph.keys()))
     if unknown:
         raise ValueError(f'node_prefix: no node(s) {unknown}; nodes: {graph.keys()}')
@@ -197,7 +203,8 @@ class InProcessGraph:
     def start(self) -> None:
         with environment(self.run.env):      # the nodes read the run's key while they are built
             self.nodes = create_graph(self.run.scenario_path, self.run.node_overrides, self.run.scenario,
-                                      self.session.context, snapshot_dir=self.run.snapshot_dir)
+                                      self.session.context, snapshot_dir=self.run.snapshot_dir,
+                                      real_time=self.run.real_time)
         self.session.add(self.nodes.values())
         self.session.add(list(self.extra_nodes(self.session.context)) if self.extra_nodes else [])
 
@@ -209,9 +216,13 @@ class InProcessGraph:
 
     def stats(self) -> dict:
         plant = self.nodes['plant'].stats()
-        return {'wall_time_s': plant['wall_time_s'], 'plant': plant,
-                'rejections': {name: node.rejections.as_dict() for name, node in self.nodes.items()
-                               if hasattr(node, 'rejections')}}
+        out = {'wall_time_s': plant['wall_time_s'], 'plant': plant,
+               'rejections': {name: node.rejections.as_dict() for name, node in self.nodes.items()
+                              if hasattr(node, 'rejections')}}
+        if self.run.real_time:
+            out['realtime'] = {name: node.realtime_stats() for name, node in self.nodes.items()
+                               if hasattr(node, 'realtime_stats')}
+        return out
 
     def stop(self) -> dict:
         return {}
@@ -232,7 +243,7 @@ class ProcessGraph:
         self.procs = start_processes(self.run.scenario_path, self.run.node_overrides, self.run.scenario,
                                      self.run.out / 'logs', self.session.domain_id,
                                      snapshot_dir=self.run.snapshot_dir, node_prefix=self.node_prefix,
-                                     env=self.run.env)
+                                     env=self.run.env, real_time=self.run.real_time)
 
     def ended(self) -> bool:
         if self.procs['plant'][0].poll() is not None:
@@ -251,7 +262,10 @@ class ProcessGraph:
             # from the first to the last tick the recorder heard (start-up excluded)
             first, last = recorder.clock_wall
             wall = (last - first) * self.progress() / max(self.progress() - 1, 1)
-        return {'wall_time_s': wall, 'rejections': {}}
+        out = {'wall_time_s': wall, 'rejections': {}}
+        if self.run.real_time:
+            out['realtime'] = realtime_from_diagnostics(self.session.recorder.messages(topics.DIAGNOSTICS))
+        return out
 
     def stop(self) -> dict:
         procs, self.procs = self.procs, {}
@@ -269,6 +283,7 @@ class RunSetup:
     env: dict                  # environment the nodes need (the run's key)
     out: Path
     snapshot_dir: Path | None
+    real_time: bool = False    # wall-clock deadlines instead of lockstep
 
     @property
     def n_ticks(self) -> int:
@@ -326,7 +341,7 @@ def _settle(graph, session: Session, run: RunSetup) -> None:
         session.executor.spin_once(timeout_sec=0.02)
 
 
-def _setup(scenario_name: str, out_dir, overrides, gui: bool, snapshots: bool) -> RunSetup:
+def _setup(scenario_name: str, out_dir, overrides, gui: bool, snapshots: bool, real_time: bool = False) -> RunSetup:
     """Load and check the scenario (ScenarioError before anything starts) and name the run."""
     overrides = list(overrides)
     scenario = load_scenario(scenario_name, overrides)
@@ -343,13 +358,13 @@ def _setup(scenario_name: str, out_dir, overrides, gui: bool, snapshots: bool) -
     key_overrides, env = run_key_override(scenario)
     warn_sampling(scenario)                        # dt K_d / min eig M(q0) near the limit 2, either engine
     return RunSetup(scenario, scenario.source, overrides, overrides + key_overrides, env, out,
-                    out if snapshots else None)
+                    out if snapshots else None, real_time)
 
 
 def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[str] | tuple = (),
         processes: bool = False, progress: bool = True, plots: bool = True, bag: bool = True,
         extra_nodes=None, domain_id: int | None = None, snapshots: bool = True,
-        gui: bool = False, node_prefix: dict | None = None, engine: str = 'graph') -> dict:
+        gui: bool = False, node_prefix: dict | None = None, engine: str = 'graph', real_time: bool = False) -> dict:
     """Run one scenario to the end (or until SIGINT/SIGTERM) and write its results; returns the summary.
 
     ``engine``: ``'graph'`` runs the ROS 2 node graph; ``'floor'`` runs the same cores in the
@@ -364,19 +379,22 @@ def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[s
     start/middle/end pictures into the results folder (transport). ``gui``: open PyBullet's
     GUI (``plant.gui=true``; without a display the plant warns and stays headless).
     An interrupted run keeps what ran: ``summary.json`` with ``"interrupted": true``.
+    ``real_time``: the graph on wall-clock deadlines, nobody waiting on a lockstep trigger
+    (graph.py; the figures then depend on the machine's speed: docs/realtime.md).
     """
     if engine not in ENGINES:
         raise ValueError(f'engine {engine!r}: one of {ENGINES}')
     if engine == 'floor':
         unused = [name for name, given in (('processes', processes), ('extra_nodes', extra_nodes is not None),
                                            ('domain_id', domain_id is not None), ('gui', gui),
-                                           ('node_prefix', node_prefix is not None)) if given]
+                                           ('node_prefix', node_prefix is not None),
+                                           ('real_time', real_time)) if given]
         if unused:
             raise ValueError(f'{", ".join(unused)}: only for the node graph (engine graph), '
                              'the floor engine has no nodes')
         return run_floor_engine(scenario_name, out_dir, overrides, progress=progress, plots=plots, bag=bag,
                                 snapshots=snapshots)
-    setup = _setup(scenario_name, out_dir, overrides, gui, snapshots)
+    setup = _setup(scenario_name, out_dir, overrides, gui, snapshots, real_time)
     claim = claim_domain(domain_id) if processes else DomainClaim(
         private_domain_id() if domain_id is None else int(domain_id), None)
     with claim, StopSignals() as stop:
@@ -454,9 +472,24 @@ def _summary(graph, session: Session, setup: RunSetup, ended: bool, stopped_by: 
     summary = summarize(session.recorder, setup.scenario, stats.pop('wall_time_s'), setup.arms, sim_time_s=ran)
     summary.update(engine='graph', process_mode=graph.mode, out_dir=str(setup.out), domain_id=session.domain_id,
                    scenario_overrides=setup.overrides, interrupted=not ended, **stats)
+    if setup.real_time:
+        summary['real_time'] = True
     if stopped_by is not None:
         summary['stopped_by'] = stopped_by
     return summary
+
+
+def realtime_from_diagnostics(messages) -> dict:
+    """Per node, the values of its newest real-time status on /diagnostics (``(t, msg)`` as the
+    recorder gives them): ``{'plant': {'ticks': ..., 'period_p99_s': ..., ...}}``."""
+    import ast
+    from coop_teleop_sim.plant_node import REALTIME_STATUS
+    out = {}
+    for _, msg in messages:
+        for status in msg.status:
+            if status.name == REALTIME_STATUS:
+                out[status.hardware_id] = {kv.key: ast.literal_eval(kv.value) for kv in status.values}
+    return out
 
 
 def summarize(recorder: Recorder, scenario: Scenario, wall_time_s: float, arms: list[str],

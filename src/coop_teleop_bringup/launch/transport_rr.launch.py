@@ -21,5 +21,5 @@ from coop_teleop_bringup.launch_args import declare_arguments, graph_actions
 
 
 def generate_launch_description():
-    return LaunchDescription(declare_arguments('transport_rr_planar', 'position-mode scenario YAML')
+    return LaunchDescription(declare_arguments('transport_rr_planar', 'position-mode scenario YAML', real_time=False)
                              + [OpaqueFunction(function=graph_actions, kwargs={'kind': 'transport', 'hardware': True})])

@@ -51,6 +51,21 @@ Stopping: on SIGINT or SIGTERM mid-run (:func:`~coop_teleop_runtime.node_support
 the plant applies every arm's hold command for one last sample (:meth:`PlantNode.brake`,
 ``stats()['braked']``), then waits for its subscribers' acknowledgements and closes the world.
 
+Real-time mode (``real_time:=true``; default false, the lockstep above): the plant steps
+on absolute wall-clock deadlines t0 + i·dt_s (:class:`~coop_teleop_sim.realtime.Deadlines`,
+woken by a steady timer) and waits for nothing: each step applies every arm's newest approved
+command (zero-order hold), or the world's hold command when there is none yet, it is older
+than ``stale_command_s`` (wall) or its publisher is gone or untrusted (counted per arm:
+``fresh``, ``reused``, ``held``, with the age of the command applied), then publishes ``/clock``
+and the sensors of the new tick. The relay is not waited for. A step that starts more than a
+period late skips to the latest deadline passed: the missed deadlines are counted, not made up
+for, so sim time (steps done x dt_s) falls behind wall time by exactly what was missed. The
+statistics (period and lateness p50/p99/max, missed deadlines, command ages) are in
+``stats()['realtime']`` and go out on ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``,
+status ``coop_teleop/plant/realtime``) about once a second (wall) and once at the end; the
+first second (wall) in which more than 1 % of the deadlines were missed is logged as a warning
+(once) and the status is WARN while that lasts.
+
 Snapshots: with the parameter ``snapshot_dir`` (empty = off) a world that can
 render (the transport world) writes ``snapshot_start.png`` (t = 0, before the
 first step), ``snapshot_middle.png`` (tick n/2) and ``snapshot_end.png`` (after
@@ -75,13 +90,17 @@ from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_from_msg, clock_msg, joint_state_msg,
                                       point_msg, pose_msg, time_ns, twist_msg, wrench_msg)
-from coop_teleop_runtime.lockstep import RunningTime
+from coop_teleop_runtime.lockstep import RunningTime, wall_timer
 from coop_teleop_runtime.node_support import (PeerWatch, RejectionCounter, declare_scenario_parameters,
                                            guard_untrusted, guarded_subscription, report_safe_states, run_node,
                                            unmatched_endpoints)
 from coop_teleop_runtime.safe_state import SafeState, SafeStateMachine
 
+from . import realtime
 from .world import build_world
+
+# status name of the plant's real-time statistics on /diagnostics
+REALTIME_STATUS = 'coop_teleop/plant/realtime'
 
 
 class PlantNode(Node):
@@ -126,6 +145,25 @@ class PlantNode(Node):
         self._ready_since = None
         self._watchdog = self.create_timer(0.05, self._on_watchdog)
         self.create_timer(0.005, self._on_hold_check)
+        self._declare_real_time()
+
+    def _declare_real_time(self) -> None:
+        """Real-time mode's parameters and state (module docstring); nothing in lockstep."""
+        self.real_time = bool(self.declare_parameter('real_time', False).value)
+        self.stale_command_s = float(self.declare_parameter('stale_command_s', 0.05).value)
+        if not self.real_time:
+            return
+        if not self.stale_command_s > 0:
+            raise SystemExit('plant: stale_command_s must be > 0')
+        self.wait_for_relay = False
+        self.deadlines = realtime.Deadlines(self.scenario.dt_s)
+        self.inputs = realtime.InputAges([f'command_{a}' for a in self.world.arm_names])
+        self._newest: dict[str, tuple[np.ndarray, float]] = {}    # arm -> (command, arrival, monotonic)
+        self._tick_at = 0.0                                       # monotonic time of the newest tick
+        self._warned_behind = False
+        self._behind = False
+        from diagnostic_msgs.msg import DiagnosticArray
+        self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.PUBLISH_QOS)
 
     def _declare_start_gate(self) -> None:
         """The parameters and state of what the first tick waits for: the relay, the /clock
@@ -248,9 +286,15 @@ class PlantNode(Node):
                 self.started = True
                 self._snapshot('start')
                 self.wall_start = time.monotonic()
-                self.get_logger().info(f'starting lockstep run: {self.n_ticks} ticks of {self.dt_ns} ns '
+                self.get_logger().info(f'starting {"real-time" if self.real_time else "lockstep"} run: '
+                                       f'{self.n_ticks} ticks of {self.dt_ns} ns '
                                        f'({self.wall_start - self._gate_since:.2f} s after the plant began to wait)')
-                self._publish_tick()
+                if self.real_time:
+                    self._start_real_time()
+                else:
+                    self._publish_tick()
+            return
+        if self.real_time:
             return
         if self._waiting_recorder_since is not None:
             if now - self._waiting_recorder_since >= self.recorder_timeout_s:
@@ -329,7 +373,7 @@ class PlantNode(Node):
         foreign publisher (its commands are ignored, PublisherGuard), and whose command is not in
         after ``lost_grace_s``: hold them and step, instead of waiting for hold_timeout_s."""
         now = self._running.now()        # read on every call (see RunningTime)
-        if not self.started or self.done or self._awaiting_relay or self._sensors_at is None \
+        if self.real_time or not self.started or self.done or self._awaiting_relay or self._sensors_at is None \
                 or self._waiting_recorder_since is not None:
             return
         missing = [a for a in self.world.arm_names if a not in self.commands]
@@ -352,6 +396,9 @@ class PlantNode(Node):
             cmd = array_from_msg(msg, (self._n_joints[arm],))
         except BadMessage as exc:
             self.rejections.reject('bad_command', f'{arm}: {exc}')
+            return
+        if self.real_time:
+            self._newest[arm] = (cmd, time.monotonic())
             return
         if self._sensors_k != self.k:
             # this tick's sensors are not out yet: the command is a late one of a tick already held
@@ -382,11 +429,82 @@ class PlantNode(Node):
             self.done = True
             self.get_logger().info(f'run finished at t = {self.t_ns / 1e9:.3f} s')
             return
+        if self.real_time:
+            return
         if self._behind_recorder():
             self._waiting_recorder_since = time.monotonic()
             self.recorder_waits += 1
             return
         self._publish_tick()
+
+    # ------------------------------------------------------------------ real time
+    def _start_real_time(self) -> None:
+        """Tick 0 goes out now, deadline 0; the wake-up timer is made after the schedule's start,
+        so that its grid (rcl timers keep an absolute one) is never ahead of the deadlines."""
+        self._tick_at = self.deadlines.start()
+        self._publish_clock_and_sensors()
+        wall_timer(self, self.scenario.dt_s, self._on_deadline)
+        wall_timer(self, 1.0, self._publish_realtime_status)
+
+    def _on_deadline(self) -> None:
+        if self.done or not self.context.ok():
+            return
+        due = self.deadlines.due()
+        if due is None:
+            return
+        commands = {}
+        for arm in self.world.arm_names:
+            cmd, arrived = self._newest.get(arm, (None, None))
+            kind = realtime.classify(arrived, self._tick_at, due.now, self.stale_command_s)
+            if kind != 'held' and (self.peers.lost(f'effort_command/{arm}')
+                                   or guard_untrusted(self, topics.arm_topic(arm, 'effort_command'))):
+                kind = 'held'
+            self.inputs.record(f'command_{arm}', kind, None if arrived is None else due.now - arrived)
+            if kind == 'held':
+                commands[arm] = self.world.hold_command(arm)
+                self._held[arm] = 'no command yet' if arrived is None else \
+                    f'command {due.now - arrived:.3f} s old or its publisher gone: braked'
+            else:
+                commands[arm] = cmd
+        self._tick_at = due.now
+        self.commands = commands
+        self._step()
+        if self.done:
+            self._publish_realtime_status()
+        else:
+            self._publish_clock_and_sensors()
+
+    def _publish_clock_and_sensors(self) -> None:
+        self.clock_pub.publish(clock_msg(self.t_ns))
+        self._publish_sensors()
+
+    def realtime_stats(self) -> dict:
+        """The real-time statistics (module docstring; :func:`realtime.statistics`, the commands'
+        per arm as ``command_<arm>_...``), seconds."""
+        return realtime.statistics(self.deadlines, self.inputs, stale_command_s=self.stale_command_s)
+
+    def _publish_realtime_status(self) -> None:
+        """The statistics on /diagnostics; the first window that misses too many deadlines is
+        logged as a warning, once."""
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+        if not self.context.ok():
+            return
+        passed, missed = self.deadlines.window()
+        self._behind = passed > 0 and not realtime.keeping_up(missed, passed)
+        if self._behind and not self._warned_behind:
+            self._warned_behind = True
+            self.get_logger().warning(f'the graph cannot keep up with real time: {missed} of {passed} deadlines '
+                                      f'({self.scenario.dt_s * 1e3:g} ms) missed in the last second; the misses '
+                                      'are counted (stats realtime), sim time falls behind wall time')
+        d = self.deadlines
+        message = (f'{d.ticks} ticks, {d.missed} of {d.passed} deadlines missed'
+                   + (f' ({missed} of the last {passed})' if self._behind else ''))
+        status = DiagnosticStatus(level=DiagnosticStatus.WARN if self._behind else DiagnosticStatus.OK,
+                                  name=REALTIME_STATUS, message=message, hardware_id='plant',
+                                  values=[KeyValue(key=k, value=repr(v)) for k, v in self.realtime_stats().items()])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = clock_msg(self.t_ns).clock
+        self._diag_pub.publish(msg)
 
     def _snapshot(self, label: str) -> None:
         """Keep the state for ``snapshot_<label>.png`` (``snapshot_dir`` set, world can render).
@@ -434,11 +552,12 @@ class PlantNode(Node):
     def stats(self) -> dict:
         wall = (self.wall_end or time.monotonic()) - (self.wall_start or time.monotonic())
         t0 = self.wall_start or 0.0
+        extra = {'realtime': self.realtime_stats()} if self.real_time else {}
         return {'ticks': self.k, 'missed_ticks': self.missed_ticks, 'republished_ticks': self.republished,
                 'held_ticks': self.held_ticks, 'braked': self.braked, 'recorder_waits': self.recorder_waits,
                 'not_ready': list(self.not_ready), 'start_wait_s': (t0 - self._gate_since) if self.wall_start else None,
                 'liveliness': [(round(t - t0, 4), label, n) for t, label, n in self.peers.events],
-                'rejected': self.rejections.as_dict(), 'wall_time_s': wall, 'snapshots': list(self.snapshots)}
+                'rejected': self.rejections.as_dict(), 'wall_time_s': wall, 'snapshots': list(self.snapshots), **extra}
 
 
 def main(args=None) -> None:

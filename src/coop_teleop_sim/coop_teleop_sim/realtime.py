@@ -189,3 +189,20 @@ def classify(arrived_at: float | None, previous_tick_at: float, now: float, stal
     if arrived_at is None or now - arrived_at > stale_s:
         return 'held'
     return 'fresh' if arrived_at >= previous_tick_at else 'reused'
+
+
+def statistics(deadlines: Deadlines, inputs: InputAges, **extra) -> dict:
+    """The figures of a real-time run as one flat dict of numbers (what ``summary.json`` and the
+    ``/diagnostics`` status carry alike): ticks, missed_deadlines, deadlines_passed, period_s,
+    keeping_up, period_/lateness_{p50,p99,max}_s, and per input <name>_{fresh,reused,held} and
+    <name>_age_{p50,p99,max}_s; then ``extra``."""
+    d = deadlines.summary()
+    out = {'ticks': d['ticks'], 'missed_deadlines': d['missed_deadlines'], 'deadlines_passed': d['deadlines_passed'],
+           'period_s': d['period_s'], 'keeping_up': keeping_up(deadlines.missed, deadlines.passed)}
+    for what in ('period', 'lateness'):
+        out.update({f'{what}_{q}_s': d[what][q] for q in ('p50', 'p99', 'max')})
+    for name, c in inputs.summary().items():
+        out.update({f'{name}_{k}': c[k] for k in InputAges.KINDS})
+        out.update({f'{name}_age_{q}_s': c['age'][q] for q in ('p50', 'p99', 'max')})
+    out.update(extra)
+    return out
