@@ -546,6 +546,8 @@ class PlantNode(Node):
         """Wait until every subscriber acknowledged what was published (before the process exits)."""
         from rclpy.duration import Duration
         pubs = [self.clock_pub] + [p for trio in self.pubs.values() for p in trio] + list(self.object_pubs or ())
+        if self.real_time:
+            pubs.append(self._diag_pub)          # the final real-time status (a recorder elsewhere reads it)
         for pub in pubs:
             pub.wait_for_all_acked(Duration(seconds=timeout_s))
 
