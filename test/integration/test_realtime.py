@@ -15,9 +15,13 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
+import pytest
+
 from cpu_burners import burning
 
+from coop_teleop_bringup.graph import graph_specs
 from coop_teleop_bringup.runner import run
+from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_sim.plant_node import REALTIME_STATUS
 
@@ -104,3 +108,36 @@ def test_lockstep_stays_the_default(tmp_path):
     summary = run('onedof_case2', tmp_path, ['duration_s=0.05'], progress=False, plots=False, bag=False,
                   snapshots=False)
     assert 'realtime' not in summary and 'realtime' not in summary['plant'] and 'real_time' not in summary
+
+
+def test_the_graph_description_carries_real_time_to_every_way_of_starting_the_graph():
+    sc = load_scenario('transport_base')
+    lockstep, rt = graph_specs(sc, separate_processes=True, recorder=True), \
+        graph_specs(sc, separate_processes=True, recorder=True, real_time=True)
+    assert rt['plant'].parameters['real_time'] is True and 'real_time' not in lockstep['plant'].parameters
+    assert rt['relay'].parameters['poll_period_s'] == sc.dt_s and 'poll_period_s' not in lockstep['relay'].parameters
+    assert rt['master'].parameters['trigger_topic'] == topics.CLOCK and 'trigger_topic' not in lockstep['master'].parameters
+    # real time waits for nobody: no ready reports, no recorder window
+    assert 'expected_ready' not in rt['plant'].parameters and 'recorder_window_ticks' not in rt['plant'].parameters
+    # the relay's own /clock subscription is gone, the master's trigger is one: the same count
+    assert rt.clock_subscribers == lockstep.clock_subscribers
+    assert '-p' in rt['plant'].command('plant_node', sc.source, []) and \
+        'real_time:=true' in rt['plant'].command('plant_node', sc.source, [])
+    with pytest.raises(ValueError):
+        graph_specs(sc, hardware=True, real_time=True)
+
+
+def test_real_time_as_processes_completes_and_reports_from_diagnostics(tmp_path):
+    """One process per node: the summary's statistics come from the plant's last /diagnostics
+    status. (The stamp-aligned energy balance is not asserted here: across processes a tank may
+    serve an older tick after it received energy its peer sent at a later stamp, which the
+    check of aligned stamps cannot tell from created energy; each tank's own balance is exact.)"""
+    summary = run('onedof_case2', tmp_path, ['duration_s=0.5'], progress=False, plots=False, bag=False,
+                  snapshots=False, real_time=True, processes=True)
+    assert summary['real_time'] is True and not summary['interrupted']
+    assert set(summary['process_exit_codes'].values()) == {0}
+    stats = summary['realtime']['plant']
+    assert set(STATISTICS) <= set(stats), stats
+    assert stats['ticks'] == 500
+    assert stats['ticks'] + stats['missed_deadlines'] == stats['deadlines_passed']
+    assert sum(stats[f'command_slave_{k}'] for k in ('fresh', 'reused', 'held')) == 500
