@@ -10,6 +10,10 @@ the controllers and the tanks all sample at that rate), in one invocation:
 2. a real-time run (``run(..., real_time=True)``) of the same length: the fraction of
    deadlines missed and the plant's period p99 in periods (``summary['realtime']['plant']``).
 
+Note that dt_s = 1/rate changes the discrete-time control too: gains tuned for 1 ms may not
+hold at 10 ms (the transport's controllers give non-finite steps there); such a rate is
+printed without figures.
+
 A rate is *held* when at most 1 % of the deadlines were missed (coop_teleop_sim.realtime
 .MAX_MISSED_FRACTION) and the period p99 is at most 1.5 periods. The highest rate held is
 printed with the machine calibration (tools/calibration.py) and the load average before and
@@ -86,7 +90,10 @@ def main() -> int:
     rows = []
     for rate in sorted(args.rates, reverse=True):
         t = time.monotonic()
-        rows.append(one_rate(args.scenario, rate, args.duration, args.processes, args.burn, args.overrides))
+        try:
+            rows.append(one_rate(args.scenario, rate, args.duration, args.processes, args.burn, args.overrides))
+        except ValueError as exc:     # e.g. the controllers' gains do not hold at this dt_s (no figures)
+            rows.append({'rate_hz': rate, 'error': str(exc), 'held': False})
         sys.stderr.write(f'[bench_realtime] {rate:g} Hz: {time.monotonic() - t:.0f} s\n')
     after = {'calibration_s': round(calibration_s(), 3), 'loadavg': loadavg()}
     held = [r['rate_hz'] for r in rows if r['held']]
@@ -99,6 +106,9 @@ def main() -> int:
     print(f'{"rate Hz":>8} {"lockstep RTF":>13} {"missed %":>9} {"p50/period":>11} {"p99/period":>11} {"held":>5} '
           f'{"max_created_J":>14}')
     for r in rows:
+        if 'error' in r:
+            print(f'{r["rate_hz"]:>8g}  no figures: {r["error"]}')
+            continue
         created = '-' if r['max_created_J'] is None else f'{r["max_created_J"]:.1e}'
         print(f'{r["rate_hz"]:>8g} {r["lockstep_rtf"]:>13.3f} {100 * r["missed_fraction"]:>9.2f} '
               f'{r["period_p50_periods"]:>11.2f} {r["period_p99_periods"]:>11.2f} {"yes" if r["held"] else "no":>5} '

@@ -15,6 +15,13 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
 import pytest
 
 from cpu_burners import burning
@@ -141,3 +148,34 @@ def test_real_time_as_processes_completes_and_reports_from_diagnostics(tmp_path)
     assert stats['ticks'] == 500
     assert stats['ticks'] + stats['missed_deadlines'] == stats['deadlines_passed']
     assert sum(stats[f'command_slave_{k}'] for k in ('fresh', 'reused', 'held')) == 500
+
+
+def test_sigint_mid_run_stops_a_real_time_run_cleanly_and_keeps_its_statistics(tmp_path):
+    """``coop-teleop run --real-time`` stopped by SIGINT 1.5 s (wall) into the run, long before
+    its end: exit 0, no traceback, the arms braked, the summary says interrupted and holds the
+    statistics of the ticks that ran."""
+    out, log = tmp_path / 'run', tmp_path / 'runner.log'
+    args = [sys.executable, '-m', 'coop_teleop_bringup.cli', 'run', 'onedof_case2', '--real-time', '--out', str(out),
+            '--set', 'duration_s=600', '--no-snapshots', '--no-plots', '--no-bag', '--no-progress']
+    with open(log, 'w') as stderr:
+        proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=stderr, start_new_session=True)
+    try:
+        t_end = time.monotonic() + 300.0             # generous: the machine may be loaded
+        while 'starting real-time run' not in log.read_text() and proc.poll() is None and time.monotonic() < t_end:
+            time.sleep(0.2)
+        time.sleep(1.5)                              # the plant steps whether or not the graph keeps up
+        assert proc.poll() is None, log.read_text()
+        proc.send_signal(signal.SIGINT)
+        code = proc.wait(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    text = log.read_text()
+    assert code == 0 and 'Traceback' not in text, text
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['interrupted'] is True and summary['plant']['braked'] is True
+    stats = summary['realtime']['plant']
+    assert 0 < stats['ticks'] < 600_000 and stats['ticks'] == summary['plant']['ticks']
+    assert stats['ticks'] + stats['missed_deadlines'] == stats['deadlines_passed']
+    assert summary['passivity']['max_created_J'] <= 1e-9

@@ -144,7 +144,7 @@ class PlantNode(Node):
         self._tick_published_at = 0.0
         self._ready_since = None
         self._watchdog = self.create_timer(0.05, self._on_watchdog)
-        self.create_timer(0.005, self._on_hold_check)
+        self._hold_check = self.create_timer(0.005, self._on_hold_check)
         self._declare_real_time()
 
     def _declare_real_time(self) -> None:
@@ -156,9 +156,10 @@ class PlantNode(Node):
         if not self.stale_command_s > 0:
             raise SystemExit('plant: stale_command_s must be > 0')
         self.wait_for_relay = False
+        self.destroy_timer(self._hold_check)      # the lockstep's wait for a lost arm: nothing waits here
         self.deadlines = realtime.Deadlines(self.scenario.dt_s)
         self.inputs = realtime.InputAges([f'command_{a}' for a in self.world.arm_names])
-        self._newest: dict[str, tuple[np.ndarray, float]] = {}    # arm -> (command, arrival, monotonic)
+        self._newest: dict[str, tuple[np.ndarray, float]] = {}    # arm -> (command, arrival: monotonic s)
         self._tick_at = 0.0                                       # monotonic time of the newest tick
         self._warned_behind = False
         self._behind = False
@@ -373,7 +374,7 @@ class PlantNode(Node):
         foreign publisher (its commands are ignored, PublisherGuard), and whose command is not in
         after ``lost_grace_s``: hold them and step, instead of waiting for hold_timeout_s."""
         now = self._running.now()        # read on every call (see RunningTime)
-        if self.real_time or not self.started or self.done or self._awaiting_relay or self._sensors_at is None \
+        if not self.started or self.done or self._awaiting_relay or self._sensors_at is None \
                 or self._waiting_recorder_since is not None:
             return
         missing = [a for a in self.world.arm_names if a not in self.commands]
@@ -456,14 +457,14 @@ class PlantNode(Node):
         for arm in self.world.arm_names:
             cmd, arrived = self._newest.get(arm, (None, None))
             kind = realtime.classify(arrived, self._tick_at, due.now, self.stale_command_s)
+            why = 'no command yet' if arrived is None else f'command {due.now - arrived:.3f} s old: braked'
             if kind != 'held' and (self.peers.lost(f'effort_command/{arm}')
                                    or guard_untrusted(self, topics.arm_topic(arm, 'effort_command'))):
-                kind = 'held'
+                kind, why = 'held', 'command publisher lost or untrusted: braked'
             self.inputs.record(f'command_{arm}', kind, None if arrived is None else due.now - arrived)
             if kind == 'held':
                 commands[arm] = self.world.hold_command(arm)
-                self._held[arm] = 'no command yet' if arrived is None else \
-                    f'command {due.now - arrived:.3f} s old or its publisher gone: braked'
+                self._held[arm] = why
             else:
                 commands[arm] = cmd
         self._tick_at = due.now
