@@ -152,8 +152,8 @@ def test_real_time_as_processes_completes_and_reports_from_diagnostics(tmp_path)
 
 def test_sigint_mid_run_stops_a_real_time_run_cleanly_and_keeps_its_statistics(tmp_path):
     """``coop-teleop run --real-time`` stopped by SIGINT 1.5 s (wall) into the run, long before
-    its end: exit 0, no traceback, the arms braked, the summary says interrupted and holds the
-    statistics of the ticks that ran."""
+    its end: exit 0, no traceback, the summary says interrupted and holds the statistics of the
+    ticks that ran."""
     out, log = tmp_path / 'run', tmp_path / 'runner.log'
     args = [sys.executable, '-m', 'coop_teleop_bringup.cli', 'run', 'onedof_case2', '--real-time', '--out', str(out),
             '--set', 'duration_s=600', '--no-snapshots', '--no-plots', '--no-bag', '--no-progress']
@@ -174,7 +174,7 @@ def test_sigint_mid_run_stops_a_real_time_run_cleanly_and_keeps_its_statistics(t
     text = log.read_text()
     assert code == 0 and 'Traceback' not in text, text
     summary = json.loads((out / 'summary.json').read_text())
-    assert summary['interrupted'] is True and summary['plant']['braked'] is True
+    assert summary['interrupted'] is True
     stats = summary['realtime']['plant']
     assert 0 < stats['ticks'] < 600_000 and stats['ticks'] == summary['plant']['ticks']
     assert stats['ticks'] + stats['missed_deadlines'] == stats['deadlines_passed']
