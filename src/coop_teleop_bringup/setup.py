@@ -22,5 +22,5 @@ setup(
     maintainer_email='maintainers@coop-teleop.org',
     description='Scenario runner, recorder, plots and launch files for coop_teleop.',
     license='Apache-2.0',
-    entry_points={'console_scripts': ['coop-teleop = coop_teleop_bringup.cli:main']},
+    entry_points={'console_scripts': ['coop-teleop = coop_teleop_bringup.cli:console_main']},
 )

@@ -195,5 +195,18 @@ def _faults(args) -> int:
     return 0 if all(r['passed'] for r in rows) else 1
 
 
+def console_main() -> int:
+    """The ``coop-teleop`` executable: :func:`main`, then the process ends with its exit code at most
+    ``exit_guard.TEARDOWN_TIMEOUT_S`` later, whatever the middleware's teardown of the run's DDS
+    participant does at interpreter exit (``coop_teleop_runtime.exit_guard`` says why it can hang).
+    Everything the command writes is written before main returns."""
+    from coop_teleop_runtime.exit_guard import end_process_after
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    end_process_after(code=code)
+    return code
+
+
 if __name__ == '__main__':
-    sys.exit(main())
+    sys.exit(console_main())
