@@ -21,7 +21,11 @@ Storage functions evaluated at every sample (with ṗ̃_o = ṗ_o - ṗ_o^d as i
     Δ_i = P(δ_i) - P(δ_i^d) - f_i^dᵀ (δ_i - δ_i^d),  δ_i^d = K_i⁻¹ f_i^d
 
 (V_k is the theorem's function only for constant f^d, i.e. zero or constant desired
-velocity; V_d needs w2 = 0 and the (3.42) law.)  "Non-increasing within tolerance" is
+velocity; V_d needs w2 = 0 and the (3.42) law.)  Both theorems also assume that the
+estimated Jacobian Ĵ(q; b̂) keeps full rank (Ĵ† of (3.16)/(3.47) exists): its smallest
+singular value is logged at every logged sample (``jacobian_sigma_min``, its minimum per arm
+in the summary).  Near Ĵ's singular set u = Ĵ†v grows without bound and the sampled V_k can
+rise at any step.  "Non-increasing within tolerance" is
 reported as the largest single-step increase and the sum of all increases, both
 relative to V(0); ``checks.storage_rel_tol`` bounds the sum.
 
@@ -304,7 +308,8 @@ def _sense(plant, q, kins, obj, rng, noise):
     return q, [None] * len(q), p_ee, f_true, f_meas, obj.position, obj.velocity, bool(obj.released.any())
 
 
-_LOG_KEYS = ('t', 'f_tilde', 'f_tilde_f', 'delta_tilde', 'eps', 'sigma', 'vel_err', 'p_o', 'b_err', 'a_err', 'f_meas')
+_LOG_KEYS = ('t', 'f_tilde', 'f_tilde_f', 'delta_tilde', 'eps', 'sigma', 'vel_err', 'p_o', 'b_err', 'a_err', 'f_meas',
+             'jacobian_sigma_min')
 
 
 class _Trace:
@@ -342,9 +347,12 @@ class _Trace:
             self.Vd.append(kinetic + sum(s['dynamic'] for s in pst) + kin_par)
         return delta, delta_d, ve
 
-    def sample(self, t, f_true, f_meas, fd, outs, delta, delta_d, ve, p_o):
+    def sample(self, t, qs, f_true, f_meas, fd, outs, delta, delta_d, ve, p_o):
         B, ctls, log = self.B, self.ctls, self.log
         log['t'].append(t)
+        # Theorems 2 and 4 assume Ĵ(q; b̂) keeps full rank, so that Ĵ† of (3.16)/(3.47) exists
+        log['jacobian_sigma_min'].append([float(np.linalg.svd(c.kin.terms(q).jacobian(o.b_hat), compute_uv=False)[-1])
+                                          for c, q, o in zip(ctls, qs, outs)])
         log['f_tilde'].append([(f_true[i] - fd[i])[list(c.task_axes)].tolist() + [0.0] * (3 - c.m)
                                for i, c in enumerate(ctls)])
         log['f_meas'].append([np.asarray(f).tolist() for f in f_meas])
@@ -399,7 +407,7 @@ def _simulate(scn, B) -> tuple[_Trace, bool]:
                 raise HarnessError(f't = {t:.4f} s, arm {arms[i].name}: controller step failed: {e}') from None
         delta, delta_d, ve = trace.storage(k, qs, p_ee, v_o, vd, fd, outs, pst)
         if k % scn['log_every'] == 0 or k == steps:
-            trace.sample(t, f_true, f_meas, fd, outs, delta, delta_d, ve, p_o)
+            trace.sample(t, qs, f_true, f_meas, fd, outs, delta, delta_d, ve, p_o)
         if k == steps:
             break
         if plant is not None:
@@ -459,7 +467,8 @@ def run_harness(scenario, out_dir=None) -> dict:
     """Run one harness scenario (path, name under config/scenarios, or dict); return the summary dict.
 
     With ``out_dir`` also writes ``summary.json`` and ``timeseries.npz`` (every ``log_every``-th
-    sample: t, f_tilde, delta_tilde, eps, sigma, velocity error, V_k, V_d, b_hat, a_hat errors).
+    sample: t, f_tilde, delta_tilde, eps, sigma, velocity error, V_k, V_d, b_hat, a_hat errors, and the
+    smallest singular value of the estimated Jacobian Ĵ(q; b̂) of each arm).
     """
     scn = load_harness_scenario(scenario)
     wall0 = time.perf_counter()
@@ -488,6 +497,7 @@ def run_harness(scenario, out_dir=None) -> dict:
         'second_half_rms': second_half,
         'storage': {'V_k': _storage_report(trace.Vk), 'V_1': _storage_report(trace.V1)},
         'contact_released': bool(released_any),
+        'jacobian_sigma_min': arr['jacobian_sigma_min'].min(axis=0).tolist(),      # over the logged samples
         'metrics': _metrics(dt * np.arange(steps + 1), trace.m_verr, trace.m_ferr, trace.m_eps, trace.m_def,
                             released_any),
         'wall_time_s': wall, 'us_per_step': wall / max(steps, 1) * 1e6,
