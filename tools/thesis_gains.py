@@ -17,10 +17,14 @@ cached as JSON in the output folder, so a second call only draws::
     nice -n 10 python tools/thesis_gains.py --out runs/thesis_gains --dts 0.000125 --no-criteria
 
 ``--harness``: instead, the Theorem 2 harness (harness_kinematic) with Table 4.2's
-Λ_k = Γ_k = 100 beside its Γ_k = 1, at several steps: whether the sampled V_k (3.27) is
-non-increasing (the harness's storage check) and what b̂ and ε do::
+Λ_k = Γ_k = 100 beside its Γ_k = 1, at several steps, and Γ_k = 100 with the object
+squeezed at the grasp force from the start (f̃(0) = 0): whether the sampled V_k (3.27) is
+non-increasing (the harness's storage check), the smallest singular value of the
+estimated Jacobian Ĵ(q; b̂) along the run, how far b̂ went against the bound
+√(2 Γ_k V_k(0)) that V_k puts on it, and ε; with ``--out`` also the figure
+thesis_gains_harness.png (V_k and σ_min(Ĵ) along the run)::
 
-    nice -n 10 python tools/thesis_gains.py --harness --harness-dts 0.002,0.001,0.00025,0.0001
+    nice -n 10 python tools/thesis_gains.py --harness --out runs/thesis_gains
 """
 
 from __future__ import annotations
@@ -153,30 +157,90 @@ def figure(study: list[dict], path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
-def harness_table(dts: list[float], duration_s: float, gammas=(1.0, 100.0)) -> None:
-    """harness_kinematic at each dt and Γ_k over ``duration_s``: the storage check and the errors."""
-    import yaml
+HARNESS_CASES = (            # (Γ_k, initial squeeze [N]); None: the scenario's (2 N, f̃(0) = 8 N)
+    (1.0, None), (100.0, None), (100.0, 'grasp'))
+
+
+def harness_run(base: dict, gamma_k: float, squeeze, dt: float, duration_s: float) -> dict:
+    """harness_kinematic with Γ_k and, for ``squeeze='grasp'``, the initial squeeze equal to the grasp
+    force (f̃(0) = 0), logged at every step; the row of :func:`harness_table` and its series."""
+    import tempfile
     from coop_teleop_bringup.harness import run_harness
+    from coop_teleop_description import load_arm
+    sc = dict(base, dt_s=dt, duration_s=duration_s, log_every=1)
+    sc['controller'] = dict(base['controller'], gains=dict(base['controller']['gains'], Gamma_k=gamma_k))
+    if squeeze == 'grasp':
+        sc['object'] = dict(base['object'], initial_squeeze_N=base['desired']['grasp_force_N'])
+    with tempfile.TemporaryDirectory() as tmp:
+        s = run_harness(sc, out_dir=tmp)
+        with np.load(Path(tmp) / 'timeseries.npz') as ts:
+            series = {k: ts[k] for k in ('t', 'V_k', 'jacobian_sigma_min', 'b_err')}
+    vk = s['storage']['V_k']
+    b_norms = [np.linalg.norm(load_arm(a['robot']).kinematic_parameters()) for a in base['arms']]
+    return {'gamma_k': gamma_k, 'f_tilde0': max(s['initial']['f_tilde_norm']), 'dt_s': dt,
+            'increases_rel': vk['sum_increases_rel'], 'end_rel': vk['V_end'] / vk['V0'], 'V0': vk['V0'],
+            'released': s['contact_released'], 'sigma_min': min(s['jacobian_sigma_min']),
+            'b_tilde_max': float((series['b_err'] * b_norms).max()),
+            'radius': float(np.sqrt(2.0 * gamma_k * vk['V0'])),     # ½ b̃ᵀΓ_k⁻¹b̃ ≤ V_k ≤ V_k(0) bounds ‖b̃‖
+            'eps_max': s['final']['eps_max'], 'b_rel_error': s['final']['b_rel_error'],
+            'passed': s['checks']['storage_non_increasing']['pass'], 'series': series}
+
+
+def harness_table(dts: list[float], duration_s: float, out: Path | None = None) -> list[dict]:
+    """harness_kinematic (Theorem 2) for each of HARNESS_CASES at each dt over ``duration_s``: the
+    storage check, the smallest singular value of Ĵ(q; b̂) along the run and how far b̂ went."""
+    import yaml
     from coop_teleop_description import config_dir
     base = yaml.safe_load((config_dir() / 'scenarios' / 'harness_kinematic.yaml').read_text())
-    print(f'## harness_kinematic (Theorem 2), {duration_s:g} s\n')
-    print('| Γ_k | dt [ms] | V_k increases / V_k(0) | V_k end / V_k(0) | released | max ‖ε‖ [mm] | '
-          'b̂ error (right, left) |')
-    print('| --- ' * 7 + '|')
-    for g in gammas:
+    print(f'## harness_kinematic (Theorem 2), {duration_s:g} s, every step logged\n')
+    print('| Γ_k | ‖f̃(0)‖ [N] | dt [ms] | V_k increases / V_k(0) | V_k end / V_k(0) | min σ(Ĵ(q; b̂)) | '
+          'max ‖b̃‖ [m] | √(2 Γ_k V_k(0)) [m] | max ‖ε‖ [mm] | b̂ error at the end (right, left) | released |')
+    print('| --- ' * 11 + '|')
+    rows = []
+    for g, squeeze in HARNESS_CASES:
         for dt in dts:
-            sc = dict(base, dt_s=dt, duration_s=duration_s, log_every=max(1, int(round(0.01 / dt))))
-            sc['controller'] = dict(base['controller'], gains=dict(base['controller']['gains'], Gamma_k=g))
-            s = run_harness(sc)
-            vk, fin = s['storage']['V_k'], s['final']
-            print(f'| {g:g} | {dt * 1e3:g} | {vk["sum_increases_rel"]:.2g} | {vk["V_end"] / vk["V0"]:.2g} | '
-                  f'{s["contact_released"]} | {fin["eps_max"] * 1e3:.3g} | '
-                  f'{", ".join(f"{e * 100:.0f} %" for e in fin["b_rel_error"])} |', flush=True)
+            r = harness_run(base, g, squeeze, dt, duration_s)
+            rows.append(r)
+            print(f'| {g:g} | {r["f_tilde0"]:.1f} | {dt * 1e3:g} | {r["increases_rel"]:.2g}'
+                  f'{"" if r["passed"] else " (fails)"} | {r["end_rel"]:.2g} | {r["sigma_min"]:.2g} | '
+                  f'{r["b_tilde_max"]:.2g} | {r["radius"]:.2g} | {r["eps_max"] * 1e3:.3g} | '
+                  f'{", ".join(f"{e * 100:.0f} %" for e in r["b_rel_error"])} | {r["released"]} |', flush=True)
+    if out is not None:
+        harness_figure(rows, out / 'thesis_gains_harness.png')
+        print(f'\nfigure: {out / "thesis_gains_harness.png"}')
+    return rows
+
+
+def harness_figure(rows: list[dict], path: Path) -> None:
+    """V_k / V_k(0) and min σ(Ĵ) over both arms along the run, each case at its largest and smallest dt."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
+    for g, squeeze in HARNESS_CASES:
+        mine = sorted((r for r in rows if r['gamma_k'] == g and (squeeze == 'grasp') == (r['f_tilde0'] < 1e-9)),
+                      key=lambda r: r['dt_s'])
+        for r in {id(x): x for x in (mine[-1], mine[0])}.values():
+            ts = r['series']
+            label = f'Γ_k {g:g}, ‖f̃(0)‖ {r["f_tilde0"]:.0f} N, dt {r["dt_s"] * 1e3:g} ms'
+            line, = ax[0].semilogy(ts['t'], ts['V_k'] / ts['V_k'][0], lw=1, label=label)
+            ax[1].semilogy(ts['t'], ts['jacobian_sigma_min'].min(axis=1), lw=1, color=line.get_color())
+            up = np.flatnonzero(np.diff(ts['V_k']) > 1e-3 * ts['V_k'][0])
+            ax[1].plot(ts['t'][up], ts['jacobian_sigma_min'][up].min(axis=1), '.', ms=4, color=line.get_color())
+    ax[0].set(ylabel='V_k / V_k(0)  (3.27)')
+    ax[1].set(xlabel='t [s]', ylabel='min σ(Ĵ(q; b̂)), both arms')
+    for a in ax:
+        a.grid(True, which='both', alpha=0.3)
+    ax[0].legend(fontsize=8)
+    fig.suptitle('harness_kinematic (Theorem 2); dots: V_k rises by > 0.1 % of V_k(0) in one step')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument('--out', help='folder for the cached runs and thesis_gains_dt.png (not for --harness)')
+    p.add_argument('--out', help='folder for the cached runs and thesis_gains_dt.png (with --harness: '
+                   'thesis_gains_harness.png)')
     p.add_argument('--dt', type=float, default=None, help='step of the criteria runs (default: the scenario\'s)')
     p.add_argument('--duration', type=float, default=80.0)
     p.add_argument('--delays', default='0,0.05,0.2')
@@ -184,12 +248,15 @@ def main(argv=None) -> int:
     p.add_argument('--study-s', type=float, default=20.0)
     p.add_argument('--no-criteria', action='store_true')
     p.add_argument('--harness', action='store_true', help='the Theorem 2 harness table instead')
-    p.add_argument('--harness-dts', default='0.002,0.001,0.00025,0.0001')
+    p.add_argument('--harness-dts', default='0.002,0.001,0.0005,0.00025,0.0001')
     p.add_argument('--harness-s', type=float, default=1.0)
     args = p.parse_args(argv)
     if args.harness:
-        harness_table([float(x) for x in args.harness_dts.split(',')], args.harness_s)
-        return 0
+        out = Path(args.out) if args.out else None
+        if out:
+            out.mkdir(parents=True, exist_ok=True)
+        rows = harness_table([float(x) for x in args.harness_dts.split(',')], args.harness_s, out)
+        return 0 if rows else 1
     from coop_teleop_description.scenario import load_scenario
     if not args.out:
         p.error('--out is required')
