@@ -157,8 +157,13 @@ def figure(study: list[dict], path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
-HARNESS_CASES = (            # (Γ_k, initial squeeze [N]); None: the scenario's (2 N, f̃(0) = 8 N)
-    (1.0, None), (100.0, None), (100.0, 'grasp'))
+PRINTED_LAMBDA_K = 100.0     # Table 4.2's Λ_k
+
+
+def harness_cases(gammas) -> list[tuple[float, str | None]]:
+    """(Γ_k, initial squeeze): each Γ_k with the scenario's 2 N squeeze (f̃(0) = 8 N), then the printed
+    Λ_k with the object squeezed at the grasp force (f̃(0) = 0)."""
+    return [(float(g), None) for g in gammas] + [(PRINTED_LAMBDA_K, 'grasp')]
 
 
 def harness_run(base: dict, gamma_k: float, squeeze, dt: float, duration_s: float) -> dict:
@@ -186,8 +191,9 @@ def harness_run(base: dict, gamma_k: float, squeeze, dt: float, duration_s: floa
             'passed': s['checks']['storage_non_increasing']['pass'], 'series': series}
 
 
-def harness_table(dts: list[float], duration_s: float, out: Path | None = None) -> list[dict]:
-    """harness_kinematic (Theorem 2) for each of HARNESS_CASES at each dt over ``duration_s``: the
+def harness_table(dts: list[float], duration_s: float, gammas=(1.0, PRINTED_LAMBDA_K),
+                  out: Path | None = None) -> list[dict]:
+    """harness_kinematic (Theorem 2) for each of :func:`harness_cases` at each dt over ``duration_s``: the
     storage check, the smallest singular value of Ĵ(q; b̂) along the run and how far b̂ went."""
     import yaml
     from coop_teleop_description import config_dir
@@ -197,7 +203,8 @@ def harness_table(dts: list[float], duration_s: float, out: Path | None = None) 
           'max ‖b̃‖ [m] | √(2 Γ_k V_k(0)) [m] | max ‖ε‖ [mm] | b̂ error at the end (right, left) | released |')
     print('| --- ' * 11 + '|')
     rows = []
-    for g, squeeze in HARNESS_CASES:
+    cases = harness_cases(gammas)
+    for g, squeeze in cases:
         for dt in dts:
             r = harness_run(base, g, squeeze, dt, duration_s)
             rows.append(r)
@@ -206,18 +213,18 @@ def harness_table(dts: list[float], duration_s: float, out: Path | None = None) 
                   f'{r["b_tilde_max"]:.2g} | {r["radius"]:.2g} | {r["eps_max"] * 1e3:.3g} | '
                   f'{", ".join(f"{e * 100:.0f} %" for e in r["b_rel_error"])} | {r["released"]} |', flush=True)
     if out is not None:
-        harness_figure(rows, out / 'thesis_gains_harness.png')
+        harness_figure(rows, cases, out / 'thesis_gains_harness.png')
         print(f'\nfigure: {out / "thesis_gains_harness.png"}')
     return rows
 
 
-def harness_figure(rows: list[dict], path: Path) -> None:
+def harness_figure(rows: list[dict], cases, path: Path) -> None:
     """V_k / V_k(0) and min σ(Ĵ) over both arms along the run, each case at its largest and smallest dt."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
-    for g, squeeze in HARNESS_CASES:
+    for g, squeeze in cases:
         mine = sorted((r for r in rows if r['gamma_k'] == g and (squeeze == 'grasp') == (r['f_tilde0'] < 1e-9)),
                       key=lambda r: r['dt_s'])
         for r in {id(x): x for x in (mine[-1], mine[0])}.values():
@@ -250,12 +257,14 @@ def main(argv=None) -> int:
     p.add_argument('--harness', action='store_true', help='the Theorem 2 harness table instead')
     p.add_argument('--harness-dts', default='0.002,0.001,0.0005,0.00025,0.0001')
     p.add_argument('--harness-s', type=float, default=1.0)
+    p.add_argument('--harness-gammas', default='1,100', help='Γ_k of the runs with the scenario\'s initial squeeze')
     args = p.parse_args(argv)
     if args.harness:
         out = Path(args.out) if args.out else None
         if out:
             out.mkdir(parents=True, exist_ok=True)
-        rows = harness_table([float(x) for x in args.harness_dts.split(',')], args.harness_s, out)
+        rows = harness_table([float(x) for x in args.harness_dts.split(',')], args.harness_s,
+                             [float(x) for x in args.harness_gammas.split(',')], out)
         return 0 if rows else 1
     from coop_teleop_description.scenario import load_scenario
     if not args.out:

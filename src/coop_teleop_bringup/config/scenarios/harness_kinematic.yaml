@@ -61,8 +61,9 @@ controller:
   gains:
     K_v: 0.01          # Table 4.2
     lambda_k: 20.0     # 4 k K_v: critically damped force loop (Table 4.2's 1 rad/s rings for ~10 s)
-    Gamma_k: 1.0       # Table 4.2 has 100: here that drives b̂ away (up to 70 % off within 1 s) and V_k rises by
-                       #   2-4 x V_k(0) at every dt from 2 ms to 0.05 ms, so it is not the sampling
+    Gamma_k: 1.0       # Table 4.2 has 100 (a gain of the cascade's (3.42)): here, with the 8 N initial force
+                       #   error, the Wᵀf̃ term of (3.15) throws b̂ through estimates where Ĵ(q; b̂) is singular and
+                       #   the sampled V_k jumps by 2-20 x V_k(0) at every dt; with f̃(0) = 0 it stays non-increasing
                        #   (python tools/thesis_gains.py --harness; docs/deviations.md)
     kinematic_law: composite
 desired:
