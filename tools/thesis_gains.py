@@ -182,7 +182,7 @@ def harness_run(base: dict, gamma_k: float, squeeze, dt: float, duration_s: floa
             series = {k: ts[k] for k in ('t', 'V_k', 'jacobian_sigma_min', 'b_err')}
     vk = s['storage']['V_k']
     b_norms = [np.linalg.norm(load_arm(a['robot']).kinematic_parameters()) for a in base['arms']]
-    return {'gamma_k': gamma_k, 'f_tilde0': max(s['initial']['f_tilde_norm']), 'dt_s': dt,
+    return {'gamma_k': gamma_k, 'squeeze': squeeze, 'f_tilde0': max(s['initial']['f_tilde_norm']), 'dt_s': dt,
             'increases_rel': vk['sum_increases_rel'], 'end_rel': vk['V_end'] / vk['V0'], 'V0': vk['V0'],
             'released': s['contact_released'], 'sigma_min': min(s['jacobian_sigma_min']),
             'b_tilde_max': float((series['b_err'] * b_norms).max()),
@@ -225,8 +225,7 @@ def harness_figure(rows: list[dict], cases, path: Path) -> None:
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
     for g, squeeze in cases:
-        mine = sorted((r for r in rows if r['gamma_k'] == g and (squeeze == 'grasp') == (r['f_tilde0'] < 1e-9)),
-                      key=lambda r: r['dt_s'])
+        mine = sorted((r for r in rows if (r['gamma_k'], r['squeeze']) == (g, squeeze)), key=lambda r: r['dt_s'])
         for r in {id(x): x for x in (mine[-1], mine[0])}.values():
             ts = r['series']
             label = f'Γ_k {g:g}, ‖f̃(0)‖ {r["f_tilde0"]:.0f} N, dt {r["dt_s"] * 1e3:g} ms'
@@ -263,9 +262,9 @@ def main(argv=None) -> int:
         out = Path(args.out) if args.out else None
         if out:
             out.mkdir(parents=True, exist_ok=True)
-        rows = harness_table([float(x) for x in args.harness_dts.split(',')], args.harness_s,
-                             [float(x) for x in args.harness_gammas.split(',')], out)
-        return 0 if rows else 1
+        harness_table([float(x) for x in args.harness_dts.split(',')], args.harness_s,
+                      [float(x) for x in args.harness_gammas.split(',')], out)
+        return 0
     from coop_teleop_description.scenario import load_scenario
     if not args.out:
         p.error('--out is required')
