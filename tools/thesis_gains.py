@@ -148,6 +148,10 @@ def figure(study: list[dict], path: Path) -> None:
         ax[1, 1].plot(mr['t'], mr['value'], label=f'dt {m["dt_s"] * 1e3:g} ms')
     ax[1, 1].axhline(2.0, color='k', ls=':')
     ax[1, 1].set(xlabel='t [s]', ylabel='dt·K_d / min eig M(q), right arm')
+    from matplotlib.ticker import NullFormatter
+    for a in (ax[0, 0], ax[0, 1], ax[1, 0]):       # the steps themselves as the dt ticks
+        a.set_xticks(dts, [f'{d:g}' for d in dts])
+        a.xaxis.set_minor_formatter(NullFormatter())
     for a in ax.flat:
         a.grid(True, which='both', alpha=0.3)
         if a.get_legend_handles_labels()[0]:
