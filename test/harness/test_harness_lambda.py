@@ -44,7 +44,7 @@ def test_the_printed_gain_raises_V_k_only_where_the_estimated_jacobian_is_near_s
     rise = np.diff(V)
     up = rise > 0
     near = sigma[:-1] < NEAR_SINGULAR
-    # 99.7 % of the sum of V_k's increases is at steps where Ĵ is near-singular (0.9995 at 0.5 ms, 1 at 0.1 ms)
+    # the sum of V_k's increases is at steps where Ĵ is near-singular: 99.7 % at 1 and 0.5 ms, all at 0.1 ms (1 s)
     assert rise[up & near].sum() > 0.99 * rise[up].sum()
     assert max(s['jacobian_sigma_min']) < NEAR_SINGULAR                  # both arms get there
 
