@@ -24,6 +24,7 @@ matplotlib.use('Agg')
 from matplotlib import pyplot as plt  # noqa: E402
 
 from coop_teleop_slave import coop_3d as c3  # noqa: E402
+from coop_teleop_bringup.plots import joint_traces_figure  # noqa: E402
 from coop_teleop_slave.coop_planar import metrics_text  # noqa: E402
 
 SPANS = {'run': 0.0, 'after_2s': 2.0}        # plus 'last_20s', from the duration
@@ -60,20 +61,9 @@ def figure_errors(r: c3.Run3D, case: int, h: float, path: Path) -> None:
 
 
 def figure_joints(r: c3.Run3D, case: int, h: float, path: Path) -> None:
-    fig, ax = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
-    for i in range(r.q.shape[1]):            # 15 joints, 10 colours: the left arm's last five dashed
-        style = '--' if i >= 10 else '-'
-        ax[0].plot(r.t, r.qdot[:, i], style, label=f'q{i + 1}')
-        ax[1].plot(r.t, r.q[:, i], style, label=f'q{i + 1}')
-    for a, y in zip(ax, ('joint velocity [rad/s]', 'joint position [rad]')):
-        a.set_ylabel(y)
-        a.grid(True)
-        a.legend(loc='upper right', ncol=5, fontsize='small')
-    ax[1].set_xlabel('t [s]')
-    fig.suptitle(f'4.2.1 case {case} ({c3.CASES[case].label}): joints (h = {h:g} s)')
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    joint_traces_figure(r.t, r.q, r.qdot, f'4.2.1 case {case} ({c3.CASES[case].label}): joints (h = {h:g} s)',
+                        path)
+
 
 
 def _number(text: str, positive: bool) -> float:

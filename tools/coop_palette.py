@@ -24,6 +24,7 @@ matplotlib.use('Agg')
 from matplotlib import pyplot as plt  # noqa: E402
 
 from coop_teleop_slave import coop_palette as cp  # noqa: E402
+from coop_teleop_bringup.plots import joint_traces_figure  # noqa: E402
 from coop_teleop_slave.coop_planar import metrics_text  # noqa: E402
 
 LAWS = {'feedforward': True, 'printed': False}
@@ -54,20 +55,8 @@ def figure_errors(r: cp.RunPalette, law: str, h: float, path: Path) -> None:
 
 
 def figure_joints(r: cp.RunPalette, law: str, h: float, path: Path) -> None:
-    fig, ax = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
-    for i in range(r.q.shape[1]):
-        style = '--' if i >= 10 else '-'
-        ax[0].plot(r.t, r.qdot[:, i], style, label=f'q{i + 1}')
-        ax[1].plot(r.t, r.q[:, i], style, label=f'q{i + 1}')
-    for a, y in zip(ax, ('joint velocity [rad/s]', 'joint position [rad]')):
-        a.set_ylabel(y)
-        a.grid(True)
-        a.legend(loc='upper right', ncol=5, fontsize='small')
-    ax[1].set_xlabel('t [s]')
-    fig.suptitle(f'4.1.2 palette ({law} law): joints (h = {h:g} s)')
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    joint_traces_figure(r.t, r.q, r.qdot, f'4.1.2 palette ({law} law): joints (h = {h:g} s)', path)
+
 
 
 def main(argv=None) -> int:

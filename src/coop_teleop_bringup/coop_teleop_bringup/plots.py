@@ -79,3 +79,22 @@ def plot_run(out: Path, recorder, scenario: Scenario, arms: list[str]) -> list[P
         return plot_onedof(out, series, scenario)
     from .transport_plots import plot_transport
     return plot_transport(out, messages, scenario, arms)
+
+
+def joint_traces_figure(t, q, qdot, title: str, path: Path, dashed_from: int = 10) -> None:
+    """Joint velocities over joint positions of a kinematic experiment (the manner of the thesis's Fig. 4.6
+    and 4.16): one trace per joint, from joint ``dashed_from`` on dashed (the colour cycle has ten)."""
+    fig, ax = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    for i in range(q.shape[1]):
+        style = '--' if i >= dashed_from else '-'
+        ax[0].plot(t, qdot[:, i], style, label=f'q{i + 1}')
+        ax[1].plot(t, q[:, i], style, label=f'q{i + 1}')
+    for a, y in zip(ax, ('joint velocity [rad/s]', 'joint position [rad]')):
+        a.set_ylabel(y)
+        a.grid(True)
+        a.legend(loc='upper right', ncol=5, fontsize='small')
+    ax[1].set_xlabel('t [s]')
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
