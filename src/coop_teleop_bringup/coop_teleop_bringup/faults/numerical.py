@@ -1,4 +1,4 @@
-"""c. Numerical faults through ROS (the node graph, a few seconds).
+"""c. Numerical faults through ROS (the node graph, 4 s; quick: 1 s).
 
 An injector node publishes NaN/inf sensor messages on an arm's ``joint_states`` and
 ``wrench`` topics, NaN/inf commands on the slave-side channel topics
