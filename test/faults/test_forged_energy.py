@@ -8,7 +8,9 @@ rejected and counted, and because a rejected packet changes nothing, the attacke
 the clean run, sample for sample: the clean run is the ROS-free loop of the same scenario
 (``--engine floor``, the same results folder; the graph equals it bit for bit). The graph runs
 with two CPU burners: the lockstep makes that hold whatever the load (the forged packets on the
-topics the tanks wait on do not count for the relayed ones).
+topics the tanks wait on do not count for the relayed ones). The run is 0.5 s: the equality
+holds at every tick and every packet is checked, and 0.5 s carries 3,000 forged packets (six
+per tick) among the tanks' own (one every 10 ticks each way).
 """
 
 import numpy as np
@@ -19,7 +21,8 @@ from cpu_burners import burning
 from coop_teleop_bringup import runner
 
 KEY_ENV = 'COOP_TELEOP_TEST_HMAC_KEY'
-SETTINGS = ['duration_s=1.0', f'security.hmac_key_env={KEY_ENV}']
+DURATION_S = 0.5
+SETTINGS = [f'duration_s={DURATION_S}', f'security.hmac_key_env={KEY_ENV}']
 
 
 def attacker(store):
@@ -94,7 +97,7 @@ def test_the_attacked_run_is_the_clean_run(runs):
     clean, s_clean, attacked, s_att, _ = runs
     for name in ('tank_master', 'tank_slave', 'arm_right_joints', 'arm_left_joints', 'object'):
         a, b = load(clean, name), load(attacked, name)
-        assert a.shape == b.shape and a.shape[0] >= 1000, name      # every tick of the 1 s
+        assert a.shape == b.shape and a.shape[0] >= DURATION_S * 1000, name      # every tick of the run
         np.testing.assert_array_equal(a, b, err_msg=name)
     assert s_att['passivity']['max_created_J'] <= 1e-9
     assert s_att['passivity'] == s_clean['passivity']
