@@ -161,28 +161,49 @@ def twist_intruder():
     return clock_intruder(TwistStamped, TWIST, lambda t: twist_msg(INTRUDER_TWIST, t + 10**9))
 
 
+def force_intruder():
+    """From t = FORCE_INTRUDER_NS on, every tick 50 N on the master's guarded reflected-force topic."""
+    from geometry_msgs.msg import WrenchStamped
+
+    from coop_teleop_msgs.convert import wrench_msg
+    return clock_intruder(WrenchStamped, REFLECTED, lambda t: wrench_msg([50.0, 50.0, 50.0], t),
+                          from_ns=FORCE_INTRUDER_NS, name='intruder_force')
+
+
 def csv(path):
     return np.loadtxt(path, delimiter=',', skiprows=1, ndmin=2)
 
 
+CLEAN_S = 0.5               # the relay named, no intruder: compared with the shared run's first CLEAN_S
+REFLECTED = topics.channel_topic(topics.MASTER_RX, 'reflected_force')
+FORCE_INTRUDER_NS = 150_000_000
+
+
 @pytest.fixture(scope='module')
 def transport_runs(tmp_path_factory, transport_base_run):
-    """1 s of transport_base: as it is (the suite's shared run); named relay and no intruder; named
-    relay and intruder; intruder only."""
+    """transport_base: as it is (the suite's shared 1 s run); the relay named and no intruder
+    (CLEAN_S); 1 s with the twist intruder and the allow list (and, on the master's side, a
+    reflected-force intruder from 0.15 s, its relay named too); 1 s with the twist intruder only."""
     base_folder, base_summary = transport_base_run
     assert base_summary['scenario_overrides'] == ['duration_s=1.0']
     out = {'baseline': dict(summary=base_summary, folder=base_folder)}
-    for key, settings, attack in (('clean', [ALLOW_RELAY], False),
-                                  ('guarded', [ALLOW_RELAY], True), ('open', [], True)):
+    guard_force = f'security.allowed_publishers.{REFLECTED}=[relay]'
+    for key, settings, attacks in (('clean', [f'duration_s={CLEAN_S}', ALLOW_RELAY], ()),
+                                   ('guarded', ['duration_s=1.0', ALLOW_RELAY, guard_force],
+                                    (twist_intruder(), force_intruder())),
+                                   ('open', ['duration_s=1.0'], (twist_intruder(),))):
         folder = tmp_path_factory.mktemp(key)
-        extra, store = twist_intruder() if attack else (None, [])
-        summary = runner.run('transport_base', folder, ['duration_s=1.0'] + settings, progress=False, plots=False,
-                             bag=False, snapshots=False, extra_nodes=extra,
+
+        def extra(context, attacks=attacks):
+            return [node for factory, _ in attacks for node in factory(context)]
+        summary = runner.run('transport_base', folder, settings, progress=False, plots=False,
+                             bag=False, snapshots=False, extra_nodes=extra if attacks else None,
                              domain_id=fresh_domain())
         obj = csv(folder / 'timeseries/object.csv')
         desired = {arm: csv(folder / f'timeseries/arm_{arm}_diagnostics.csv')[:, 10:12] for arm in ('right', 'left')}
         out[key] = dict(summary=summary, folder=folder, speed=np.linalg.norm(obj[:, 4:6], axis=1), vx=obj[:, 4],
-                        desired=desired, sent=store[0].sent if store else 0)
+                        desired=desired, intruders=[store[0] for _, store in attacks])
+        out[key]['sent'] = out[key]['intruders'][0].sent if attacks else 0
     return out
 
 
@@ -191,14 +212,18 @@ def unexpected(summary):
 
 
 def test_with_the_relay_named_and_no_intruder_the_run_is_unchanged(transport_runs):
+    """Bit for bit the shared run's first CLEAN_S (a run's first ticks do not depend on its
+    length: lockstep, the same seed). At 0.5 s the controllers' desired speed, ramping in, is
+    0.13 x the desired 0.0196 m/s (measured; bound 0.1 x)."""
     run, base = transport_runs['clean'], transport_runs['baseline']
     assert not any(unexpected(run['summary']).values())
     for arm, d in run['desired'].items():           # the master's command reached the controllers (ramping in)
-        assert np.linalg.norm(d[-1]) > 0.2 * DESIRED_SPEED, arm
+        assert np.linalg.norm(d[-1]) > 0.1 * DESIRED_SPEED, arm
+    n = round(CLEAN_S * 1000)
     for name in ('tank_master', 'tank_slave', 'arm_right_joints', 'arm_left_joints', 'object'):
         a, b = (csv(r['folder'] / f'timeseries/{name}.csv') for r in (run, base))
-        assert a.shape == b.shape and a.shape[0] >= 1000, name
-        np.testing.assert_array_equal(a, b, err_msg=name)
+        assert a.shape[0] >= n - 50 and b.shape[0] >= 2 * n - 50, name
+        np.testing.assert_array_equal(a, b[:a.shape[0]], err_msg=name)
 
 
 def test_the_intruder_reaches_the_controllers_without_the_allow_list(transport_runs):
@@ -217,7 +242,7 @@ def test_the_intruder_is_ignored_with_the_allow_list(transport_runs):
     for arm in ('right', 'left'):
         assert counts[f'arm_{arm}'] >= run['sent'], counts             # every intruder sample, and the relay's
         assert np.abs(run['desired'][arm]).max() < 1e-12, arm            # no command: the arms hold
-    assert {node for node, n in counts.items() if n} == {'arm_right', 'arm_left'}
+    assert {node for node, n in counts.items() if n} == {'arm_right', 'arm_left', 'master'}   # (+ the force)
     assert run['speed'].max() < DESIRED_SPEED                           # bounded: nothing of the intruder
     assert run['summary']['plant']['missed_ticks'] == 0
 
@@ -232,25 +257,18 @@ def test_the_intruder_fault_case_passes(tmp_path):
     assert min(details['sent']) >= 900
 
 
-def test_a_foreign_reflected_force_never_reaches_the_operator(tmp_path):
+def test_a_foreign_reflected_force_never_reaches_the_operator(transport_runs):
     """An intruder appears (t = 0.15 s) on the master's guarded reflected-force topic (50 N): the
     master ignores every sample on it and displays no force at all while it is there, not even
-    the relay's last one (which would stay on the operator's hand, stale)."""
-    from geometry_msgs.msg import WrenchStamped
-
-    from coop_teleop_msgs.convert import wrench_msg
-
-    reflected = topics.channel_topic(topics.MASTER_RX, 'reflected_force')
-    extra, store = clock_intruder(WrenchStamped, reflected, lambda t: wrench_msg([50.0, 50.0, 50.0], t),
-                                  from_ns=150_000_000)
-
-    summary = runner.run('transport_base', tmp_path, ['duration_s=0.4', f'security.allowed_publishers.{reflected}=[relay]'],
-                         progress=False, plots=False, bag=False, snapshots=False, extra_nodes=extra,
-                         domain_id=fresh_domain())
-    assert summary['rejections']['master'].get(PublisherGuard.REASON, 0) >= store[0].sent > 200
-    ms = csv(tmp_path / 'timeseries/master_state.csv')
+    the relay's last one (which would stay on the operator's hand, stale). Judged on the guarded
+    run: on the slaves' side its twist intruder holds the arms, the master's side is this one's
+    (the relay's reflected force before 0.15 s: 2.87 N there, measured; bound 0.5 N)."""
+    run = transport_runs['guarded']
+    intruder = run['intruders'][1]
+    assert run['summary']['rejections']['master'].get(PublisherGuard.REASON, 0) >= intruder.sent > 200
+    ms = csv(run['folder'] / 'timeseries/master_state.csv')
     n = (ms.shape[1] - 1) // 5
     f_cmd = np.abs(ms[:, 1 + 2 * n:1 + 3 * n]).max(axis=1)     # what the master displays, before its tank
-    t, t_in = ms[:, 0], store[0].first * 1e-9
+    t, t_in = ms[:, 0], intruder.first * 1e-9
     assert f_cmd[t < t_in].max() > 0.5                      # the relay's reflected force was felt before
     assert f_cmd[t > t_in + 0.01].max() == 0.0              # and nothing once the intruder is there
