@@ -6,9 +6,9 @@ bit), the numerical faults through the node graph with an injector node: the
 subject there is the nodes' rejection of bad messages. Its quick run is 1 s, the
 injector sending from the 200th tick on: ~114 non-finite joint states and wrenches,
 ~72 non-finite twists and grasp forces and ~61 absurd ones, each of which must be
-rejected and counted (every check holds per message and per tick; the 2 s run
-before gave the same verdicts with twice the counts). The tank-restart case is run
-by test_tank_rejoin.py, the intruder case by test_unexpected_publisher.py.
+rejected and counted (every check holds per message and per tick, so a longer run
+proves no more). The tank-restart case is run by test_tank_rejoin.py, the intruder
+case by test_unexpected_publisher.py.
 """
 
 import json
