@@ -67,3 +67,15 @@ def transport_base_run(tmp_path_factory):
     summary = run('transport_base', out, ['duration_s=1.0'], progress=False,
                   domain_id=1 + (private_domain_id() - 1 + 50) % 101)
     return out, summary
+
+
+@pytest.fixture(scope='session')
+def onedof_case4_run(tmp_path_factory):
+    """(folder, summary) of one 1 s run of onedof_case4 through the node graph in one process, with
+    its figure and bag: the energy balance of the four 1-DOF cases (test_onedof_graph.py) and the
+    figure redrawn from the bag (test_plots_bag.py, on a copy) are checked on it."""
+    from coop_teleop_bringup.runner import private_domain_id, run
+    out = tmp_path_factory.mktemp('onedof_case4_run')
+    summary = run('onedof_case4', out, ['duration_s=1'], progress=False,
+                  domain_id=1 + (private_domain_id() - 1 + 60) % 101)
+    return out, summary

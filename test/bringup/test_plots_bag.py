@@ -1,17 +1,18 @@
 """A run's rosbag2 folder: complete, readable by rosbags, and enough to redraw every figure.
 
 One short transport run (1 s, the suite's shared ``transport_base_run``) and one short
-1-DOF run (1 s) through the node graph; the bag is read back with the rosbags library
-directly (not through our reader), then ``coop-teleop plot BAG`` redraws the figures from it.
+1-DOF run (1 s, the suite's shared ``onedof_case4_run``) through the node graph; the bag is
+read back with the rosbags library directly (not through our reader), then ``coop-teleop
+plot BAG`` redraws the figures from it.
 """
 
+import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from coop_teleop_bringup.cli import main
-from coop_teleop_bringup.runner import run
 from coop_teleop_msgs import topics
 
 TRANSPORT_PNGS = ('transport_errors.png', 'transport_adaptation.png', 'transport_energy.png')
@@ -141,11 +142,13 @@ def test_open_bag_matches_the_recorder_interface(transport_run):
 
 
 @pytest.fixture(scope='module')
-def onedof_run(tmp_path_factory):
-    # a fixture, not inside the test: under capsys sys.stderr has no fileno, and the
-    # EventsExecutor calls faulthandler.enable() on it
-    out = tmp_path_factory.mktemp('onedof')
-    run('onedof_case4', out, ['duration_s=1'], progress=False, plots=False)
+def onedof_run(tmp_path_factory, onedof_case4_run):
+    """A copy of the suite's shared 1 s onedof_case4 run without the figure the run drew (the test
+    removes its summary.json). A fixture, not inside the test: under capsys sys.stderr has no
+    fileno, and the EventsExecutor calls faulthandler.enable() on it."""
+    out = tmp_path_factory.mktemp('onedof') / 'run'
+    shutil.copytree(onedof_case4_run[0], out)
+    (out / 'onedof.png').unlink()
     return out
 
 

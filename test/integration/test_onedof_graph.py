@@ -61,11 +61,16 @@ def test_same_seed_gives_identical_runs_and_another_seed_does_not(tmp_path):
 
 
 @pytest.mark.parametrize('case', CASES)
-def test_the_four_cases_in_process_report_the_energy_balance(case, tmp_path):
+def test_the_four_cases_in_process_report_the_energy_balance(case, tmp_path, request):
     """1 s through the graph with the figure and the bag: the ledger's checks hold at every tick
     (nothing created, no tank below zero, nothing received that was not sent), so a short run
-    checks them as well as a long one; settling is checked on the ROS-free loop below."""
-    summary = run(case, tmp_path, ['duration_s=1'], progress=False, plots=True, bag=True)
+    checks them as well as a long one; settling is checked on the ROS-free loop below. Case 4's
+    run is the suite's shared ``onedof_case4_run`` (test_plots_bag.py redraws its figure)."""
+    if case == 'onedof_case4':
+        folder, summary = request.getfixturevalue('onedof_case4_run')
+    else:
+        folder = tmp_path
+        summary = run(case, folder, ['duration_s=1'], progress=False, plots=True, bag=True)
     for key in ('scenario', 'sim_time_s', 'wall_time_s', 'real_time_factor', 'passivity', 'metrics'):
         assert key in summary
     p = summary['passivity']
@@ -77,15 +82,17 @@ def test_the_four_cases_in_process_report_the_energy_balance(case, tmp_path):
         assert p['energy_received_J']['slave'] <= p['energy_sent_J']['master'] + 1e-12
     else:
         assert p['energy_in_J'] == 0.0
-    assert (tmp_path / 'onedof.png').stat().st_size > 10_000
-    assert (tmp_path / 'bag' / 'metadata.yaml').exists()
+    assert (folder / 'onedof.png').stat().st_size > 10_000
+    assert (folder / 'bag' / 'metadata.yaml').exists()
 
 
-# How long each case of Table 4.1 runs to show that it settles: measured on the ROS-free loop,
-# the largest slave speed over the last 5 s is 2.4e-7, 1.8e-5, 1.6e-6 m/s at 30 s for cases 1-3
-# (case 4, with tanks and the slowest, 2.2e-3 at 40 s and 1.7e-9 at 60 s), against the bound
-# 1e-3; the tank-less cases 1 and 3 have created 2.2e-3 J by then (bound > 1e-4).
-SETTLE_S = {'onedof_case1': 30, 'onedof_case2': 30, 'onedof_case3': 30, 'onedof_case4': 60}
+# How long each case of Table 4.1 runs to show that it settles, measured on the ROS-free loop
+# (the largest slave speed over the 5 s before t, from one 30 s run each, case 4 60 s; bound
+# 1e-3 m/s): cases 1 and 3 fall below it between 21 and 22 s and are at 2.5e-5 and 3.7e-5 m/s
+# at 25 s; case 2 between 27 and 28 s, 1.8e-5 at 30 s; case 4 (with tanks, the slowest) between
+# 43 and 44 s, 2.6e-5 at 48 s. The tank-less cases 1 and 3 have created 2.2e-3 J by 25 s
+# (bound > 1e-4).
+SETTLE_S = {'onedof_case1': 25, 'onedof_case2': 30, 'onedof_case3': 25, 'onedof_case4': 48}
 
 
 @pytest.mark.parametrize('case', CASES)
@@ -106,8 +113,9 @@ def test_high_gain_with_delay_is_unstable_without_tanks_and_settles_with_them():
     windows = m_off['slave_p2p_5s_windows_m']
     assert m_off['p2p_growing'], windows
     assert windows[-1] > 5 * windows[1]
-    # with tanks: the last 5 s's largest speed is 1.2e-5 m/s at 25 s (bound 1e-3), 0.2 mm from the wall
-    p_on, m_on = floor_summary('onedof_highgain_tanks', ['duration_s=25'])
+    # with tanks: the last 5 s's largest speed falls below the bound 1e-3 m/s at 18 s and is
+    # 6.6e-5 m/s at 22 s, 0.2 mm from the wall
+    p_on, m_on = floor_summary('onedof_highgain_tanks', ['duration_s=22'])
     assert m_on['settled']
     assert p_on['max_created_J'] <= 1e-9
     assert abs(m_on['slave_position_final_m'] - m_on['wall_position_m']) < 0.01
@@ -153,13 +161,16 @@ class Attacker(Node):
 
 
 def test_bad_input_is_rejected_counted_and_never_reaches_a_command(tmp_path):
+    """1 s of the Attacker: every check holds per message and per tick, and the slave tank
+    counts (measured) 142 NaN joint states and 142 inf wrenches, 100 garbage, 100 forged and
+    80 replayed energy packets."""
     attackers = []
 
     def extra(context):
         attackers.append(Attacker(context))
         return attackers
 
-    summary = run('onedof_case4', tmp_path, ['duration_s=2'], progress=False, plots=False, bag=True,
+    summary = run('onedof_case4', tmp_path, ['duration_s=1'], progress=False, plots=False, bag=True,
                   extra_nodes=extra)
     rej = summary['rejections']
     tank = rej['slave_tank']
