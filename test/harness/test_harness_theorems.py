@@ -54,7 +54,9 @@ def test_too_large_kinematic_adaptation_gain_is_caught_by_the_storage_check():
 
 
 def test_theorem_4_cascade_dynamic_control_converges_and_V_d_does_not_increase():
-    s = run_harness(scenario('harness_dynamic', duration_s=4.0))
+    """3 s: the maxima are over the final window (checks.final_window_s, 2 s), measured at 3 s
+    (at 4 s): σ 1.4e-5 (7.8e-6), ε 2.1e-5 (1.3e-5), f̃ 0.020 (0.012), ṗ̃_o 1.7e-3 (1.1e-3)."""
+    s = run_harness(scenario('harness_dynamic', duration_s=3.0))
     assert s['mode'] == 'torque' and not s['contact_released']
     assert s['initial']['a_rel_error'] == pytest.approx([0.1, 0.1])
     fin = s['final']
@@ -69,7 +71,9 @@ def test_theorem_4_cascade_dynamic_control_converges_and_V_d_does_not_increase()
 
 
 def test_sensor_noise_gives_bounded_small_errors():
-    s = run_harness(scenario('harness_dynamic', duration_s=4.0, plant__force_noise_std=0.1))
+    """3 s: RMS over the second half, measured f̃ 0.015 N, ṗ̃_o 1.2e-3 m/s, σ 1.1e-3 rad/s,
+    b̂ 0.6 % off (the same at 4 s)."""
+    s = run_harness(scenario('harness_dynamic', duration_s=3.0, plant__force_noise_std=0.1))
     assert not s['contact_released']
     rms = s['second_half_rms']
     assert rms['f_tilde'] < 0.1                       # N   (noise: 0.1 N per axis)
