@@ -7,8 +7,11 @@ subject there is the nodes' rejection of bad messages. Its quick run is 1 s, the
 injector sending from the 200th tick on: ~114 non-finite joint states and wrenches,
 ~72 non-finite twists and grasp forces and ~61 absurd ones, each of which must be
 rejected and counted (every check holds per message and per tick, so a longer run
-proves no more). The tank-restart case is run by test_tank_rejoin.py, the intruder
-case by test_unexpected_publisher.py.
+proves no more). The bad network's quick run is 3 s: measured on it (and on 6 s), the
+lowest tank levels are 3.05 J (3.04) and 1.69 J (1.69, at 0.42 s), 187 and 168 (374 and
+354) duplicated or late energy packets are refused, nothing is created or released. The
+tank-restart case is run by test_tank_rejoin.py, the intruder case by
+test_unexpected_publisher.py.
 """
 
 import json

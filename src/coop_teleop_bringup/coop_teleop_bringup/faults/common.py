@@ -18,7 +18,7 @@ CASES = {
     'outage': ('transport_outage', [], ['duration_s=6.5',
                                         'channel.master_to_slave.outages=[[3.0, 5.0]]',
                                         'channel.slave_to_master.outages=[[3.0, 5.0]]']),
-    'bad_network': ('transport_bad_network', [], ['duration_s=6.0']),
+    'bad_network': ('transport_bad_network', [], ['duration_s=3.0']),
     'numerical': ('transport_base', ['duration_s=4.0'], ['duration_s=1.0']),
     'tank_restart': ('transport_base', [], []),       # durations in tank_restart_case
     'intruder': ('transport_base', [], []),           # durations in intruder_case
