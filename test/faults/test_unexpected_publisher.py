@@ -242,7 +242,7 @@ def test_the_intruder_is_ignored_with_the_allow_list(transport_runs):
     for arm in ('right', 'left'):
         assert counts[f'arm_{arm}'] >= run['sent'], counts             # every intruder sample, and the relay's
         assert np.abs(run['desired'][arm]).max() < 1e-12, arm            # no command: the arms hold
-    assert {node for node, n in counts.items() if n} == {'arm_right', 'arm_left', 'master'}   # (+ the force)
+    assert {node for node, n in counts.items() if n} == {'arm_right', 'arm_left', 'master'}   # master: the force's
     assert run['speed'].max() < DESIRED_SPEED                           # bounded: nothing of the intruder
     assert run['summary']['plant']['missed_ticks'] == 0
 
