@@ -15,6 +15,15 @@ fields. The passivity figures (docs/results.md):
   energy a channel delivered beyond what was sent (an accepted duplicate). It
   is zero for a passive run, whatever the channel lost, and with no tanks it is
   the net work the controllers did.
+
+The two tanks' samples are compared at equal stamps. In lockstep a tank at stamp t
+has credited only packets its peer sent at stamps <= t; in real time across
+processes it may serve an older tick after newer packets reached it, so at equal
+stamps it has received more than its peer had sent. With the packets each tank
+sent (:func:`sent_packets`), a direction whose receiver is ahead is bounded by the
+sender's sent energy at the stamp of the newest packet the receiver had
+acknowledged instead (:func:`_causal_stamps`): what the receiver credited, plus
+what the sender booked back, can never exceed that.
 """
 
 from __future__ import annotations
@@ -22,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 
 from coop_teleop_description.scenario_model import Scenario, TransportScenario
-from coop_teleop_msgs import topics
+from coop_teleop_msgs import energy_codec, topics
 from coop_teleop_msgs.convert import time_ns
 
 F = {name: i for i, name in enumerate(topics.TANK_FIELDS)}
@@ -102,8 +111,76 @@ def _reclaimed(tank: np.ndarray) -> np.ndarray:
     return tank[:, col] if tank.shape[1] > col else np.zeros(tank.shape[0])
 
 
-def passivity(master_tank: np.ndarray, slave_tank: np.ndarray) -> dict:
-    """The passivity object of summary.json from the two tanks' telemetry."""
+def sent_packets(rows) -> np.ndarray:
+    """(stamp ns, seq, acknowledged seq H or -1) of each energy packet a tank published on its
+    TX topic (``[(t_ns, UInt8MultiArray), ...]``), in the order sent. Only the header is read
+    (the analysis needs no key: these are the tank's own packets); what does not have the
+    codec's magic and size is left out."""
+    out = []
+    for _, msg in rows:
+        data = bytes(msg.data)
+        if len(data) not in (energy_codec.PACKET_SIZE, energy_codec.PACKET_SIZE_HMAC) \
+                or data[:4] != energy_codec.MAGIC:
+            continue
+        fields = energy_codec._HEADER.unpack_from(data)
+        flags, seq, stamp, ack_seq = fields[2], fields[5], fields[6], fields[9]
+        out.append((stamp, seq, ack_seq if flags & energy_codec.FLAG_ACK else -1))
+    return np.array(out, dtype=np.int64).reshape(-1, 3)
+
+
+def _ns(tank: np.ndarray) -> np.ndarray:
+    return np.round(tank[:, 0] * 1e9).astype(np.int64)
+
+
+def _causal_stamps(stamps_ns: np.ndarray, sender: np.ndarray, receiver: np.ndarray) -> np.ndarray:
+    """Per stamp t (ns): a stamp by which the sender had sent every packet the receiver had
+    credited by its sample t, at least t.
+
+    The receiver's first packet stamped >= t acknowledges (seq H) everything it had accepted
+    by then; the sender's packet H is stamped no earlier than any packet numbered below it
+    (sequence numbers grow with the stamp). Without that evidence (no acknowledgement at or
+    after t, or an H the sender never used: a packet it did not send was accepted) the bound
+    is t itself."""
+    acks = receiver[receiver[:, 2] >= 0]
+    if not len(acks) or not len(sender):
+        return stamps_ns
+    i = np.searchsorted(acks[:, 0], stamps_ns, side='left')
+    have = i < len(acks)
+    h = acks[np.minimum(i, len(acks) - 1), 2]
+    order = np.argsort(sender[:, 1], kind='stable')
+    seqs, sent_at = sender[order, 1], sender[order, 0]
+    j = np.minimum(np.searchsorted(seqs, h, side='left'), len(seqs) - 1)
+    found = have & (seqs[j] == h)
+    return np.where(found, np.maximum(stamps_ns, sent_at[j]), stamps_ns)
+
+
+def _sent_at(tank: np.ndarray, stamps_ns: np.ndarray) -> np.ndarray:
+    """The tank's sent_J at its first sample stamped >= each stamp (its last sample if none)."""
+    k = np.minimum(np.searchsorted(_ns(tank), stamps_ns, side='left'), tank.shape[0] - 1)
+    return tank[k, F['sent_J']]
+
+
+def _in_flight(sender: np.ndarray, receiver: np.ndarray, sender_all: np.ndarray,
+               sender_packets, receiver_packets) -> np.ndarray:
+    """Energy of one direction lost or in flight at the aligned stamps, max(sent - received -
+    reclaimed, 0). Where the packets show the receiver ahead of the stamp, the part below
+    zero is the receiver's lead and not created: the unclipped amount closes the two tanks'
+    balances and only what exceeds the sender's sent energy at the causal stamp counts."""
+    x = sender[:, F['sent_J']] - receiver[:, F['received_J']] - _reclaimed(sender)
+    gone = np.maximum(x, 0.0)
+    if sender_packets is None or receiver_packets is None:
+        return gone
+    t = _ns(sender)
+    tau = _causal_stamps(t, np.asarray(sender_packets), np.asarray(receiver_packets))
+    ahead = (tau > t) & (x < 0.0)
+    excess = receiver[:, F['received_J']] + _reclaimed(sender) - _sent_at(sender_all, tau)
+    return np.where(ahead, x + np.maximum(excess, 0.0), gone)
+
+
+def passivity(master_tank: np.ndarray, slave_tank: np.ndarray,
+              master_packets: np.ndarray | None = None, slave_packets: np.ndarray | None = None) -> dict:
+    """The passivity object of summary.json from the two tanks' telemetry, and the packets each
+    sent (:func:`sent_packets`; without them the samples are taken to be in step)."""
     m, s = _aligned(master_tank, slave_tank)
     if m.size == 0:
         raise ValueError('no tank telemetry recorded: cannot compute the energy balance')
@@ -112,9 +189,8 @@ def passivity(master_tank: np.ndarray, slave_tank: np.ndarray) -> dict:
     stored = np.maximum(m[:, F['level_J']], 0.0) + np.maximum(s[:, F['level_J']], 0.0)
     # energy that left through the channel (lost or still in flight), per direction; what a
     # tank booked back from the peer's acknowledgements came back and is not gone
-    rm, rs = _reclaimed(m), _reclaimed(s)
-    gone = (np.maximum(m[:, F['sent_J']] - s[:, F['received_J']] - rm, 0.0)
-            + np.maximum(s[:, F['sent_J']] - m[:, F['received_J']] - rs, 0.0))
+    gone = (_in_flight(m, s, master_tank, master_packets, slave_packets)
+            + _in_flight(s, m, slave_tank, slave_packets, master_packets))
     created = e_out + stored + gone - e_in
     last_m, last_s = master_tank[-1], slave_tank[-1]
     back_m, back_s = _reclaimed(master_tank)[-1], _reclaimed(slave_tank)[-1]

@@ -508,9 +508,13 @@ def summarize(recorder: Recorder, scenario: Scenario, wall_time_s: float, arms: 
         'real_time_factor': float(sim_time / wall_time_s) if wall_time_s > 0 else None,
         'tanks_enabled': scenario.tanks.enabled,
     }
+    def sent(side):   # the energy packets a tank published (None where the engine records none)
+        topic = topics.channel_topic(side, 'energy')
+        return analysis.sent_packets(recorder.messages(topic)) if topic in recorder.data else None
     figures = {'passivity': lambda: analysis.passivity(
                    analysis.array_series(recorder.messages(topics.tank_topic('master'))),
-                   analysis.array_series(recorder.messages(topics.tank_topic('slave')))),
+                   analysis.array_series(recorder.messages(topics.tank_topic('slave'))),
+                   sent(topics.MASTER_TX), sent(topics.SLAVE_TX)),
                'messages_recorded': recorder.count,
                'metrics': lambda: _metrics(recorder, scenario, arms, partial=sim_time_s is not None)}
     for key, compute in figures.items():
