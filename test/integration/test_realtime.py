@@ -136,9 +136,9 @@ def test_the_graph_description_carries_real_time_to_every_way_of_starting_the_gr
 
 def test_real_time_as_processes_completes_and_reports_from_diagnostics(tmp_path):
     """One process per node: the summary's statistics come from the plant's last /diagnostics
-    status. (The stamp-aligned energy balance is not asserted here: across processes a tank may
-    serve an older tick after it received energy its peer sent at a later stamp, which the
-    check of aligned stamps cannot tell from created energy; each tank's own balance is exact.)"""
+    status, and the energy balance holds although a tank may serve an older tick after it
+    received energy its peer sent at a later stamp (analysis.passivity bounds that lead by
+    the packets each tank sent)."""
     summary = run('onedof_case2', tmp_path, ['duration_s=0.5'], progress=False, plots=False, bag=False,
                   snapshots=False, real_time=True, processes=True)
     assert summary['real_time'] is True and not summary['interrupted']
@@ -148,6 +148,7 @@ def test_real_time_as_processes_completes_and_reports_from_diagnostics(tmp_path)
     assert stats['ticks'] == 500
     assert stats['ticks'] + stats['missed_deadlines'] == stats['deadlines_passed']
     assert sum(stats[f'command_slave_{k}'] for k in ('fresh', 'reused', 'held')) == 500
+    assert summary['passivity']['max_created_J'] <= 1e-9
 
 
 def test_sigint_mid_run_stops_a_real_time_run_cleanly_and_keeps_its_statistics(tmp_path):
