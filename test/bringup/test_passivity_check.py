@@ -102,10 +102,12 @@ def test_an_acknowledged_packet_the_sender_never_sent_is_not_taken_as_a_lead():
 
 def test_a_tank_that_spends_below_zero_or_books_more_than_it_had_is_caught():
     m, s, mp, sp = recorded()
+    k = int(np.flatnonzero(np.isin(s[:, 0], m[:, 0]))[3])          # a slave sample with a master one
     below = s.copy()
-    below[3, F['level_J']] = -2e-4
-    below[3, F['metered_J']] += below[3 - 1, F['level_J']] + 2e-4   # spent its level and 0.2 mJ more
-    assert analysis.passivity(m, below, mp, sp)['max_created_J'] >= 2e-4 * (1 - 1e-9)
+    below[k, F['metered_J']] += below[k, F['level_J']] + 2e-4       # spent its level and 0.2 mJ more
+    below[k, F['level_J']] = -2e-4
+    assert np.abs(own_balance_error(below)).max() < 1e-15
+    assert analysis.passivity(m, below, mp, sp)['max_created_J'] == pytest.approx(2e-4, rel=1e-9)
     books = m.copy()
     books[5:, F['level_J']] += 3e-4                                 # a level its flows do not explain
     assert analysis.passivity(books, s, mp, sp)['max_created_J'] == pytest.approx(3e-4, rel=1e-6)
