@@ -508,6 +508,7 @@ def summarize(recorder: Recorder, scenario: Scenario, wall_time_s: float, arms: 
         'real_time_factor': float(sim_time / wall_time_s) if wall_time_s > 0 else None,
         'tanks_enabled': scenario.tanks.enabled,
     }
+
     def sent(side):   # the energy packets a tank published (None where the engine records none)
         topic = topics.channel_topic(side, 'energy')
         return analysis.sent_packets(recorder.messages(topic)) if topic in recorder.data else None
