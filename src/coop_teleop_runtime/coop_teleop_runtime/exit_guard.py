@@ -12,7 +12,7 @@ machine (``gdb -p PID -batch -ex 'thread apply all bt'`` shows the three threads
 The main thread is then blocked inside the middleware holding the GIL, so no Python thread
 or signal handler can run. :func:`end_process_after` therefore arms two timers that need
 neither: faulthandler's watchdog, which prints every thread's Python stack to stderr
-(``Timeout (0:00:10)!`` and the stacks: where it hung), and a POSIX timer whose expiry
+(``Timeout (0:00:04)!`` and the stacks: where it hung), and a POSIX timer whose expiry
 calls libc's ``_exit(0)`` on a thread of libc's own (``timer_create`` with
 ``SIGEV_THREAD``). A teardown that finishes in time leaves the process before either fires.
 The exit code is the one the process would have had (0 after a stop: the node has done what
@@ -26,7 +26,10 @@ import ctypes.util
 import faulthandler
 import sys
 
-TEARDOWN_TIMEOUT_S = 10.0   # a normal teardown takes well under a second, a few on a loaded machine
+# a normal teardown takes well under a second, a few on a loaded machine; cutting a slow one short loses
+# nothing (the peers see the process go as after a kill). Under ros2 launch, whose default is 5 s from
+# SIGINT to SIGTERM and 5 s more to SIGKILL, the bound ends a hung process before launch kills it.
+TEARDOWN_TIMEOUT_S = 4.0
 
 _SIGEV_THREAD = 2
 _CLOCK_MONOTONIC = 1
