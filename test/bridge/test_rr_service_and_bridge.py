@@ -225,9 +225,11 @@ def test_stopping_the_bridge_holds_the_arms_where_they_are(test_robot_factory, s
     s = bridge.stats()
     assert set(s['held_on_stop']) == set(PLANAR_Q0) and not bridge.all_connected
     for a in PLANAR_Q0:
-        # the hold reference is the measured q, behind the last ramp reference by the servo lag
+        # the hold reference is the measured q, behind the last ramp reference by the servo lag: the
+        # ramp rate times T = 0.3 s, about 0.3 rad at 1 rad/s, 0.019 rad when a loaded machine slowed
+        # the bridge's ramp to ~0.06 rad/s; 2 mrad is far above round-off and below any lag measured
         hold, last = np.asarray(s['held_on_stop'][a]), np.asarray(s['arms'][a]['last_reference'])
-        assert np.abs(hold - last).max() > 0.02
+        assert np.abs(hold - last).max() > 2e-3
     node = RR.RobotRaconteurNode()
     node.Init()
     setup = RR.ClientNodeSetup(node=node, argv=[])  # noqa: F841 - the transports live as long as it
