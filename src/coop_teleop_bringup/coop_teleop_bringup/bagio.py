@@ -11,6 +11,9 @@ and deserialized per call with ``rclpy.serialization.deserialize_message``;
 the message class comes from the type name in the bag
 (``geometry_msgs/msg/WrenchStamped`` -> ``geometry_msgs.msg.WrenchStamped``).
 
+:func:`reindex` makes the bag folder of a run that died before closing its bag (no
+``metadata.yaml``, an MCAP file without its summary) a whole rosbag2 folder again.
+
 The scenario of a run is found through ``summary.json`` in the bag's parent
 folder (key ``scenario_file``; ``scenario_overrides`` too, if a summary has
 them). The arms are read from the bag's topics (``/coop_teleop/arms/<arm>/...``).
@@ -20,6 +23,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import shutil
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -130,3 +134,59 @@ class BagMessages:
 def open_bag(path: str | Path) -> BagMessages:
     """A run's bag folder (or its metadata.yaml/.mcap) as a ``messages(topic)`` callable."""
     return BagMessages(path)
+
+
+def mcap_records(path: str | Path):
+    """(topic, type name, log time ns, CDR bytes) of every message of an MCAP file, in file
+    order, up to its last complete record: an unclosed file (a killed writer) ends early,
+    not in an error. The open chunk of a killed writer is lost, the chunks before it are read."""
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
+    schemas: dict[int, str] = {}
+    channels: dict[int, tuple[str, str]] = {}
+    with open(path, 'rb') as f:
+        records = StreamReader(f, emit_chunks=False).records
+        while True:
+            try:
+                rec = next(records)
+            except StopIteration:
+                return
+            except (McapError, EOFError):     # the end of an unclosed file: a record cut short
+                return
+            if isinstance(rec, Schema):
+                schemas[rec.id] = rec.name
+            elif isinstance(rec, Channel):
+                channels[rec.id] = (rec.topic, schemas[rec.schema_id])
+            elif isinstance(rec, Message):
+                topic, type_name = channels[rec.channel_id]
+                yield topic, type_name, rec.log_time, rec.data
+
+
+def reindex(path: str | Path) -> dict[str, int]:
+    """Rewrite a bag folder whose writer died before closing it as a whole rosbag2 folder
+    (metadata.yaml + an indexed MCAP file), from what its MCAP file holds (:func:`mcap_records`);
+    the message count per topic. A folder that has a ``metadata.yaml`` is left as it is."""
+    from .recorder import BagStream
+    folder = Path(path)
+    if folder.is_file():
+        folder = folder.parent
+    if (folder / 'metadata.yaml').exists():
+        raise FileExistsError(f'{folder} has a metadata.yaml: it was closed, nothing to reindex')
+    files = sorted(folder.glob('*.mcap'))
+    if len(files) != 1:
+        raise FileNotFoundError(f'{folder}: expected one .mcap file, found {len(files)}')
+    # the type of each topic is in its channel's schema: read it once before writing
+    types = {topic: type_name for topic, type_name, _, _ in mcap_records(files[0])}
+    tmp = folder.parent / f'.{folder.name}.reindex' / folder.name      # the same name: metadata.yaml names the file
+    bag, counts = BagStream(tmp, types), dict.fromkeys(types, 0)
+    try:
+        for topic, _, t_ns, raw in mcap_records(files[0]):
+            bag.write(topic, t_ns, raw)
+            counts[topic] += 1
+    finally:
+        bag.close()
+    shutil.rmtree(folder)
+    tmp.rename(folder)
+    tmp.parent.rmdir()
+    return counts

@@ -39,6 +39,10 @@ def _parser() -> argparse.ArgumentParser:
     p_plot.add_argument('--scenario', help="scenario YAML (default: 'scenario_file' of summary.json beside the bag)")
     p_plot.add_argument('--out', help="folder for the PNGs (default: the bag's parent folder)")
 
+    p_ri = sub.add_parser('bag-reindex', help='make the bag folder of a run that died before closing it '
+                                              '(no metadata.yaml) a whole rosbag2 folder again')
+    p_ri.add_argument('bag', help='bag folder of a run (runs/<name>/bag)')
+
     p_h = sub.add_parser('harness', help='run a chapter 3 scenario in the ROS-free closed-loop harness')
     p_h.add_argument('scenario', help='harness scenario YAML (e.g. harness_dynamic)')
     p_h.add_argument('--out', help='results folder (default runs/<scenario>-<time>)')
@@ -79,6 +83,8 @@ def main(argv: list[str] | None = None) -> int:
         return _faults(args)
     if args.command == 'plot':
         return _plot(args)
+    if args.command == 'bag-reindex':
+        return _bag_reindex(args)
     if args.command == 'harness':
         return _harness(args)
     if args.command == 'sweep':
@@ -176,6 +182,17 @@ def _plot(args) -> int:
         return 2
     for path in paths:
         print(path)
+    return 0
+
+
+def _bag_reindex(args) -> int:
+    from .bagio import reindex
+    try:
+        counts = reindex(args.bag)
+    except (FileExistsError, FileNotFoundError) as exc:
+        print(f'coop-teleop: {exc}', file=sys.stderr)
+        return 2
+    print(f'{args.bag}: {sum(counts.values())} messages on {len(counts)} topics')
     return 0
 
 

@@ -54,7 +54,7 @@ class FloorRecording(RecordedTopics, FloorObserver):
         self.rejected: dict[str, int] = {}
 
     def _put(self, topic: str, t_ns: int, msg) -> None:
-        self.data[topic].append((t_ns, serialize_message(msg)))
+        self.record(topic, t_ns, serialize_message(msg))
 
     def on_delivery(self, t_ns, direction, name, value, stamp_ns):
         self._put(topics.channel_topic(_SIDE[direction, 'delivered'], name), t_ns, channel_payload_msg(name, value, stamp_ns))

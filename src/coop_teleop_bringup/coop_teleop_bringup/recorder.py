@@ -1,9 +1,12 @@
 """Recorder node: every topic of the graph, as serialized CDR, into a rosbag2 (MCAP) folder.
 
 Messages are taken raw (``raw=True``): nothing is decoded while the graph
-runs. At the end :meth:`Recorder.write_bag` writes ``metadata.yaml`` plus one
-``.mcap`` file with the rosbags library (readable by ``ros2 bag``, Foxglove
-and rosbags), and :meth:`Recorder.messages` deserializes a topic for analysis.
+runs. With :meth:`RecordedTopics.stream_to` each message goes to the bag as it
+arrives (:class:`BagStream`: one ``.mcap`` file written in chunks while the run
+goes, ``metadata.yaml`` on close; readable by ``ros2 bag``, Foxglove and
+rosbags), and only the topics the analysis reads stay in memory; without it every
+topic stays in memory and :meth:`RecordedTopics.write_bag` writes the bag at the
+end. :meth:`Recorder.messages` deserializes a topic for analysis.
 The receive time stamped on each message is the simulated time of the last
 ``/clock`` tick (the ROS time of the recorder, which runs on sim time).
 
@@ -18,6 +21,7 @@ volatile reader that matches the writer later misses what was published before.
 
 from __future__ import annotations
 
+import shutil
 import time
 from pathlib import Path
 
@@ -36,13 +40,117 @@ def ros_type_name(msg_type: type) -> str:
     return f'{module}/msg/{msg_type.__name__}'
 
 
+class BagStream:
+    """A rosbag2 folder (one MCAP file, ROS 2 CDR) written while the run goes.
+
+    The rosbags Writer (the library that wrote the bags at the end of a run: the same
+    schemas, QoS metadata and ``metadata.yaml``) holds the open chunk in memory and writes
+    it out when it passes ``CHUNK_BYTES`` (rosbags' own bound, 1 MiB) or when
+    ``FLUSH_S`` of wall time have passed since the last write-out, and the file is then
+    flushed to the operating system: a process killed at any moment leaves an MCAP file
+    whose complete chunks (all but at most the last ``FLUSH_S`` of wall time) any MCAP
+    reader reads (``coop-teleop bag-reindex``, bagio.reindex, makes it a whole rosbag2
+    folder again). :meth:`close`
+    writes the MCAP summary and ``metadata.yaml``. A topic is added to the bag at its
+    first message (a topic nobody published on is not in the bag).
+
+    The chunk is written out through the rosbags MCAP storage's own ``close_chunk``
+    (rosbags is pinned in requirements.txt; its Writer has no public flush)."""
+
+    CHUNK_BYTES = 1 << 20
+    FLUSH_S = 1.0
+
+    def __init__(self, folder: str | Path, type_names: dict[str, str]) -> None:
+        """``type_names``: every topic that may be written, with its ROS 2 type name
+        (``geometry_msgs/msg/WrenchStamped``)."""
+        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.typesys import Stores, get_typestore
+        self.folder = Path(folder)
+        if self.folder.exists():
+            shutil.rmtree(self.folder)
+        self._types = type_names
+        self._store = get_typestore(Stores.ROS2_JAZZY)
+        self._writer = Writer(self.folder, version=8, storage_plugin=StoragePlugin.MCAP)
+        self._writer.open()
+        self._conns: dict = {}
+        self._next_flush = time.monotonic() + self.FLUSH_S
+        self.closed = False
+
+    def write(self, topic: str, t_ns: int, raw: bytes) -> None:
+        """One message; after :meth:`close` (the run's results are written) nothing is written."""
+        if self.closed:
+            return
+        conn = self._conns.get(topic)
+        if conn is None:
+            conn = self._conns[topic] = self._writer.add_connection(topic, self._types[topic], typestore=self._store)
+        self._writer.write(conn, t_ns, raw)
+        if time.monotonic() >= self._next_flush:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the open chunk out and hand the file to the operating system."""
+        if self.closed:
+            return
+        storage = self._writer.storage
+        if storage.chunk.msgs:
+            storage.close_chunk()
+        storage.bio.flush()
+        self._next_flush = time.monotonic() + self.FLUSH_S
+
+    def close(self) -> Path:
+        """The MCAP summary and ``metadata.yaml``; the folder. Closing twice is closing once."""
+        if not self.closed:
+            self.closed = True
+            self._writer.close()
+        return self.folder
+
+
+class CountedTopic:
+    """In place of a topic's list of rows when the topic goes to the bag only: counts them."""
+
+    __slots__ = ('n', 'topic')
+
+    def __init__(self, topic: str) -> None:
+        self.topic, self.n = topic, 0
+
+    def append(self, row) -> None:
+        self.n += 1
+
+    def sort(self, key=None) -> None:
+        pass
+
+    def __len__(self) -> int:
+        return self.n
+
+    def __getitem__(self, index):
+        raise LookupError(f'{self.topic} is not kept in memory (only in the bag): read it with bagio.open_bag')
+
+
 class RecordedTopics:
     """Serialized messages by topic (``data[topic] = [(receive time ns, CDR bytes)]``, with
     ``topic_types``): what the analysis, the CSVs, the figures and the bag read, whichever
-    engine recorded them (:class:`Recorder`, ``floor_recording.FloorRecording``)."""
+    engine recorded them (:class:`Recorder`, ``floor_recording.FloorRecording``).
+    With a :class:`BagStream` (:meth:`stream_to`) a topic outside ``keep`` is only counted
+    in ``data`` (:class:`CountedTopic`): its messages are in the bag."""
 
     topic_types: dict[str, type]
     data: dict[str, list[tuple[int, bytes]]]
+    bag: BagStream | None = None
+
+    def stream_to(self, folder: str | Path, keep) -> BagStream:
+        """From now on write every message to the bag ``folder`` as it is recorded, and keep in
+        memory only the topics in ``keep`` (call it before the first message)."""
+        self.bag = BagStream(folder, self.type_names())
+        keep = set(keep)
+        for topic in self.topic_types:
+            if topic not in keep:
+                self.data[topic] = CountedTopic(topic)
+        return self.bag
+
+    def record(self, topic: str, t_ns: int, raw: bytes) -> None:
+        self.data[topic].append((t_ns, raw))
+        if self.bag is not None:
+            self.bag.write(topic, t_ns, raw)
 
     def messages(self, topic: str):
         """(receive time ns, message) of every message recorded on ``topic`` (a list the caller
@@ -56,24 +164,19 @@ class RecordedTopics:
             done.extend((t, deserialize_message(raw, msg_type)) for t, raw in rows[len(done):])
         return done
 
+    def type_names(self) -> dict[str, str]:
+        return {topic: ros_type_name(msg_type) for topic, msg_type in self.topic_types.items()}
+
     def count(self) -> dict[str, int]:
         return {t: len(v) for t, v in self.data.items()}
 
     def write_bag(self, folder: Path) -> Path:
-        """Write a rosbag2 folder (metadata.yaml + MCAP, ROS 2 CDR) with every recorded topic."""
-        from rosbags.rosbag2 import StoragePlugin, Writer
-        from rosbags.typesys import Stores, get_typestore
-        store = get_typestore(Stores.ROS2_JAZZY)
-        folder = Path(folder)
-        with Writer(folder, version=8, storage_plugin=StoragePlugin.MCAP) as writer:
-            for topic, msg_type in self.topic_types.items():
-                rows = self.data[topic]
-                if not rows:
-                    continue
-                conn = writer.add_connection(topic, ros_type_name(msg_type), typestore=store)
-                for t, raw in rows:
-                    writer.write(conn, t, raw)
-        return folder
+        """Write a rosbag2 folder (metadata.yaml + MCAP, ROS 2 CDR) with every topic in memory."""
+        bag = BagStream(folder, self.type_names())
+        for topic in self.topic_types:
+            for t, raw in self.data[topic]:
+                bag.write(topic, t, raw)
+        return bag.close()
 
 
 class Recorder(RecordedTopics, Node):
@@ -120,4 +223,4 @@ class Recorder(RecordedTopics, Node):
             self._clocks += 1
             if self._clocks % topics.RECORDER_EVERY == 0:
                 self._progress.publish(clock_msg(self._now))
-        self.data[topic].append((self._now, raw))
+        self.record(topic, self._now, raw)

@@ -16,7 +16,8 @@ them, its deadline statistics (in one process from the node, with processes from
 status on ``/diagnostics``).
 
 Results go to ``out_dir``: ``summary.json``, ``bag/`` (rosbag2: metadata.yaml
-+ MCAP), ``timeseries/*.csv``, ``*.png`` figures and, for a transport, the
++ MCAP, written while the run goes: recorder.BagStream; only the topics the analysis
+reads, :func:`analysis_topics`, stay in memory), ``timeseries/*.csv``, ``*.png`` figures and, for a transport, the
 plant's rendered ``snapshot_{start,middle,end}.png`` (the plant node's
 ``snapshot_dir`` parameter is set to ``out_dir``).
 """
@@ -402,6 +403,8 @@ def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[s
         graph = (ProcessGraph(session, setup, node_prefix) if processes
                  else InProcessGraph(session, setup, extra_nodes))
         try:
+            if bag:
+                session.recorder.stream_to(setup.out / 'bag', analysis_topics(setup.arms))
             graph.start()
             bar = ProgressBar(setup.scenario.scenario, setup.scenario.duration_s, setup.scenario.dt_s,
                               progress)
@@ -415,6 +418,8 @@ def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[s
             write_results(setup.out, session.recorder, summary, setup.scenario, setup.arms, bag=bag,
                           plots=plots and 'missing' not in summary)
         finally:
+            if session.recorder.bag is not None:
+                session.recorder.bag.close()
             graph.stop()
             session.close()
     return summary
@@ -445,15 +450,19 @@ def run_floor_engine(scenario_name: str, out_dir: str | Path | None = None, over
     setup = _setup(scenario_name, out_dir, overrides, False, snapshots)
     sc = setup.scenario
     recording = FloorRecording(sc, setup.arms, snapshot_dir=setup.snapshot_dir)
+    if bag:
+        recording.stream_to(setup.out / 'bag', analysis_topics(setup.arms))
     bar = ProgressBar(sc.scenario, sc.duration_s, sc.dt_s, progress)
     try:
         with environment(setup.env), StopSignals() as stop:   # the run's energy key, as the nodes sign with it
             keyed = run_key_scenario(sc) if setup.env else sc
             floor = run_floor(keyed, observers=(recording, _FloorProgress(bar, recording.dt_ns)),
                               stop=lambda: stop.received is not None)
+        recording.finish(floor)
     finally:
         bar.close()
-    recording.finish(floor)
+        if recording.bag is not None:
+            recording.bag.close()
     interrupted = floor['ticks'] < setup.n_ticks
     summary = summarize(recording, sc, floor['wall_time_s'], setup.arms,
                         sim_time_s=floor['ticks'] * sc.dt_s if interrupted else None)
@@ -490,6 +499,17 @@ def realtime_from_diagnostics(messages) -> dict:
             if status.name == REALTIME_STATUS:
                 out[status.hardware_id] = {kv.key: ast.literal_eval(kv.value) for kv in status.values}
     return out
+
+
+def analysis_topics(arms: list[str]) -> set[str]:
+    """The topics the summary, the CSVs, the figures (plots.plot_run) and the real-time
+    statistics read: what a run whose bag is written while it goes keeps in memory."""
+    out = {topics.OBJECT_POSE, topics.OBJECT_TWIST, topics.MASTER_STATE, topics.tank_topic('master'),
+           topics.tank_topic('slave'), topics.DIAGNOSTICS, topics.channel_topic(topics.SLAVE_RX, 'twist'),
+           topics.channel_topic(topics.MASTER_TX, 'grasp_force'),
+           topics.channel_topic(topics.MASTER_RX, 'reflected_force')}
+    return out | {topics.arm_topic(a, name) for a in arms for name in ('joint_states', 'wrench', 'ee_position',
+                                                                       'diagnostics')}
 
 
 def summarize(recorder: Recorder, scenario: Scenario, wall_time_s: float, arms: list[str],
@@ -547,11 +567,8 @@ def write_results(out: Path, recorder: Recorder, summary: dict, scenario: Scenar
     ts_dir = out / 'timeseries'
     ts_dir.mkdir(exist_ok=True)
     _write_csvs(ts_dir, recorder, arms)
-    if bag:
-        bag_dir = out / 'bag'
-        if bag_dir.exists():
-            shutil.rmtree(bag_dir)
-        recorder.write_bag(bag_dir)
+    if bag:       # written while the run went (RecordedTopics.stream_to), else from memory now
+        recorder.bag.close() if recorder.bag is not None else recorder.write_bag(out / 'bag')
     if plots:
         from .plots import plot_run
         plot_run(out, recorder, scenario, arms)
