@@ -43,21 +43,20 @@ def ros_type_name(msg_type: type) -> str:
 class BagStream:
     """A rosbag2 folder (one MCAP file, ROS 2 CDR) written while the run goes.
 
-    The rosbags Writer (the library that wrote the bags at the end of a run: the same
-    schemas, QoS metadata and ``metadata.yaml``) holds the open chunk in memory and writes
-    it out when it passes ``CHUNK_BYTES`` (rosbags' own bound, 1 MiB) or when
-    ``FLUSH_S`` of wall time have passed since the last write-out, and the file is then
-    flushed to the operating system: a process killed at any moment leaves an MCAP file
-    whose complete chunks (all but at most the last ``FLUSH_S`` of wall time) any MCAP
-    reader reads (``coop-teleop bag-reindex``, bagio.reindex, makes it a whole rosbag2
-    folder again). :meth:`close`
-    writes the MCAP summary and ``metadata.yaml``. A topic is added to the bag at its
-    first message (a topic nobody published on is not in the bag).
+    The rosbags Writer writes it (the same schemas, QoS metadata and ``metadata.yaml`` as
+    ``ros2 bag``'s). It holds the open chunk in memory and writes it out when it passes
+    1 MiB uncompressed (rosbags' own bound); :meth:`write` also writes it out when a
+    message comes ``FLUSH_S`` of wall time after the last write-out, and the file is then
+    flushed to the operating system. A process killed at any moment leaves an MCAP file
+    whose complete chunks any MCAP reader reads in order (bagio.mcap_records; what is lost
+    is the open chunk, under 1 MiB and under ``FLUSH_S``), and ``coop-teleop bag-reindex``
+    (bagio.reindex) makes the folder a whole rosbag2 bag again. :meth:`close` writes the
+    MCAP summary and ``metadata.yaml``. A topic is added to the bag at its first message
+    (a topic nobody published on is not in the bag).
 
     The chunk is written out through the rosbags MCAP storage's own ``close_chunk``
     (rosbags is pinned in requirements.txt; its Writer has no public flush)."""
 
-    CHUNK_BYTES = 1 << 20
     FLUSH_S = 1.0
 
     def __init__(self, folder: str | Path, type_names: dict[str, str]) -> None:

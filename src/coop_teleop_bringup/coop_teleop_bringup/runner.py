@@ -17,9 +17,9 @@ status on ``/diagnostics``).
 
 Results go to ``out_dir``: ``summary.json``, ``bag/`` (rosbag2: metadata.yaml
 + MCAP, written while the run goes: recorder.BagStream; only the topics the analysis
-reads, :func:`analysis_topics`, stay in memory), ``timeseries/*.csv``, ``*.png`` figures and, for a transport, the
-plant's rendered ``snapshot_{start,middle,end}.png`` (the plant node's
-``snapshot_dir`` parameter is set to ``out_dir``).
+reads, :func:`analysis_topics`, stay in memory), ``timeseries/*.csv``, ``*.png``
+figures and, for a transport, the plant's rendered ``snapshot_{start,middle,end}.png``
+(the plant node's ``snapshot_dir`` parameter is set to ``out_dir``).
 """
 
 from __future__ import annotations
