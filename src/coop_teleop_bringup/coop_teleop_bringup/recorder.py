@@ -151,13 +151,24 @@ class RecordedTopics:
         if self.bag is not None:
             self.bag.write(topic, t_ns, raw)
 
+    # deserialized messages kept for the next reader of their topic, at most: about 6 s of
+    # transport_base's kept topics (16 a tick); a longer run deserializes a topic per reader
+    CACHE_MESSAGES = 100_000
+
     def messages(self, topic: str):
         """(receive time ns, message) of every message recorded on ``topic`` (a list the caller
-        must not change). Each message is deserialized once: the summary, the CSVs and the figures
-        read the same topics, and deserializing is most of what they cost."""
+        must not change). The summary, the CSVs and the figures read the same topics, and
+        deserializing is most of what they cost: a topic's messages are deserialized once while
+        all kept so far stay under ``CACHE_MESSAGES``; past that, for each call (the same
+        messages), so that a long run's analysis holds one topic's messages at a time."""
         rows = self.data[topic]
         cache = self.__dict__.setdefault('_deserialized', {})
-        done = cache.setdefault(topic, [])
+        done = cache.get(topic)
+        if done is None:
+            if sum(map(len, cache.values())) + len(rows) > self.CACHE_MESSAGES:
+                msg_type = self.topic_types[topic]
+                return [(t, deserialize_message(raw, msg_type)) for t, raw in rows]
+            done = cache[topic] = []
         if len(done) < len(rows):
             msg_type = self.topic_types[topic]
             done.extend((t, deserialize_message(raw, msg_type)) for t, raw in rows[len(done):])
