@@ -502,12 +502,14 @@ def realtime_from_diagnostics(messages) -> dict:
 
 
 def analysis_topics(arms: list[str]) -> set[str]:
-    """The topics the summary, the CSVs, the figures (plots.plot_run) and the real-time
-    statistics read: what a run whose bag is written while it goes keeps in memory."""
+    """The topics the summary (with the energy packets each tank sent, for the passivity
+    check), the CSVs, the figures (plots.plot_run) and the real-time statistics read: what a
+    run whose bag is written while it goes keeps in memory."""
     out = {topics.OBJECT_POSE, topics.OBJECT_TWIST, topics.MASTER_STATE, topics.tank_topic('master'),
            topics.tank_topic('slave'), topics.DIAGNOSTICS, topics.channel_topic(topics.SLAVE_RX, 'twist'),
            topics.channel_topic(topics.MASTER_TX, 'grasp_force'),
-           topics.channel_topic(topics.MASTER_RX, 'reflected_force')}
+           topics.channel_topic(topics.MASTER_RX, 'reflected_force'),
+           topics.channel_topic(topics.MASTER_TX, 'energy'), topics.channel_topic(topics.SLAVE_TX, 'energy')}
     return out | {topics.arm_topic(a, name) for a in arms for name in ('joint_states', 'wrench', 'ee_position',
                                                                        'diagnostics')}
 
