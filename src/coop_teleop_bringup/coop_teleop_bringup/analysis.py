@@ -116,15 +116,7 @@ def sent_packets(rows) -> np.ndarray:
     TX topic (``[(t_ns, UInt8MultiArray), ...]``), in the order sent. Only the header is read
     (the analysis needs no key: these are the tank's own packets); what does not have the
     codec's magic and size is left out."""
-    out = []
-    for _, msg in rows:
-        data = bytes(msg.data)
-        if len(data) not in (energy_codec.PACKET_SIZE, energy_codec.PACKET_SIZE_HMAC) \
-                or data[:4] != energy_codec.MAGIC:
-            continue
-        fields = energy_codec._HEADER.unpack_from(data)
-        flags, seq, stamp, ack_seq = fields[2], fields[5], fields[6], fields[9]
-        out.append((stamp, seq, ack_seq if flags & energy_codec.FLAG_ACK else -1))
+    out = [h for h in (energy_codec.peek_header(bytes(msg.data)) for _, msg in rows) if h is not None]
     return np.array(out, dtype=np.int64).reshape(-1, 3)
 
 

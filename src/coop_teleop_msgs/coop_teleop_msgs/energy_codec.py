@@ -100,7 +100,7 @@ __all__ = [
     'BAD_FLAGS', 'BAD_RESERVED', 'BAD_CHECKSUM', 'MISSING_HMAC',
     'UNEXPECTED_HMAC', 'BAD_HMAC', 'NON_FINITE', 'NEGATIVE', 'TOO_LARGE',
     'UNEXPECTED_SENDER', 'REPLAYED', 'STALE', 'BAD_ACK', 'FLAG_ACK',
-    'encode', 'decode', 'EnergyReceiver', 'EnergySender', 'Ack',
+    'encode', 'decode', 'peek_header', 'EnergyReceiver', 'EnergySender', 'Ack',
 ]
 
 MAGIC = b'CTEP'
@@ -351,6 +351,17 @@ def _as_bytes(data) -> bytes:
         raise
     except Exception as exc:  # e.g. released memoryview, exotic array subclasses
         raise EnergyPacketError(BAD_TYPE, f'cannot read input as bytes: {exc!r}') from exc
+
+
+def peek_header(data) -> tuple[int, int, int] | None:
+    """(stamp ns, seq, acknowledged seq or -1) from the header of a packet this process sent
+    itself, for the analysis of a run's own telemetry; None if ``data`` has not a packet's size
+    and magic. Nothing is checked or authenticated: received packets go through :func:`decode`."""
+    buf = _as_bytes(data)
+    if len(buf) not in (PACKET_SIZE, PACKET_SIZE_HMAC) or buf[:4] != MAGIC:
+        return None
+    _, _, flags, _, _, seq, stamp, _, _, ack_seq, _ = _HEADER.unpack_from(buf)
+    return stamp, seq, ack_seq if flags & FLAG_ACK else -1
 
 
 def decode(data, key: bytes | None = None, max_energy_j: float = 1e3) -> EnergyPacket:
