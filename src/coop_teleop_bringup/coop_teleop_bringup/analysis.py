@@ -313,17 +313,38 @@ def normal_deformation(series: dict, sc: TransportScenario, arm: str) -> tuple[n
     return t_e[:n], squeeze0 + (rel - rel[0]) @ d
 
 
+def _common_ticks(series: dict, arms: list[str]) -> dict:
+    """Each arm's diagnostics blocks on the ticks every arm reported. In lockstep those are all
+    of them (the blocks as recorded); in real time an arm's controller may skip a tick another
+    one ran, and the worst arm at a tick is judged only where all of them are known."""
+    diags = {}
+    for arm in arms:
+        if series['arms'][arm]['diag'] is None:
+            raise ValueError(f'no diagnostics recorded for arm {arm}')
+        diags[arm] = series['arms'][arm]['diag']
+    t0 = diags[arms[0]]['t']
+    if all(np.array_equal(d['t'], t0) for d in diags.values()):
+        return diags
+    common = t0
+    for d in diags.values():
+        common = np.intersect1d(common, d['t'])
+    if not len(common):
+        raise ValueError(f'the arms {arms} reported diagnostics on no common tick')
+    out = {}
+    for arm, d in diags.items():
+        ticks, first = np.unique(d['t'], return_index=True)      # a tick reported twice counts once
+        keep = first[np.isin(ticks, common)]
+        out[arm] = {k: v[keep] for k, v in d.items()}
+    return out
+
+
 def transport_metrics(series: dict, scenario: Scenario) -> dict:
     """The headline metrics of the transport scenario (docs/results.md)."""
     arms = list(series['arms'])
     f_err, eps_max, min_def, released = [], [], [], False
-    t0 = series['arms'][arms[0]]['diag']['t'] if series['arms'][arms[0]]['diag'] is not None else None
+    diags = _common_ticks(series, arms)
     for arm in arms:
-        d = series['arms'][arm]['diag']
-        if d is None:
-            raise ValueError(f'no diagnostics recorded for arm {arm}')
-        if not np.array_equal(d['t'], t0):
-            raise ValueError(f'the diagnostics of arm {arm} are not on the same ticks as those of {arms[0]}')
+        d = diags[arm]
         f_err.append(np.linalg.norm(d['f_tilde'], axis=1))
         eps_max.append(np.linalg.norm(d['eps'], axis=1))
         _, dn = normal_deformation(series, scenario, arm)
@@ -335,7 +356,7 @@ def transport_metrics(series: dict, scenario: Scenario) -> dict:
     # link, the bounds) counts as error. Before the first command arrives the desired velocity
     # is zero. (Diagnostics ticks; they start with the first controller step.)
     t_v, v_o = series['object_velocity']
-    d0 = series['arms'][arms[0]]['diag']
+    d0 = diags[arms[0]]
     axes = series['arms'][arms[0]]['task_axes']
     t = d0['t']
     idx = np.searchsorted(np.round(t_v, 9), np.round(t, 9))
@@ -357,7 +378,7 @@ def transport_metrics(series: dict, scenario: Scenario) -> dict:
         'min_contact_deformation_m': float(min(min_def)),
         'contact_released': released,
         'desired_speed_mean_last_20s': desired_speed,
-        'grasp_force_desired_N': float(np.linalg.norm(series['arms'][arms[0]]['diag']['f_d'][-1])),
+        'grasp_force_desired_N': float(np.linalg.norm(d0['f_d'][-1])),
         'manipulability': manipulability_stats(series, scenario),
     }
 
