@@ -93,6 +93,7 @@ class LocalPool:
 
     def run(self, points, args, on_result, stop) -> list:
         """Run ``points`` (``args(point)``: run_point's base, overrides, engine); see the module."""
+        import multiprocessing
         from concurrent.futures import FIRST_COMPLETED, wait
         from concurrent.futures.process import BrokenProcessPool
         pending, attempts = list(points), {}
@@ -115,6 +116,10 @@ class LocalPool:
                         result = _died(attempts[point.key])
                     on_result(point, result)
             if broken:
+                # the broken pool's manager joins every worker, and a surviving one that waits on
+                # the pool's call queue never ends by itself (seen with Python 3.12.1): end them
+                for proc in multiprocessing.active_children():
+                    proc.kill()
                 self._pool.shutdown(wait=True)
                 self._pool = None
                 print(f'coop-teleop sweep: a worker process died; {len(pending)} point(s) run again in a new pool',
