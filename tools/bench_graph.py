@@ -30,6 +30,10 @@ computes the same ticks):
    out for the run in a temporary ``git worktree``), measured in a subprocess with that
    checkout's packages first on the Python path (its node processes too), and the speedup
    (this code's RTF over the baseline's, per mode).
+4. a bare rclpy ring of the in-process graph's shape (``"bare_ring"`` in ``--json``;
+   tools/bare_ring.py): as many messages per tick, in sequence, and as many callbacks per tick,
+   with no computation, measured in the same invocation: what rclpy and Fast DDS alone cost for
+   that shape here, beside the graph's uninstrumented wall time per tick.
 
 Wall times: floor = its loop; in-process graph = the plant's lockstep window
 (first tick published -> last command applied); multi-process graph = the same
@@ -78,6 +82,7 @@ for _pkg in package_dirs(SRC):
         sys.path.remove(_pkg)
     sys.path.insert(0, _pkg)
 sys.path.insert(0, str(ROOT / 'tools'))
+from bare_ring import bare_ring, ring_shape  # noqa: E402
 from calibration import calibration_s  # noqa: E402
 
 PC = time.perf_counter
@@ -591,6 +596,29 @@ def print_rtf_table(res: dict) -> None:
       f'load average {load["start"]} -> {load["end"]}')
 
 
+def bare_ring_beside(res: dict) -> dict:
+    """The bare rclpy ring (tools/bare_ring.py) of the in-process graph's messages and callbacks per
+    tick, for as many ticks as the graph ran (at most 2000), and the graph's uninstrumented wall time
+    per tick over the ring's."""
+    messages, fanout = ring_shape(res['messages_per_tick'], res['callbacks_per_tick'])
+    log(f'bare rclpy ring: {messages} messages x {fanout} callbacks per tick ...')
+    ring = bare_ring(messages, fanout, min(res['in_process_plain']['ticks'] or 1000, 2000))
+    graph = res['in_process_plain']
+    ring['graph_wall_per_tick_us'] = graph['wall_time_s'] / graph['ticks'] * 1e6
+    ring['graph_over_ring'] = ring['graph_wall_per_tick_us'] / ring['wall_per_tick_us']
+    return ring
+
+
+def print_bare_ring(res: dict) -> None:
+    r = res['bare_ring']
+    print('')
+    print(f'4. A bare rclpy ring of the same shape (tools/bare_ring.py: {r["messages_per_tick"]} messages in sequence '
+          f'per tick, {r["callbacks_per_tick"]} callbacks, no computation)')
+    print(f'   ring {r["wall_per_tick_us"]:.0f} µs/tick wall ({r["cpu_per_tick_us"]:.0f} µs CPU, '
+          f'{r["us_per_callback"]:.1f} µs per callback); the uninstrumented in-process graph '
+          f'{r["graph_wall_per_tick_us"]:.0f} µs/tick = {r["graph_over_ring"]:.2f}x the ring')
+
+
 def to_jsonable(obj):
     if isinstance(obj, dict):
         return {(':'.join(map(str, k)) if isinstance(k, tuple) else str(k)): to_jsonable(v) for k, v in obj.items()}
@@ -659,13 +687,15 @@ def main(argv=None) -> int:
             res['speedup'] = speedup(res['rtf'], res['baseline_rtf'])
         res['callbacks_per_tick'] = res['breakdown']['callbacks_per_tick']
         res['messages_per_tick'] = plain['in_process']['messages_per_tick']
-        res['load'] = {'start': res['meta']['loadavg_start'], 'end': res['meta']['loadavg_end']}
+        res['bare_ring'] = bare_ring_beside(res)
+        res['load'] = {'start': res['meta']['loadavg_start'], 'end': loadavg()}
         res['calibration_s'] = {'start': cal0, 'end': calibration_s()}
     finally:
         if not args.keep_runs:
             shutil.rmtree(work, ignore_errors=True)
     print_report(res)
     print_rtf_table(res)
+    print_bare_ring(res)
     if args.json:
         Path(args.json).write_text(json.dumps(to_jsonable(res), indent=2, default=float) + '\n')
         log(f'wrote {args.json}')
