@@ -1,5 +1,12 @@
-"""Test-wide set-up: each pytest process talks DDS on its own domain, on localhost only; and the
-shared rclpy spin fixtures.
+"""Test-wide set-up: each pytest process talks DDS on domains of its own, on localhost only; the
+shared rclpy spin fixtures; and the machine's share of a test among pytest-xdist workers.
+
+Every DDS domain a test picks comes from :func:`worker_resources.domain`, every TCP port block
+from :func:`worker_resources.port_block`: held through lock files by the process that picked it,
+so that xdist workers (``./dev.sh test`` runs the suite on two), separate pytest runs and
+multi-process coop-teleop runs of this user never share one. Under xdist a test marked
+``exclusive`` (CPU burners, timing-sensitive tests, probes of who else is on a domain) runs while
+no other worker is inside a test; without xdist the mark does nothing.
 
 ``ros`` (one test) and ``ros_module`` (one test module, for a graph run shared by several
 tests) give a :class:`RosSpin`: its own rclpy Context on the runner's private DDS domain and an
@@ -11,24 +18,47 @@ generous bound for a slow or loaded machine, the predicate is what the test wait
 
 import os
 from contextlib import contextmanager
+from pathlib import Path
 
 import pytest
 
+import worker_resources
 from ros_spin import RosSpin
 
-os.environ.setdefault('ROS_DOMAIN_ID', str(100 + os.getpid() % 100))
+# The domain of the processes a test starts with this environment: the user's ROS_DOMAIN_ID, else
+# one of this process's (an xdist worker replaces the one its controller picked for itself).
+if 'ROS_DOMAIN_ID' not in os.environ or os.environ.get('COOP_TELEOP_TEST_DOMAIN_OF', str(os.getpid())) != str(os.getpid()):
+    os.environ['ROS_DOMAIN_ID'] = str(worker_resources.domain(1 + (os.getpid() + 30) % 101))
+    os.environ['COOP_TELEOP_TEST_DOMAIN_OF'] = str(os.getpid())
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+
+def pytest_configure(config):
+    config.addinivalue_line('markers', 'exclusive: under pytest-xdist, runs while no other worker is inside a '
+                                       'test (CPU burners, timing-sensitive tests, probes of a domain\'s participants)')
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    """Under xdist, each test (its fixtures' set-up and teardown included) holds a share of the
+    machine: exclusive for a test marked so, shared otherwise (worker_resources.machine_share)."""
+    if worker_resources.xdist_workers() == 1:
+        return (yield)
+    # an xdist worker's basetemp is a folder of the controller's, one per test run
+    run_folder = Path(item.config.option.basetemp).parent
+    with worker_resources.machine_share(run_folder, item.get_closest_marker('exclusive') is not None):
+        return (yield)
 
 
 @contextmanager
 def _spins():
-    """``make(domain_id=None)`` -> a new :class:`RosSpin` (default domain: the runner's private
-    domain of this process); every one made is closed at the end."""
+    """``make(domain_id=None)`` -> a new :class:`RosSpin` (default domain: this process's domain
+    held for the runner's private domain id); every one made is closed at the end."""
     from coop_teleop_bringup.runner import private_domain_id
     made = []
 
     def make(domain_id: int | None = None) -> RosSpin:
-        made.append(RosSpin(private_domain_id() if domain_id is None else domain_id))
+        made.append(RosSpin(worker_resources.domain(private_domain_id()) if domain_id is None else domain_id))
         return made[-1]
     try:
         yield make
@@ -65,7 +95,7 @@ def transport_base_run(tmp_path_factory):
     from coop_teleop_bringup.runner import private_domain_id, run
     out = tmp_path_factory.mktemp('transport_base_run')
     summary = run('transport_base', out, ['duration_s=1.0'], progress=False,
-                  domain_id=1 + (private_domain_id() - 1 + 50) % 101)
+                  domain_id=worker_resources.domain(1 + (private_domain_id() - 1 + 50) % 101))
     return out, summary
 
 
@@ -77,5 +107,5 @@ def onedof_case4_run(tmp_path_factory):
     from coop_teleop_bringup.runner import private_domain_id, run
     out = tmp_path_factory.mktemp('onedof_case4_run')
     summary = run('onedof_case4', out, ['duration_s=1'], progress=False,
-                  domain_id=1 + (private_domain_id() - 1 + 60) % 101)
+                  domain_id=worker_resources.domain(1 + (private_domain_id() - 1 + 60) % 101))
     return out, summary

@@ -1,7 +1,7 @@
 """Helpers of the hardware-bridge tests: the Robot Raconteur test robot as a subprocess.
 
-Every test picks its own TCP port in 62200-62299 (loopback only) from the process id,
-so parallel pytest processes do not collide.
+Every test picks its own TCP port in 62200-62299 (loopback only) from the block of ten that
+this process holds (worker_resources.port_block), so parallel pytest processes do not collide.
 """
 
 import os
@@ -12,13 +12,15 @@ from pathlib import Path
 
 import pytest
 
+import worker_resources
+
 TOOL = ['-m', 'coop_teleop_hardware.rr_test_robot']
 PLANAR_Q0 = {'right': [1.155536, 1.537379, 0.448678], 'left': [1.986057, -1.537379, -0.448678]}
 
 
 def port_for(offset: int) -> int:
     """A port in 62200-62299 for this test process (offset 0-9 within the process's block)."""
-    return 62200 + (os.getpid() % 9) * 10 + offset
+    return worker_resources.port_block(os.getpid() % 9) + offset
 
 
 class RobotService:

@@ -26,6 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(1, str(Path(__file__).resolve().parent.parent))
 from conftest import RobotService, port_for  # noqa: E402
 from ros_spin import RosSpin  # noqa: E402
+import worker_resources  # noqa: E402
 
 SCENARIO = 'transport_rr_planar'
 
@@ -167,7 +168,7 @@ if __name__ == '__main__':
     args = ap.parse_args()
     if args.duration < 8.0:
         ap.error('--duration: at least 8 s (the figures are taken from 5 s after the first command)')
-    os.environ.setdefault('ROS_DOMAIN_ID', str(60 + os.getpid() % 10))
+    os.environ.setdefault('ROS_DOMAIN_ID', str(worker_resources.domain(60 + os.getpid() % 10)))
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     print(json.dumps(figures(run_rr_graph(args.duration, args.restart_at, style=args.style,
                                           scenario_name=args.scenario)), indent=1))

@@ -13,6 +13,8 @@ import sys
 import time
 from pathlib import Path
 
+import worker_resources
+
 SCENARIO = 'onedof_case2'
 BAD_WORDS = ('Traceback', 'FATAL', 'RCLError')
 START_TIMEOUT_S = 120.0     # imports (PyBullet, Pinocchio) and discovery on a loaded machine
@@ -20,8 +22,9 @@ STOP_TIMEOUT_S = 30.0
 
 
 def domain_id(offset: int) -> str:
-    """A DDS domain for one test graph, from this process id (parallel test runs differ)."""
-    return str(1 + (os.getpid() * 3 + offset) % 101)
+    """A DDS domain for one test graph, held by this process (worker_resources.domain: parallel test
+    processes differ), the same for the same ``offset``."""
+    return str(worker_resources.domain(1 + (os.getpid() * 3 + offset) % 101))
 
 
 def node_args(exe: str, path: str, overrides=()) -> list[str]:

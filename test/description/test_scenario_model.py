@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+import worker_resources
 from coop_teleop_description.scenario import ScenarioError, load_scenario, resolve_scenario_path, scenarios_dir
 from coop_teleop_description.scenario_model import (SCENARIO_MODELS, Gains, Link, Tank, TransportScenario,
                                                     validate_scenario)
@@ -157,7 +158,8 @@ BAD_FILE = 'extends: transport_base\nscenario: bad\nobject: {mass: -2.0}\n'
 
 
 def _run(cmd, tmp_path):
-    env = dict(os.environ, ROS_DOMAIN_ID=str(150 + os.getpid() % 50), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    env = dict(os.environ, ROS_DOMAIN_ID=str(worker_resources.domain(1 + (os.getpid() + 70) % 101)),
+               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     return subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
 
 

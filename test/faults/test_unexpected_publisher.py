@@ -17,6 +17,8 @@ import rclpy
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
+import worker_resources
+
 from coop_teleop_bringup import faults, runner
 from coop_teleop_bringup.faults import clock_intruder
 from coop_teleop_description.scenario import load_scenario
@@ -31,8 +33,9 @@ _DOMAINS = itertools.count()
 def fresh_domain():
     """A DDS domain of its own for each graph of this file: the participants of an earlier graph in
     this process linger in discovery for a while, first under no node name, and such a writer makes a
-    guarded topic untrusted (fail-safe), which would disturb the next graph."""
-    return 1 + (runner.private_domain_id() - 1 + 17 * next(_DOMAINS)) % 101
+    guarded topic untrusted (fail-safe), which would disturb the next graph. Held by this process
+    (worker_resources.domain)."""
+    return worker_resources.domain(1 + (runner.private_domain_id() - 1 + 17 * next(_DOMAINS)) % 101)
 
 
 class Consumer(Node):
