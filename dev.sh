@@ -4,7 +4,7 @@
 # calls only re-install what changed.
 #
 #   ./dev.sh demo [coop-teleop run options]   run the main job (headless), results in runs/
-#   ./dev.sh test [pytest options] [paths]    run the whole test suite, or the named tests
+#   ./dev.sh test [pytest options] [paths]    run the whole test suite (on 2 pytest-xdist workers), or the named tests
 #   ./dev.sh shell                            a shell with the environment set
 #   ./dev.sh env                              print the environment lines to eval
 set -euo pipefail
@@ -71,9 +71,13 @@ cmd=${1:-}
 case "$cmd" in
     demo)  setup; exec coop-teleop run "$DEMO_SCENARIO" "$@" ;;
     test)  setup
-           # the whole suite unless a test file or folder is named: ./dev.sh test test/channel -x
+           # the named tests as named, serially: ./dev.sh test test/channel -x
            for a in "$@"; do [[ $a != -* && -e ${a%%::*} ]] && exec python -m pytest "$@"; done
-           exec python -m pytest test "$@" ;;
+           # the whole suite on pytest-xdist workers, a test file at a time each (a module's shared run
+           # is made once); -n N after it sets the number, -n 0 or -p no:xdist runs it serially
+           workers=(-n 2 --dist loadfile)
+           for a in "$@"; do [[ $a == no:xdist || $a == -pno:xdist ]] && workers=(); done
+           exec python -m pytest test "${workers[@]}" "$@" ;;
     shell) setup; exec "${SHELL:-bash}" ;;
     env)   setup; echo "export VIRTUAL_ENV=$VENV PATH=$VENV/bin:\$PATH AMENT_PREFIX_PATH=$VENV COOP_TELEOP_CONFIG=$ROOT/config ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE" ;;
     *) echo "usage: ./dev.sh demo|test|shell|env [args]" >&2; exit 2 ;;

@@ -9,9 +9,9 @@ multi-process coop-teleop runs of this user never share one. Under xdist a test 
 no other worker is inside a test; without xdist the mark does nothing.
 
 ``ros`` (one test) and ``ros_module`` (one test module, for a graph run shared by several
-tests) give a :class:`RosSpin`: its own rclpy Context on the runner's private DDS domain and an
-EventsExecutor on it, shut down afterwards whatever the test did; ``make_ros(domain_id)`` makes
-more, e.g. one per graph on a domain of its own. Tests wait with
+tests) give a :class:`RosSpin`: its own rclpy Context on this process's domain (the one held for
+the runner's private domain id) and an EventsExecutor on it, shut down afterwards whatever the
+test did; ``make_ros(domain_id)`` makes more, e.g. one per graph on a domain of its own. Tests wait with
 ``ros.spin_until(predicate, timeout)``, never for a fixed wall time: the timeout is a
 generous bound for a slow or loaded machine, the predicate is what the test waits for.
 """
@@ -23,11 +23,17 @@ from pathlib import Path
 import pytest
 
 import worker_resources
+from coop_teleop_bringup.runner import private_domain_id
 from ros_spin import RosSpin
+
+# The runner's private domain of this process (its one-process graphs' domain) is held first, so no
+# other test process picks it for a graph or a listener of its own: test_isolation listens there.
+PRIVATE_DOMAIN_HELD = worker_resources.domain(private_domain_id())
 
 # The domain of the processes a test starts with this environment: the user's ROS_DOMAIN_ID, else
 # one of this process's (an xdist worker replaces the one its controller picked for itself).
-if 'ROS_DOMAIN_ID' not in os.environ or os.environ.get('COOP_TELEOP_TEST_DOMAIN_OF', str(os.getpid())) != str(os.getpid()):
+_PICKED_BY = os.environ.get('COOP_TELEOP_TEST_DOMAIN_OF')
+if 'ROS_DOMAIN_ID' not in os.environ or (_PICKED_BY is not None and _PICKED_BY != str(os.getpid())):
     os.environ['ROS_DOMAIN_ID'] = str(worker_resources.domain(1 + (os.getpid() + 30) % 101))
     os.environ['COOP_TELEOP_TEST_DOMAIN_OF'] = str(os.getpid())
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -54,7 +60,6 @@ def pytest_runtest_protocol(item, nextitem):
 def _spins():
     """``make(domain_id=None)`` -> a new :class:`RosSpin` (default domain: this process's domain
     held for the runner's private domain id); every one made is closed at the end."""
-    from coop_teleop_bringup.runner import private_domain_id
     made = []
 
     def make(domain_id: int | None = None) -> RosSpin:
@@ -92,7 +97,7 @@ def transport_base_run(tmp_path_factory):
     of this same run (equal to the ROS-free loop, the bag and the figures, the reference for the
     runs with a named relay) share it. Its DDS domain is apart from this process's default one,
     where other graphs of the suite run."""
-    from coop_teleop_bringup.runner import private_domain_id, run
+    from coop_teleop_bringup.runner import run
     out = tmp_path_factory.mktemp('transport_base_run')
     summary = run('transport_base', out, ['duration_s=1.0'], progress=False,
                   domain_id=worker_resources.domain(1 + (private_domain_id() - 1 + 50) % 101))
@@ -104,7 +109,7 @@ def onedof_case4_run(tmp_path_factory):
     """(folder, summary) of one 1 s run of onedof_case4 through the node graph in one process, with
     its figure and bag: the energy balance of the four 1-DOF cases (test_onedof_graph.py) and the
     figure redrawn from the bag (test_plots_bag.py, on a copy) are checked on it."""
-    from coop_teleop_bringup.runner import private_domain_id, run
+    from coop_teleop_bringup.runner import run
     out = tmp_path_factory.mktemp('onedof_case4_run')
     summary = run('onedof_case4', out, ['duration_s=1'], progress=False,
                   domain_id=worker_resources.domain(1 + (private_domain_id() - 1 + 60) % 101))

@@ -20,7 +20,11 @@ import pytest
 
 from coop_teleop_bringup import isolation, runner
 
+import worker_resources
+
 SETTINGS = ['duration_s=0.5']
+# the outsiders list every participant on a domain: no other xdist worker's graph may talk meanwhile
+pytestmark = pytest.mark.exclusive
 
 
 
@@ -55,6 +59,9 @@ def listened_run(tmp_path_factory):
     it heard is one test's subject, the run itself the reference of two runs at once."""
     out = tmp_path_factory.mktemp('solo')
     domain = runner.private_domain_id()
+    # held by this process from conftest on, so no other test process's graph talks there; in the
+    # rare case another one took it first, what the outsider hears would be that graph
+    assert worker_resources.domain(domain) == domain, f'DDS domain {domain} is held by another test process'
     outsider = _outsider(domain)
     summary = runner.run('transport_base', out, SETTINGS, progress=False, plots=False, bag=False,
                          snapshots=False)

@@ -26,10 +26,13 @@ def test_a_manifest_of_a_tick_ahead_of_the_clock_is_counted_not_a_crash(ros):
     sent = foreign.create_publisher(type(manifest_msg(0, [])), topics.SENT_MANIFEST[DIRECTION], topics.PUBLISH_QOS)
     clock = foreign.create_publisher(Clock, topics.CLOCK, topics.PUBLISH_QOS)
     done = []
-    foreign.create_subscription(Clock, topics.RELAY_DONE, done.append, topics.CONTROL_QOS)
+    answers = foreign.create_subscription(Clock, topics.RELAY_DONE, done.append, topics.CONTROL_QOS)
+    # matched both ways: a reader that has not yet matched a writer drops what it sends (volatile)
+    listening = [s for s in relay.subscriptions if s.topic_name in (twist.topic_name, sent.topic_name, clock.topic_name)]
+    assert {s.topic_name for s in listening} == {twist.topic_name, sent.topic_name, clock.topic_name}
     assert ros.spin_until(lambda: twist.get_subscription_count() and sent.get_subscription_count()
-                          and clock.get_subscription_count() and done is not None
-                          and foreign.count_publishers(topics.RELAY_DONE), 20.0)
+                          and clock.get_subscription_count() and all(s.get_publisher_count() for s in listening)
+                          and answers.get_publisher_count(), 20.0)
 
     booked = TwistStamped()
     booked.twist.linear.x = 1.0

@@ -63,6 +63,10 @@ def load(out, name):
     return np.loadtxt(out / 'timeseries' / f'{name}.csv', delimiter=',', skiprows=1, ndmin=2)
 
 
+# the attacked run goes with CPU burners: no other xdist worker's test runs beside them
+pytestmark = pytest.mark.exclusive
+
+
 @pytest.fixture(scope='module')
 def runs(tmp_path_factory):
     mp = pytest.MonkeyPatch()

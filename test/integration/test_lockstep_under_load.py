@@ -21,6 +21,8 @@ BURN_S = 900           # a bound only: the burners stop when the run is over
 # 0.5 s: the comparison holds at every tick, and the bad network's 20 % bursty loss, duplicates
 # and reordering delay act on hundreds of packets each way in that time
 OVERRIDES = ['duration_s=0.5']
+# the burners take both cores: no other xdist worker's test runs beside them
+pytestmark = pytest.mark.exclusive
 
 
 def csv(path):

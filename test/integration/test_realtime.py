@@ -101,6 +101,7 @@ def test_a_real_time_run_completes_waits_for_nothing_and_counts_its_deadlines(tm
     assert summary['metrics'] is not None
 
 
+@pytest.mark.exclusive                  # its burners take both cores: no other xdist worker's test beside it
 def test_under_cpu_load_the_real_time_run_completes_reports_its_misses_and_stays_passive(tmp_path):
     # 10 kHz: a tick's messages through rclpy cost more than 0.1 ms on any machine, so with
     # both cores burning, deadlines are missed for certain

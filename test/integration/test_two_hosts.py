@@ -1,11 +1,11 @@
 """The master side and the slave side on two hosts: two network namespaces joined by a veth pair.
 
-The test (as root) makes the hosts ``ctm`` (master, 10.78.0.1) and ``cts`` (slave side,
+The test (as root) makes the hosts ``ctm<pid>`` (master, 10.78.0.1) and ``cts<pid>`` (slave side,
 10.78.0.2), each with only its end of the veth pair and loopback, a multicast route for
 DDS discovery, and Fast DDS restricted to UDPv4 (its shared-memory transport would
-otherwise cross the namespaces through /dev/shm). The runner, inside ``cts``, starts
+otherwise cross the namespaces through /dev/shm). The runner, inside ``cts<pid>``, starts
 every node as its own process there (plant, relay, slave tank, arm controllers, its
-recorder) except the master, which it starts inside ``ctm``. The run must match the
+recorder) except the master, which it starts inside ``ctm<pid>``. The run must match the
 same run in one process (the suite's shared 1 s ``transport_base_run``): the same lockstep
 ticks, the grasp kept, no energy created, and the object where the in-process run puts it
 (to the tolerance of the multi-process test: DDS may deliver a cross-process message a tick
@@ -25,7 +25,10 @@ import pytest
 
 from coop_teleop_bringup import runner
 
-MASTER_NS, SLAVE_NS = 'ctm', 'cts'
+# named per test process: two test processes at once (xdist workers, two checkouts' suites) make
+# hosts of their own; a veth name has at most 15 characters
+MASTER_NS, SLAVE_NS = f'ctm{os.getpid()}', f'cts{os.getpid()}'
+VETH_M, VETH_S = f'vm{os.getpid()}', f'vs{os.getpid()}'
 SETTINGS = ['duration_s=1.0']      # those of transport_base_run, the one-process reference
 
 
@@ -49,8 +52,8 @@ def hosts():
     try:
         _ip('netns', 'add', MASTER_NS)
         _ip('netns', 'add', SLAVE_NS)
-        _ip('link', 'add', 'vethm', 'type', 'veth', 'peer', 'name', 'veths')
-        for ns, dev, addr in ((MASTER_NS, 'vethm', '10.78.0.1/24'), (SLAVE_NS, 'veths', '10.78.0.2/24')):
+        _ip('link', 'add', VETH_M, 'type', 'veth', 'peer', 'name', VETH_S)
+        for ns, dev, addr in ((MASTER_NS, VETH_M, '10.78.0.1/24'), (SLAVE_NS, VETH_S, '10.78.0.2/24')):
             _ip('link', 'set', dev, 'netns', ns)
             _ip('-n', ns, 'addr', 'add', addr, 'dev', dev)
             _ip('-n', ns, 'link', 'set', 'lo', 'up')
@@ -68,7 +71,7 @@ def hosts():
 def test_master_and_slave_side_on_two_hosts_match_one_process(hosts, tmp_path, transport_base_run):
     one_dir, one = transport_base_run
     assert one['scenario_overrides'] == SETTINGS
-    before = _veth_bytes(SLAVE_NS, 'veths')
+    before = _veth_bytes(SLAVE_NS, VETH_S)
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET', FASTDDS_BUILTIN_TRANSPORTS='UDPv4')
     bindir = str(Path(sys.executable).parent)
     env['PATH'] = bindir + os.pathsep + env.get('PATH', '')
@@ -79,7 +82,7 @@ def test_master_and_slave_side_on_two_hosts_match_one_process(hosts, tmp_path, t
     proc = subprocess.run(['ip', 'netns', 'exec', SLAVE_NS, sys.executable, '-c', code, str(tmp_path / 'two')],
                           env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    crossed = _veth_bytes(SLAVE_NS, 'veths') - before
+    crossed = _veth_bytes(SLAVE_NS, VETH_S) - before
     assert crossed > 100_000, crossed               # the master's streams went over the veth pair
     two = json.loads((tmp_path / 'two' / 'summary.json').read_text())
     assert two['passivity']['max_created_J'] <= 1e-9
