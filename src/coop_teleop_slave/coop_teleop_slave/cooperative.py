@@ -55,7 +55,8 @@ import numpy as np
 from coop_teleop_description.checks import real
 from coop_teleop_description.scenario_model import DEFAULT_GRAVITY
 
-from .kinematics import ArmKinematics, parse_task_axes
+from . import kernels as _k
+from .kinematics import ArmKinematics, _vector, parse_task_axes
 
 __all__ = ['CooperativeGains', 'CooperativeArmController', 'ControllerOutput', 'ControllerModel',
            'ControllerState', 'CooperativeLaw', 'TorqueLaw', 'PositionLaw', 'kinematic_adaptation',
@@ -95,30 +96,25 @@ def _finite_vector(name: str, x, sizes) -> np.ndarray:
     return a
 
 
+def _check_inverse(status: int, rel_det: float) -> None:
+    """The ValueError of a singular Ĵ Ĵᵀ, from the status of kernels.inverse_spd_small."""
+    if status == _k.SINGULAR_SCALE:
+        raise ValueError('Ĵ Ĵᵀ is zero or not finite (arm at a singular configuration); use a damping > 0')
+    if status == _k.SINGULAR_DET:
+        raise ValueError(f'Ĵ Ĵᵀ is (near-)singular (relative det {rel_det:.3g}); use a damping > 0')
+
+
 def _inverse_spd_small(A: np.ndarray) -> np.ndarray:
-    """Inverse of a symmetric m x m matrix, m <= 3, in closed form (adjugate / determinant),
-    with a relative-determinant singularity test; larger m uses numpy."""
+    """Inverse of a symmetric m x m matrix, m <= 3, in closed form (adjugate / determinant,
+    kernels.inverse_spd_small), with a relative-determinant singularity test; larger m uses numpy."""
     m = A.shape[0]
+    if 1 <= m <= 3:
+        inv, status, rel = _k.inverse_spd_small(_vector(A))
+        _check_inverse(status, rel)
+        return inv
     scale = float(np.trace(A)) / m if m else 1.0
     if not (scale > 0.0) or not math.isfinite(scale):
         raise ValueError('Ĵ Ĵᵀ is zero or not finite (arm at a singular configuration); use a damping > 0')
-    if m == 1:
-        return 1.0 / A
-    if m == 2:
-        a, b, d = float(A[0, 0]), float(A[0, 1]), float(A[1, 1])
-        det = a * d - b * b
-        if det <= 1e-12 * scale * scale:
-            raise ValueError(f'Ĵ Ĵᵀ is (near-)singular (relative det {det / scale ** 2:.3g}); use a damping > 0')
-        return np.array([[d, -b], [-b, a]]) / det
-    if m == 3:
-        (a, b, c), (_, d, e), (_, _, f) = A.tolist()
-        # cofactors of the symmetric matrix [[a b c] [b d e] [c e f]]
-        c00, c01, c02 = d * f - e * e, c * e - b * f, b * e - c * d
-        c11, c12, c22 = a * f - c * c, b * c - a * e, a * d - b * b
-        det = a * c00 + b * c01 + c * c02
-        if det <= 1e-12 * scale ** 3:
-            raise ValueError(f'Ĵ Ĵᵀ is (near-)singular (relative det {det / scale ** 3:.3g}); use a damping > 0')
-        return np.array([[c00, c01, c02], [c01, c11, c12], [c02, c12, c22]]) / det
     c = np.linalg.cond(A)
     if not math.isfinite(c) or c > 1e12:
         raise ValueError(f'Ĵ Ĵᵀ is near-singular (cond {c:.3g}); use a damping > 0')
@@ -315,6 +311,7 @@ class ControllerModel:
         g = self.gains
         if g.kinematic_law not in KINEMATIC_LAWS:
             raise ValueError(f'kinematic_law must be one of {KINEMATIC_LAWS}, got {g.kinematic_law!r}')
+        self.law_code = _k.LAW_CODES[g.kinematic_law]        # the law's number in the kernels
         self.task_axes = parse_task_axes(task_axes)
         self.sel = np.array(self.task_axes)
         self.kin = ArmKinematics(nominal_arm, self.task_axes)
@@ -349,7 +346,7 @@ class ControllerModel:
         """World 3-vector or task m-vector -> task m-vector."""
         if x is None:
             raise ValueError(f'{name} is required')
-        a = np.asarray(x, dtype=float)
+        a = _vector(x)
         if a.shape == (self.m,):
             return a
         if a.shape == (3,):
@@ -412,22 +409,16 @@ def kinematic_adaptation(model: ControllerModel, terms: _KinematicTerms, force_t
       'composite'  Γ_k (γ_ε Zᵀ ε + force_term)                       ((3.15) / (3.42))
       'combined'   Γ_k (γ_ε Zᵀ ε + force_term + Wᵀ(q, q̇) f̃)          (after (3.51), torque mode)
     """
-    law = model.gains.kinematic_law
-    if law == 'none':
-        return np.zeros(model.l)
-    if law == 'gradient':
-        return model.Gamma_k @ force_term
-    rate = model.gamma_eps * (terms.kt.Z.T @ terms.eps) + force_term
-    if law == 'combined':
-        rate = rate + terms.kt.W().T @ terms.f_tilde
-    return model.Gamma_k @ rate
+    law = model.law_code
+    Wt_f = terms.kt.W().T @ terms.f_tilde if law == _k.LAW_CODES['combined'] else np.zeros(model.l)
+    return _k.adaptation_rate(law, model.Gamma_k, model.gamma_eps, terms.kt.Z, terms.eps, _vector(force_term), Wt_f)
 
 
 def _vec(name, x, size):
     """Shape check only (finiteness is checked once for all inputs in CooperativeLaw.inputs)."""
     if x is None:
         raise ValueError(f'{name} is required')
-    a = np.asarray(x, dtype=float)
+    a = _vector(x)
     if a.shape != (size,):
         raise ValueError(f'{name} must be a vector of length {size}, got shape {a.shape}')
     return a
@@ -466,7 +457,7 @@ class CooperativeLaw:
         if torque or qdot is not None:
             qdot = _vec('qdot', qdot, md.n)
             inputs.append(('qdot', qdot))
-        f_raw = np.asarray(f_meas, dtype=float) if f_meas is not None else None
+        f_raw = _vector(f_meas) if f_meas is not None else None
         f_task = md.task('f_meas', f_raw)
         fd = md.task('f_d', f_d)
         vd = md.task('pdot_o_d', pdot_o_d)
@@ -493,32 +484,46 @@ class CooperativeLaw:
         return StepInputs(q, qdot, f_raw, f_task, fd, vd, ad, p, w1, w2)
 
     def kinematic_terms(self, state: ControllerState, x: StepInputs) -> _KinematicTerms:
+        """Ĵ, f̃, v (3.19), v + w1, p̂ (3.11), ε (3.14) of kernels.kinematic_law_terms."""
         md = self.model
-        kt = md.kin.terms(x.q, x.qdot if self.torque else None)
-        J_hat = kt.jacobian(state.b_hat)
-        f_tilde_f = state.f_tilde_f                   # f̃_f (state, (3.20))
-        v = x.pdot_o_d - md.K_v @ f_tilde_f           # (3.19)
-        p_hat = kt.position(state.b_hat)              # p̂ = Z b̂ + p_known (3.11)
-        eps = (x.p - p_hat) if x.p is not None else np.zeros(md.m)   # ε (3.14)
-        return _KinematicTerms(kt, J_hat, x.f_task - x.f_d, f_tilde_f, v, v + x.w1, p_hat, eps)
+        kin = md.kin
+        kt = kin.terms(x.q, x.qdot if self.torque else None)
+        has_p = x.p is not None
+        J_hat, f_tilde, v, vw, p_hat, eps = _k.kinematic_law_terms(
+            kt.z, kt.V, kt.Z, kt.p_known, kin.cmask, kt._qp, kin.prismatic_idx, kin.sel, state.b_hat,
+            state.f_tilde_f, md.K_v, x.pdot_o_d, x.w1, x.f_task, x.f_d, x.p if has_p else x.f_d, has_p)
+        return _KinematicTerms(kt, J_hat, f_tilde, state.f_tilde_f, v, vw, p_hat, eps)
 
     def finish(self, state: ControllerState, c: _KinematicTerms, b_dot, qdot_ref, checks, output: dict,
                update: dict) -> tuple[ControllerOutput, ControllerState]:
-        """The filter (3.20) and b̂ update, the finiteness check, the output and the next state
-        (every output refers to the state before this step's update)."""
+        """The filter (3.20) and b̂ update (kernels.law_commit), the finiteness check, the output and
+        the next state (every output refers to the state before this step's update)."""
         md = self.model
-        filter_storage = 0.5 * float(c.f_tilde_f @ md.Lambda_l @ c.f_tilde_f)
-        new_b = state.b_hat + md.dt * b_dot
-        new_ff = md.filter_decay * c.f_tilde_f + (1.0 - md.filter_decay) * c.f_tilde   # exact ZOH of (3.20)
+        new_b, new_ff, storage = _k.law_commit(state.b_hat, b_dot, md.dt, c.f_tilde_f, c.f_tilde, md.filter_decay,
+                                               md.Lambda_l)
         if not np.isfinite(np.concatenate([qdot_ref, c.eps, new_b, new_ff, b_dot] + checks)).all():
-            raise ValueError('controller step produced non-finite values (gains too high for dt, or a singularity); '
-                             'state left unchanged')
+            _non_finite()
+        return self.committed(state, (c.eps, c.p_hat, c.f_tilde, c.f_tilde_f, c.v), b_dot, qdot_ref,
+                              (new_b, new_ff, storage), output, update)
+
+    def committed(self, state: ControllerState, terms: tuple, b_dot, qdot_ref, commit: tuple, output: dict,
+                  update: dict) -> tuple[ControllerOutput, ControllerState]:
+        """The output and the next state from the checked values: ``terms`` = (ε, p̂, f̃, f̃_f, v),
+        ``commit`` = (new b̂, new f̃_f, filter storage) of kernels.law_commit."""
+        md = self.model
+        eps, p_hat, f_tilde, f_tilde_f, v = terms
+        new_b, new_ff, storage = commit
         out = ControllerOutput(
-            t=state.t, qdot_ref=qdot_ref.copy(), eps=c.eps, p_hat=c.p_hat, f_tilde=c.f_tilde,
-            f_tilde_f=c.f_tilde_f.copy(), v=c.v, b_hat=state.b_hat.copy(), b_hat_dot=b_dot,
-            filter_storage=filter_storage, **output)
+            t=state.t, qdot_ref=qdot_ref.copy(), eps=eps, p_hat=p_hat, f_tilde=f_tilde,
+            f_tilde_f=f_tilde_f.copy(), v=v, b_hat=state.b_hat.copy(), b_hat_dot=b_dot,
+            filter_storage=float(storage), **output)
         return out, replace(state, b_hat=new_b, f_tilde_f=new_ff, t=state.t + md.dt, steps=state.steps + 1,
                             **update)
+
+
+def _non_finite():
+    raise ValueError('controller step produced non-finite values (gains too high for dt, or a singularity); '
+                     'state left unchanged')
 
 
 class PositionLaw(CooperativeLaw):
@@ -584,6 +589,7 @@ class TorqueLaw(CooperativeLaw):
         self.Gd_inv = np.linalg.inv(self.Gamma_d)
         a0 = dynamic_parameters(model.arm) if a_hat0 is None else a_hat0
         self.a0 = _finite_vector('a_hat0', a0, (self.dyn.n_params,)).copy()
+        self._blocks()
 
     def _a_hat0(self):
         return self.a0.copy()
@@ -592,39 +598,39 @@ class TorqueLaw(CooperativeLaw):
         """K_d of (3.40) as a scalar (times the identity)."""
         self.K_d = value * np.eye(self.model.n)
 
-    def _reference_acceleration(self, c: _KinematicTerms, A_inv, y, qdot_r, b_hat, b_dot, pddot_o_d) -> np.ndarray:
-        """q̈_r = d/dt[Ĵᵀ A⁻¹] (v + w1) + Ĵ† v̇ with A = Ĵ Ĵᵀ + μ² I, v̇ = p̈_o^d − K_v λ_k (f̃ − f̃_f)
-        from (3.20): d/dt Ĵ = Ḋ(q, q̇) b̂ + D(q) b̂̇ analytically, no force derivative (jerk)."""
+    def _blocks(self) -> None:
+        """The slices of the work array of kernels.torque_cascade / torque_finish (kernels.torque_layout)."""
         md = self.model
-        f_tilde_f_dot = md.lambda_k * (c.f_tilde - c.f_tilde_f)           # (3.20)
-        v_dot = pddot_o_d - md.K_v @ f_tilde_f_dot
-        J_dot = c.kt.jacobian_derivative(b_hat) + c.kt.jacobian_from_parameters_only(b_dot)
-        rhs = v_dot - J_dot @ qdot_r - c.J_hat @ (J_dot.T @ y)
-        z = A_inv @ rhs
-        return J_dot.T @ y + c.J_hat.T @ z
+        sizes = _k.torque_layout(md.n, md.m, md.l, self.dyn.n_params)
+        ends = np.cumsum(sizes)
+        self._work_size = int(ends[-1])
+        self._slices = tuple(slice(int(e - s), int(e)) for s, e in zip(sizes, ends))
 
     def step(self, state: ControllerState, x: StepInputs) -> tuple[ControllerOutput, ControllerState]:
+        """kernels.torque_cascade (q̇_r (3.47), σ (3.38), F (3.34), b̂̇ (3.42), q̈_r), Pinocchio's Y
+        (3.39), then kernels.torque_finish (τ (3.40), â̇ (3.43), q_d (3.49), the state update)."""
         md = self.model
-        c = self.kinematic_terms(state, x)
-        A_inv = _inverse_spd_small(c.J_hat @ c.J_hat.T + md.damp_eye)   # (Ĵ Ĵᵀ + μ² I)⁻¹
-        y = A_inv @ c.vw
-        qdot_r = c.J_hat.T @ y                        # q̇_r = Ĵ†(v + w1)  (3.47)
-        sigma = x.qdot - qdot_r                       # σ (3.38)
-        F = c.kt.F(x.f_raw)                           # F(q, f): F b = Jᵀ f (3.34), with the full measured f
-        b_dot = kinematic_adaptation(md, c, -(F.T @ sigma))                # (3.42)
-        qddot_r = self._reference_acceleration(c, A_inv, y, qdot_r, state.b_hat, b_dot, x.pddot_o_d)
+        kin = md.kin
+        buf = np.empty(self._work_size)
+        status, rel = _k.torque_cascade(
+            buf, x.q, x.qdot, kin.theta, kin._rev_f, kin._Cc, kin._Cs, kin._C0, kin.R_base, kin.p_base,
+            kin.col_frame, kin._col_axis, kin.prismatic_idx, kin.l, kin.sel, kin.cmask, state.b_hat,
+            state.f_tilde_f, md.K_v, x.pdot_o_d, x.pddot_o_d, x.f_task, x.f_d, kin.world_force(x.f_raw), x.p,
+            md.damp_eye, md.law_code, md.Gamma_k, md.gamma_eps, md.lambda_k, self.dyn.n_params)
+        _check_inverse(status, rel)                   # (Ĵ Ĵᵀ + μ² I)⁻¹ exists
+        (qdot_r, qddot_r, sigma, eps, p_hat, f_tilde, v, b_dot, tau, a_dot, q_tilde, q_d_next, new_a, new_b,
+         new_ff, _) = [buf[s] for s in self._slices]
         Y = self.dyn.slotine_li_regressor(x.q, x.qdot, qdot_r, qddot_r)
-        tau = Y @ state.a_hat - self.K_d @ sigma + F @ state.b_hat + x.w2   # (3.40), sign: see module doc
-        a_dot = (-(self.Gamma_d @ (Y.T @ sigma)) if md.gains.adapt_dynamics
-                 else np.zeros_like(state.a_hat))                          # (3.43)
-        q_d = state.q_d if state.q_d is not None else x.q
-        q_tilde = x.q - q_d
-        q_d_next = q_d + md.dt * (qdot_r + self.lambda_d * q_tilde)       # (3.49)
-        new_a = state.a_hat + md.dt * a_dot
-        output = dict(tau=tau.copy(), q_ref=None, qddot_r=qddot_r, sigma=sigma, q_tilde=q_tilde,
+        finite, storage = _k.torque_finish(
+            buf, Y, state.a_hat, state.b_hat, x.w2, self.K_d, self.Gamma_d, md.gains.adapt_dynamics, x.q,
+            state.q_d if state.q_d is not None else x.q, self.lambda_d, md.dt, state.f_tilde_f, md.Lambda_l,
+            md.filter_decay)
+        if not finite:
+            _non_finite()
+        output = dict(tau=tau, q_ref=None, qddot_r=qddot_r, sigma=sigma, q_tilde=q_tilde,
                       a_hat=state.a_hat.copy(), a_hat_dot=a_dot)
-        return self.finish(state, c, b_dot, qdot_r, [tau, qddot_r, new_a], output,
-                           {'a_hat': new_a, 'q_d': q_d_next})
+        return self.committed(state, (eps, p_hat, f_tilde, state.f_tilde_f, v), b_dot, qdot_r,
+                              (new_b, new_ff, storage), output, {'a_hat': new_a, 'q_d': q_d_next})
 
 
 # ---------------------------------------------------------------------------- controller

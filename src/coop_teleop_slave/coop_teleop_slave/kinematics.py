@@ -33,13 +33,16 @@ horizontal plane, whose z row is identically zero so J Jᵀ would be singular in
 Every output then has m = len(task_axes) rows; force arguments may be given either in
 the task coordinates (length m) or as full world 3-vectors.
 
-Everything here is plain numpy for one configuration at a time; the hot path uses
-(n, 3) arrays of axes rather than the (3, n, ℓ) tensor D, which is only built on demand.
+One configuration at a time; the hot path uses (n, 3) arrays of axes rather than the
+(3, n, ℓ) tensor D, which is only built on demand. The per-configuration arithmetic is
+compiled (:mod:`.kernels`); this module checks shapes and holds the arm's constants.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from . import kernels as _k
 
 __all__ = ['ArmKinematics', 'KinematicTerms', 'parse_task_axes']
 
@@ -73,8 +76,15 @@ _EPS[0, 2, 1] = _EPS[2, 1, 0] = _EPS[1, 0, 2] = -1.0
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of two (k, 3) arrays (einsum with the Levi-Civita tensor: faster than np.cross here)."""
+    """Row-wise cross product of two (k, 3) arrays (einsum with the Levi-Civita tensor)."""
     return np.einsum('ijk,nj,nk->ni', _EPS, a, b)
+
+
+def _vector(x) -> np.ndarray:
+    """x as a C-contiguous, writeable float64 array (the one array type the kernels are compiled for)."""
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.flags.c_contiguous and x.flags.writeable:
+        return x
+    return np.array(x, dtype=float)
 
 
 class KinematicTerms:
@@ -83,21 +93,10 @@ class KinematicTerms:
     Attributes: Z (m, ℓ) and p_known (m,) with p = Z b + p_known (3.8); z (n, 3) joint axes
     z_0..z_{n-1} and V (L, 3) the columns' axes (ℓ parameters, then prismatic joints), both
     in the world; qdot and the column / joint angular-velocity terms Vdot, zdot if q̇ was given.
+    The arithmetic is compiled (:mod:`.kernels`).
     """
 
     __slots__ = ('kin', 'q', 'qdot', 'z', 'V', 'Z', 'p_known', 'Vdot', 'zdot', '_qp', '_qdp')
-
-    # ---------------------------------------------------------------- helpers
-    def _coeffs(self, b, with_q=True):
-        k = self.kin
-        if not k.np_:
-            return b
-        return np.concatenate((b, self._qp if with_q else np.zeros(k.np_)))
-
-    def _J3(self, c, V) -> np.ndarray:
-        """Σ_k c_k ∂V_k/∂q for the columns V: column m = z_m × Σ_{k after joint m} c_k V_k  (3, n)."""
-        r = self.kin.cmask @ (c[:, None] * V)
-        return _cross(self.z, r).T
 
     # ---------------------------------------------------------------- (3.8), (3.11)
     def position(self, b) -> np.ndarray:
@@ -108,10 +107,7 @@ class KinematicTerms:
     def jacobian(self, b) -> np.ndarray:
         """J(q; b) (m x n); with b̂ this is Ĵ of (3.12)."""
         k = self.kin
-        J = self._J3(self._coeffs(np.asarray(b, float)), self.V)
-        if k.np_:
-            J[:, k.prismatic_idx] += self.z[k.prismatic_idx].T
-        return J[k.sel] if k.m != 3 else J
+        return _k.jacobian(self.z, self.V, k.cmask, _vector(b), self._qp, k.prismatic_idx, k.sel)
 
     @property
     def J_known(self) -> np.ndarray:
@@ -124,25 +120,15 @@ class KinematicTerms:
     def jacobian_from_parameters_only(self, b) -> np.ndarray:
         """D(q) b, the part of J linear in b (with b = b̂̇: the b̂-rate term of d/dt Ĵ)."""
         k = self.kin
-        J = self._J3(self._coeffs(np.asarray(b, float), with_q=False), self.V)
-        return J[k.sel] if k.m != 3 else J
+        return _k.jacobian_from_parameters_only(self.z, self.V, k.cmask, _vector(b), k.np_, k.sel)
 
     def jacobian_derivative(self, b) -> np.ndarray:
         """J̇(q, q̇; b) for constant b (m x n): column m is ż_m × r_m + z_m × ṙ_m."""
         if self.Vdot is None:
             raise ValueError('jacobian_derivative needs terms(q, qdot) computed with qdot')
         k = self.kin
-        c = self._coeffs(np.asarray(b, float))
-        cm = k.cmask
-        r = cm @ (c[:, None] * self.V)
-        rdot = cm @ (c[:, None] * self.Vdot)
-        if k.np_:
-            cd = np.concatenate((np.zeros(k.l), self._qdp))
-            rdot = rdot + cm @ (cd[:, None] * self.V)
-        Jd = (_cross(self.zdot, r) + _cross(self.z, rdot)).T
-        if k.np_:
-            Jd[:, k.prismatic_idx] += self.zdot[k.prismatic_idx].T
-        return Jd[k.sel] if k.m != 3 else Jd
+        return _k.jacobian_derivative(self.z, self.V, self.zdot, self.Vdot, k.cmask, _vector(b), self._qp,
+                                      self._qdp, k.prismatic_idx, k.sel)
 
     # ---------------------------------------------------------------- regressors
     def W(self, qdot=None) -> np.ndarray:
@@ -153,9 +139,8 @@ class KinematicTerms:
                 raise ValueError('W needs a joint velocity')
             Vd = self.Vdot
         else:
-            Vd = k._column_rates(np.asarray(qdot, float), self.z, self.V, joints=False)[0]
-        Wt = Vd[:k.l].T
-        return Wt[k.sel] if k.m != 3 else Wt
+            Vd = _k.column_rates(_vector(qdot), self.z, self.V, k._rev_f, k.col_frame, False)[0]
+        return _k.regressor_W(Vd, k.l, k.sel)
 
     def F(self, f) -> np.ndarray:
         """F(q, f) with F b = Jᵀ f - J_knownᵀ f  (3.34), (n x ℓ): F[m, k] = (z_m × V_k)·f = (f × z_m)·V_k.
@@ -163,15 +148,7 @@ class KinematicTerms:
         f is a world 3-vector or, with task axes, an m-vector in task coordinates.
         """
         k = self.kin
-        f = np.asarray(f, float)
-        if f.shape[-1] != 3:
-            f3 = np.zeros(3)
-            f3[k.sel] = f
-            f = f3
-        f0, f1, f2 = f.tolist()
-        S_f = np.array([[0.0, -f2, f1], [f2, 0.0, -f0], [-f1, f0, 0.0]])   # S(f) x = f × x
-        fz = self.z @ S_f.T                                                   # rows f × z_m
-        return k.cmask[:, :k.l] * (fz @ self.V[:k.l].T)
+        return _k.regressor_F(self.z, self.V, k.cmask, k.world_force(f), k.l)
 
     @property
     def D(self) -> np.ndarray:
@@ -237,10 +214,11 @@ class ArmKinematics:
         self._C0 = np.zeros((n, 3, 3))
         self._C0[:, 2, 1] = sa
         self._C0[:, 2, 2] = ca
+        _k.warm()
 
     # ------------------------------------------------------------------ core
     def _check_q(self, q, name='q') -> np.ndarray:
-        q = np.asarray(q, dtype=float)
+        q = _vector(q)
         if q.shape != (self.n,):
             raise ValueError(f'{self.arm.name}: {name} must have shape ({self.n},), got {q.shape}')
         return q
@@ -248,46 +226,31 @@ class ArmKinematics:
     def rotations(self, q) -> np.ndarray:
         """World orientations R_0..R_n of the DH frames, shape (n+1, 3, 3)."""
         q = self._check_q(q)
-        th = self.theta + self._rev_f * q
-        # Rz(θ) Rx(α) = cos θ · C_c + sin θ · C_s + C_0 (constant (n, 3, 3) templates), one matrix per joint
-        A = np.cos(th)[:, None, None] * self._Cc + np.sin(th)[:, None, None] * self._Cs + self._C0
-        R = np.empty((self.n + 1, 3, 3))
-        R[0] = Rc = self.R_base
-        for j in range(self.n):
-            Rc = Rc @ A[j]
-            R[j + 1] = Rc
-        return R
+        return _k.rotations(q, self.theta, self._rev_f, self._Cc, self._Cs, self._C0, self.R_base)
 
-    def _column_rates(self, qd, z, V, joints=True):
-        """(Vdot, zdot): ω_frame(k) × V_k and ω_j × z_j with ω_f = Σ_{revolute j < f} q̇_j z_j
-        (zdot is None when ``joints`` is False)."""
-        omega = np.zeros((self.n + 1, 3))                                  # frames 0..n
-        np.cumsum((qd * self._rev_f)[:, None] * z, axis=0, out=omega[1:])
-        Vdot = _cross(omega[self.col_frame], V)
-        return Vdot, (_cross(omega[:self.n], z) if joints else None)
+    def world_force(self, f) -> np.ndarray:
+        """A world 3-vector, or a task m-vector placed in the task rows of a world 3-vector."""
+        f = _vector(f)
+        if f.shape[-1] != 3:
+            f3 = np.zeros(3)
+            f3[self.sel] = f
+            return f3
+        return f
 
     def terms(self, q, qdot=None) -> KinematicTerms:
         """Axes of one configuration (see KinematicTerms); pass q̇ for W and J̇."""
         q = self._check_q(q)
-        R = self.rotations(q)
         t = KinematicTerms()
         t.kin = self
         t.q = q
-        z = R[:self.n, :, 2]
-        V = R[self.col_frame, :, self._col_axis]      # (L, 3): z_j for d_j, x_{j+1} for a_j
-        t.z, t.V = z, V
         t._qp = q[self.prismatic_idx]
-        pk = self.p_base + (t._qp @ V[self.l:] if self.np_ else 0.0)
-        Z3 = V[:self.l].T
-        if self.m != 3:
-            t.Z, t.p_known = Z3[self.sel], pk[self.sel]
-        else:
-            t.Z, t.p_known = Z3, np.array(pk, dtype=float)
-        if qdot is not None:
-            qd = self._check_q(qdot, 'qdot')
-            t.qdot = qd
-            t._qdp = qd[self.prismatic_idx]
-            t.Vdot, t.zdot = self._column_rates(qd, z, V)
+        has_qdot = qdot is not None
+        qd = self._check_q(qdot, 'qdot') if has_qdot else q
+        t.z, t.V, t.Z, t.p_known, Vdot, zdot = _k.kin_terms(
+            q, qd, has_qdot, self.theta, self._rev_f, self._Cc, self._Cs, self._C0, self.R_base, self.p_base,
+            self.col_frame, self._col_axis, self.prismatic_idx, self.l, self.sel)
+        if has_qdot:
+            t.qdot, t._qdp, t.Vdot, t.zdot = qd, qd[self.prismatic_idx], Vdot, zdot
         else:
             t.qdot = t.Vdot = t.zdot = t._qdp = None
         return t
