@@ -193,13 +193,16 @@ class ContactForces:
 
     def __call__(self, grasp_force, pddot_o_d=None) -> np.ndarray:
         d = self.unit_normals
-        g = np.broadcast_to(np.asarray(grasp_force, dtype=float), (d.shape[0],))
-        if not np.isfinite(g).all():
-            raise ValueError('grasp_force must be finite')
-        internal = g[:, None] * d
-        internal = internal - internal.mean(axis=0)
+        if isinstance(grasp_force, float):
+            if not math.isfinite(grasp_force):
+                raise ValueError('grasp_force must be finite')
+            g = np.full(d.shape[0], grasp_force)
+        else:
+            g = np.array(np.broadcast_to(np.asarray(grasp_force, dtype=float), (d.shape[0],)))
+            if not np.isfinite(g).all():
+                raise ValueError('grasp_force must be finite')
         carried = self._still if pddot_o_d is None else self._carried(_finite_vector('pddot_o_d', pddot_o_d, (3,)))
-        return internal + carried
+        return _k.contact_forces(d, g, carried)
 
 
 # ---------------------------------------------------------------------------- gains / output

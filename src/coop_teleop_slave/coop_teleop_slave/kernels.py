@@ -17,19 +17,36 @@ to a directory in the temporary directory.
 from __future__ import annotations
 
 import os
+import sys
 import tempfile
 
 
+def fallback_cache_dir(here: str, user_cache: str, writable=os.access) -> str | None:
+    """The NUMBA_CACHE_DIR to set when neither of numba's own cache places, ``here/__pycache__``
+    (beside the sources) and ``user_cache/numba``, can be written; None when one can.
+    ``writable(path, os.W_OK)`` is asked of a place or its nearest existing parent."""
+    def can_write(path):
+        while not os.path.exists(path):
+            parent = os.path.dirname(path)
+            if parent == path:
+                return False
+            path = parent
+        return os.path.isdir(path) and writable(path, os.W_OK)
+
+    if can_write(os.path.join(here, '__pycache__')) or can_write(os.path.join(user_cache, 'numba')):
+        return None
+    return os.path.join(tempfile.gettempdir(), f'coop_teleop_numba_{os.getuid()}')
+
+
 def _pick_cache_dir() -> None:
-    """A writable NUMBA_CACHE_DIR when neither the package directory nor the user cache is."""
     if os.environ.get('NUMBA_CACHE_DIR'):
         return
-    here = os.path.dirname(os.path.abspath(__file__))
-    user = os.path.join(os.path.expanduser('~'), '.cache')
-    if os.access(here, os.W_OK) or (os.path.isdir(user) and os.access(user, os.W_OK)) or (
-            not os.path.exists(user) and os.access(os.path.dirname(user), os.W_OK)):
-        return
-    os.environ['NUMBA_CACHE_DIR'] = os.path.join(tempfile.gettempdir(), f'coop_teleop_numba_{os.getuid()}')
+    user_cache = os.environ.get('XDG_CACHE_HOME') or os.path.join(os.path.expanduser('~'), '.cache')
+    chosen = fallback_cache_dir(os.path.dirname(os.path.abspath(__file__)), user_cache)
+    if chosen is not None:
+        os.environ['NUMBA_CACHE_DIR'] = chosen
+        if 'numba' in sys.modules:                # imported before this module: read the setting again
+            sys.modules['numba'].core.config.reload_config()
 
 
 _pick_cache_dir()
@@ -37,9 +54,11 @@ _pick_cache_dir()
 import numpy as np  # noqa: E402
 from numba import njit  # noqa: E402
 
-__all__ = ['rotations', 'kin_terms', 'column_rates', 'jacobian', 'jacobian_from_parameters_only', 'jacobian_derivative',
-           'regressor_W', 'regressor_F', 'inverse_spd_small', 'adaptation_rate', 'kinematic_law_terms',
-           'torque_layout', 'torque_cascade', 'law_commit', 'torque_finish', 'warm', 'TORQUE_BLOCKS', 'LAW_CODES', 'SINGULAR_NONE', 'SINGULAR_SCALE', 'SINGULAR_DET']
+__all__ = ['rotations', 'kin_terms', 'column_rates', 'jacobian', 'jacobian_from_parameters_only',
+           'jacobian_derivative', 'regressor_W', 'regressor_F', 'inverse_spd_small', 'adaptation_rate',
+           'kinematic_law_terms', 'torque_layout', 'torque_cascade', 'law_commit', 'torque_finish',
+           'contact_forces', 'warm', 'fallback_cache_dir', 'TORQUE_BLOCKS', 'LAW_CODES', 'SINGULAR_NONE',
+           'SINGULAR_SCALE', 'SINGULAR_DET']
 
 jit = njit(cache=True, nogil=True)
 
@@ -469,6 +488,21 @@ def torque_finish(buf, Y, a_hat, b_hat, w2, K_d, Gamma_d, adapt, q, q_d, lambda_
     return finite, storage
 
 
+@jit
+def contact_forces(d, g, carried):
+    """f_i^d = f_g,i d_i − (1/n) Σ_j f_g,j d_j + carried_i  (3.21), (n, 3)."""
+    n = d.shape[0]
+    out = np.empty((n, 3))
+    for a in range(3):
+        s = 0.0
+        for i in range(n):
+            s += g[i] * d[i, a]
+        mean = s / n
+        for i in range(n):
+            out[i, a] = (g[i] * d[i, a] - mean) + carried[i, a]
+    return out
+
+
 _warm = False
 
 
@@ -496,4 +530,5 @@ def warm() -> None:
     law_commit(f1, f1, 1.0, f1, f1, 0.5, eye)
     torque_finish(buf, eye, f1, f1, f1, eye, eye, True, f1, f1, 1.0, 1.0, f1, eye, 0.5)
     rotations(f1, f1, f1, f3, f3, f3, np.eye(3))
+    contact_forces(f2, f1, f2)
     _warm = True

@@ -29,6 +29,8 @@ position-mode analogue of the damping-plus-gravity hold of torque mode.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from coop_teleop_description import load_arm
@@ -113,7 +115,7 @@ class TransportArmController:
             return np.zeros(3), 0.0, -1.0          # nothing received yet (age -1)
         age_ns = t_ns - command.stamp_ns
         v = self.velocity_scale * np.asarray(command.velocity, dtype=float)
-        speed = float(np.linalg.norm(v))
+        speed = math.hypot(*v.tolist())
         if speed > self.max_velocity:
             v = v * (self.max_velocity / speed)
         if age_ns > self.command_timeout_ns or command.stamp_ns <= self._master_lost_at:
