@@ -109,6 +109,10 @@ def run_floor(scenario: Scenario, tank_death: TankDeath | tuple[float, float] | 
     if scenario.kind == 'transport' and scenario.controller.position_mode:
         raise ValueError('the plain loop runs torque-mode scenarios: position mode (controller.position_mode) '
                          'drives position-controlled arms through the hardware bridge (docs/hardware.md)')
+    if scenario.kind == 'transport' and scenario.master.operator.device != 'model':
+        raise ValueError(f'master.operator.device {scenario.master.operator.device}: an operator device publishes '
+                         'on a ROS topic, so it needs the node graph (engine graph); the plain loop runs the '
+                         'scripted operator (device model)')
     objects = _ObjectRecorder(scenario.dt_s) if record_object else None
     floor = _Floor(scenario, tank_death, tuple(observers) + ((objects,) if objects else ()))
     dt_ns = int(round(scenario.dt_s * 1e9))

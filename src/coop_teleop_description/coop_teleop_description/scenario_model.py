@@ -375,8 +375,78 @@ class TransportController(Section):
         return self.mode == 'velocity'
 
 
+_TOPIC_RE = re.compile(r'^/?[A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*$')
+
+
+def _topic(v):
+    if not isinstance(v, str) or not _TOPIC_RE.match(v):
+        raise PydanticCustomError('topic', 'expected a ROS topic name (/a/b_c), got {got}', {'got': repr(v)})
+    return v
+
+
+Topic = Annotated[str, BeforeValidator(_topic)]
+
+
+class DeviceInput(Section):
+    """What every operator device has (``master.operator.joy``, ``master.operator.twist``): the speed it
+    commands, how it changes the grasp force, and when its input is stale."""
+
+    topic: Topic | None = key(None, 'topic the device publishes on; default topics.JOY (joy) or topics.OPERATOR_TWIST '
+                              '(twist); ROS remapping works as well')
+    max_speed_mps: Real = key(0.05, 'desired object speed at full deflection, and its bound', 'm/s', gt=0)
+    grasp_rate_N_s: Real = key(5.0, 'rate of the grasp force asked for at full grasp input (0: a fixed grasp)',
+                               'N/s', ge=0)
+    grasp_min_N: Real = key(1.0, 'lowest grasp force the device may ask for', 'N', ge=0)
+    grasp_max_N: Real = key(30.0, 'highest grasp force the device may ask for', 'N', ge=0)
+    device_timeout_s: Real = key(0.5, 'no good sample for this long (node clock): stale, the slaves hold', 's',
+                                 gt=0)
+
+    @model_validator(mode='after')
+    def _grasp_bounds(self):
+        if self.grasp_max_N < self.grasp_min_N:
+            raise PydanticCustomError('grasp_bounds', 'grasp_max_N: must be >= grasp_min_N ({lo}), got {got}',
+                                      {'lo': self.grasp_min_N, 'got': self.grasp_max_N})
+        return self
+
+
+ButtonIndex = Annotated[Int, Field(ge=0)]
+
+
+class JoyDevice(DeviceInput):
+    """``master.operator.joy``: a gamepad as ``sensor_msgs/Joy`` (the joy driver: axes in [-1, 1], buttons 0/1).
+    Desired object velocity = max_speed_mps x (scale_e1 axes[axis_e1], scale_e2 axes[axis_e2]) in the virtual
+    plane's (e1, e2), its norm bounded by max_speed_mps; the deadman button must be held."""
+
+    axis_e1: ButtonIndex = key(0, 'axis index of the in-plane direction e1 (left stick horizontal)')
+    axis_e2: ButtonIndex = key(1, 'axis index of the in-plane direction e2 (left stick vertical)')
+    scale_e1: Real = key(-1.0, 'sign and scale of axis_e1 (the joy driver gives +1 for stick left)', ge=-1, le=1)
+    scale_e2: Real = key(1.0, 'sign and scale of axis_e2 (+1 for stick up)', ge=-1, le=1)
+    deadman_button: ButtonIndex = key(4, 'button that must be held for the operator to drive (LB)')
+    grasp_axis: ButtonIndex | None = key(None, 'axis whose value times grasp_rate_N_s changes the grasp force; '
+                                         'default: the buttons below')
+    grasp_up_button: ButtonIndex | None = key(3, 'button raising the grasp force at grasp_rate_N_s (Y)')
+    grasp_down_button: ButtonIndex | None = key(0, 'button lowering the grasp force at grasp_rate_N_s (A)')
+
+
+class TwistDevice(DeviceInput):
+    """``master.operator.twist``: ``geometry_msgs/Twist`` (or ``TwistStamped``) from a SpaceMouse driver or
+    teleop_twist_keyboard. Desired object velocity = scale x (linear.x, linear.y) in the virtual plane's
+    (e1, e2), its norm bounded by max_speed_mps; linear.z (clipped to [-1, 1]) x grasp_rate_N_s changes the
+    grasp force. No deadman: a stale input holds."""
+
+    stamped: Bool = key(False, 'the device publishes geometry_msgs/TwistStamped instead of Twist')
+    scale: Real = key(1.0, 'desired object velocity per unit of linear.x and linear.y', gt=0)
+
+
 class HandModel(Section):
-    """``master.operator``: the simulated operator's hand (PI(D) tracking of the 4.1.4 circle)."""
+    """``master.operator``: the simulated operator's hand (PI(D) tracking of the 4.1.4 circle, or of the
+    reference a device moves: ``device``)."""
+
+    device: Literal['model', 'joy', 'twist'] = key(
+        'model', 'what moves the reference the hand tracks: the scripted 4.1.4 circle (model), a gamepad on '
+        'sensor_msgs/Joy (joy: the keys under joy) or a twist device (twist); a device needs the node graph')
+    joy: JoyDevice = key(JoyDevice(), 'the gamepad of device joy')
+    twist: TwistDevice = key(TwistDevice(), 'the twist device of device twist')
 
     kp: Real = key(2000.0, 'hand stiffness', 'N/m', ge=0)
     kd: Real = key(100.0, 'hand damping', 'N s/m', ge=0)

@@ -17,7 +17,9 @@ pdot^ref = (0.1 pi / 16)[-sin(pi t / 16) e1 + cos(pi t / 16) e2] / velocity_scal
 ((e1, e2) = :func:`plane_axes`: x and y for the horizontal plane),
 and sits at the depth that asks for ``grasp_force_N`` (ramped in over
 ``grasp_ramp_s`` from the initial grasp force), so the operator keeps pressing
-however hard the reflected force pushes back.
+however hard the reflected force pushes back. With a device
+(``master.operator.device`` joy or twist) the device moves that reference instead
+(:mod:`.devices`); the hand, the plane and the reflection stay as they are.
 
 What is sent to the slaves: the in-plane handle velocity (the desired object
 velocity, (2.2.1)) and f_h.
@@ -84,6 +86,8 @@ class HapticMaster:
         self.initial_grasp = float(initial_grasp_N)
         self.velocity_scale, self.force_scale = float(velocity_scale), float(force_scale)
         self.t = 0.0
+        # what moves the reference instead of the scripted circle (devices.DeviceReference), if anything
+        self.reference_source = None
         self.p = self._reference(0.0)[0]
         self.v = np.zeros(3)
         self._integral = np.zeros(3)
@@ -93,6 +97,8 @@ class HapticMaster:
     def from_scenario(cls, sc: TransportScenario) -> 'HapticMaster':
         cfg = dict(sc.master)
         op = dict(cfg.pop('operator'))
+        for device_key in ('device', 'joy', 'twist'):      # devices.attach_device reads them
+            op.pop(device_key)
         if op['initial_grasp_N'] is None:
             sq = sc.object.initial_squeeze_N
             op['initial_grasp_N'] = float(sq[0] if isinstance(sq, tuple) else sq)
@@ -108,6 +114,8 @@ class HapticMaster:
 
     def _reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Reference handle position and velocity of the operator at time t."""
+        if self.reference_source is not None:
+            return self.reference_source.reference(t)
         a = self.speed / self.velocity_scale
         w = self.omega
         # in-plane circle (4.1.4) in the plane's (e1, e2), starting at the plane point

@@ -13,6 +13,13 @@ Run-time parameters (validated; a refused value changes nothing):
 a float parameter takes an integer too (``ros2 param set /master velocity_scale 1``).
 Clutch: the std_srvs/SetBool service ``master/clutch`` (false = disengage).
 
+Operator device (``master.operator.device`` joy or twist, :mod:`.devices`): the node subscribes
+to ``topics.JOY`` (sensor_msgs/Joy) or ``topics.OPERATOR_TWIST`` (geometry_msgs/Twist, or
+TwistStamped with ``twist.stamped``), or the scenario's ``topic``, with ``topics.DEVICE_QOS``, and
+hands each sample to the device with the node's clock time; an unusable one is counted
+(``device_<reason>``). Each sample the device's rules open or close the clutch (deadman
+released or stale input: the slaves hold); the clutch service can still open it.
+
 Trigger: in lockstep with a relay the node runs on ``lockstep/relay_done``
 (after the relay delivered everything due now); without a relay, set
 ``trigger_topic`` to ``/clock``. With the relay's trigger the sample of tick k also waits
@@ -26,9 +33,10 @@ one the master model integrates with), stamped with the node's clock.
 from __future__ import annotations
 
 import numpy as np
-from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped, WrenchStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Joy
 from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 from std_srvs.srv import SetBool
 
@@ -42,6 +50,7 @@ from coop_teleop_runtime.node_support import (PeerWatch, RejectionCounter, annou
                                            declare_runtime_parameters, declare_scenario_parameters, guard_untrusted,
                                            guarded_subscription, report_safe_states, run_node)
 
+from .devices import DeviceRejected, attach_device
 from .master_side import MasterSide
 
 
@@ -57,6 +66,10 @@ class MasterNode(Node):
         self._last_t = -1
         declare_runtime_parameters(self, self.side, descriptions=self.side.RUNTIME)
         self.create_service(SetBool, topics.MASTER_CLUTCH, self._on_clutch)
+        self._clutch_asked = True            # what the clutch service asked for
+        self.device = attach_device(self.scenario, self.side.model)
+        if self.device is not None:
+            self._subscribe_device()
 
         q, pq = topics.CONTROL_QOS, topics.PUBLISH_QOS
         self.pub_pose = self.create_publisher(PoseStamped, topics.channel_topic(topics.MASTER_TX, 'pose'), pq)
@@ -88,6 +101,38 @@ class MasterNode(Node):
             self.create_subscription(Clock, trigger, self._on_tick, topics.CONTROL_QOS)
         announce_ready_when_matched(self, 'master', self.scenario)
 
+    def _subscribe_device(self) -> None:
+        cfg = self.device.cfg
+        if self.device.kind == 'joy':
+            msg_type, topic = Joy, cfg.topic or topics.JOY
+        else:
+            msg_type, topic = (TwistStamped if cfg.stamped else Twist), cfg.topic or topics.OPERATOR_TWIST
+        self._device_status = None
+        guarded_subscription(self, self.scenario, msg_type, topic, self._on_device, topics.DEVICE_QOS)
+        self.get_logger().info(f'operator device {self.device.kind}: {msg_type.__name__} on '
+                               f'{self.resolve_topic_name(topic)}')
+
+    def _on_device(self, msg) -> None:
+        t = self.get_clock().now().nanoseconds
+        try:
+            if isinstance(msg, Joy):
+                self.device.offer_joy(msg.axes, msg.buttons, t)
+            else:
+                twist = msg.twist if isinstance(msg, TwistStamped) else msg
+                self.device.offer_twist([twist.linear.x, twist.linear.y, twist.linear.z], t)
+        except DeviceRejected as exc:
+            self.rejections.reject(f'device_{exc.reason}', str(exc))
+
+    def _drive_clutch(self, t: int) -> None:
+        """The device's rules and the clutch service together open or close the clutch for sample t."""
+        if self.device is None:
+            return
+        engaged = self.device.update(t) and self._clutch_asked
+        if self.device.status != self._device_status:
+            self._device_status = self.device.status
+            self.get_logger().info(f'operator device {self.device.kind}: {self.device.status}')
+        self.side.set_clutch(engaged)
+
     def _on_timer(self) -> None:
         if self.context.ok():            # a timer may still fire while the context shuts down
             self._run(self.get_clock().now().nanoseconds)
@@ -97,7 +142,9 @@ class MasterNode(Node):
             self.side.f_env = np.zeros_like(np.asarray(self.side.f_env, dtype=float))
 
     def _on_clutch(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
-        self.side.set_clutch(request.data)
+        self._clutch_asked = bool(request.data)
+        if self.device is None:
+            self.side.set_clutch(request.data)
         response.success = True
         response.message = 'engaged' if request.data else 'disengaged: slaves hold, re-index freely'
         self.get_logger().info(f'clutch {response.message}')
@@ -147,6 +194,7 @@ class MasterNode(Node):
             # a foreign publisher on the guarded reflected force: its samples are ignored, and the
             # operator feels no stale force either (as when the slave tank is gone)
             self.side.f_env = np.zeros_like(np.asarray(self.side.f_env, dtype=float))
+        self._drive_clutch(t)
         out = self.side.tick(t)
         # in the order of topics.SEND_ORDER, the order of the sent manifest
         sent = [[publish_counted(self.pub_energy, channel_payload_msg('energy', out.packet, t))]

@@ -35,6 +35,8 @@ lockstep/{master,slave}_sent       std_msgs/Float64MultiArray     what the maste
 lockstep/recorder_at               rosgraph_msgs/Clock            newest /clock a recorder has taken (lockstep window)
 lockstep/ready                     std_msgs/String                a node's name, once its lockstep endpoints matched
                                                                   (transient local: READY_QOS; the plant's start gate)
+/joy                               sensor_msgs/Joy                a gamepad (master.operator.device joy)
+operator/twist                     geometry_msgs/Twist[Stamped]   a twist device (master.operator.device twist)
 =================================  =============================  ==========================
 """
 
@@ -87,6 +89,12 @@ READY = f'{PREFIX}/lockstep/ready'
 READY_TYPE = String
 MASTER_CLUTCH = f'{PREFIX}/master/clutch'    # std_srvs/SetBool service: false disengages the master
 MASTER_STATE = f'{PREFIX}/master/state'      # [t, p, v, f_cmd, f*, f_LC], each of the port size n
+# Operator devices (master.operator.device; a scenario's master.operator.<device>.topic or ROS
+# remapping names another): a gamepad as the joy driver publishes it (sensor_msgs/Joy on /joy,
+# the driver's own default), a twist device (geometry_msgs/Twist or TwistStamped: a SpaceMouse
+# driver, teleop_twist_keyboard remapped onto it). Both are read with DEVICE_QOS.
+JOY = '/joy'
+OPERATOR_TWIST = f'{PREFIX}/operator/twist'
 OBJECT_POSE = f'{PREFIX}/object/pose'
 OBJECT_TWIST = f'{PREFIX}/object/twist'
 
@@ -235,3 +243,9 @@ READY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL,
                        liveliness=LivelinessPolicy.AUTOMATIC, liveliness_lease_duration=_LEASE)
+# An operator device's input: best effort, so that both a reliable publisher (the joy driver,
+# teleop_twist_keyboard) and a best-effort one (sensor-data drivers) match; only the newest
+# sample counts, and a lost one is replaced by the next (a device publishes at 20 Hz or more).
+DEVICE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                        reliability=ReliabilityPolicy.BEST_EFFORT,
+                        durability=DurabilityPolicy.VOLATILE)
