@@ -133,6 +133,8 @@ def test_releasing_the_deadman_holds_the_slaves_and_pressing_it_blends_back_with
     m.run(1.5, m.joy(e1=1.0))
     back = velocities(m.out[n - 1:])
     assert m.device.status == 'driving' and m.side.engaged
+    assert m.device.stats() == {'kind': 'joy', 'status': 'driving', 'samples': 200, 'entered_driving': 2,
+                                'entered_released': 1, 'entered_stale': 0}
     # the clutch ramp: the live velocity comes back in small steps, never at once
     v_max = m.sc.master.operator.joy.max_speed_mps
     assert np.max(np.abs(np.diff(back[:, 0]))) < 0.01 * v_max
@@ -148,6 +150,7 @@ def test_a_stale_device_holds_like_a_released_deadman_and_is_blended_back_when_i
     m.run(timeout + 0.2)                 # the device says nothing
     silent = m.out[n:]
     assert m.device.status == 'stale' and not m.side.engaged
+    assert (m.device.stats()['entered_stale'], m.device.stats()['entered_released']) == (1, 0)
     stale_from = next(i for i, o in enumerate(silent) if not np.any(o.velocity))
     # held once no sample came for device_timeout_s, and not before
     assert (n + stale_from - t_last) * m.sc.dt_s == pytest.approx(timeout, abs=2 * m.sc.dt_s)

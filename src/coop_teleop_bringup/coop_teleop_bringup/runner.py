@@ -223,6 +223,9 @@ class InProcessGraph:
         if self.run.real_time:
             out['realtime'] = {name: node.realtime_stats() for name, node in self.nodes.items()
                                if hasattr(node, 'realtime_stats')}
+        device = self.nodes['master'].device_stats()
+        if device is not None:
+            out['operator_device'] = device
         return out
 
     def stop(self) -> dict:
@@ -264,8 +267,14 @@ class ProcessGraph:
             first, last = recorder.clock_wall
             wall = (last - first) * self.progress() / max(self.progress() - 1, 1)
         out = {'wall_time_s': wall, 'rejections': {}}
+        from coop_teleop_master.master_node import DEVICE_STATUS
+        from coop_teleop_sim.plant_node import REALTIME_STATUS
+        diagnostics = self.session.recorder.messages(topics.DIAGNOSTICS)
         if self.run.real_time:
-            out['realtime'] = realtime_from_diagnostics(self.session.recorder.messages(topics.DIAGNOSTICS))
+            out['realtime'] = statuses_from_diagnostics(diagnostics, REALTIME_STATUS)
+        device = statuses_from_diagnostics(diagnostics, DEVICE_STATUS).get('master')
+        if device is not None:
+            out['operator_device'] = device
         return out
 
     def stop(self) -> dict:
@@ -488,15 +497,14 @@ def _summary(graph, session: Session, setup: RunSetup, ended: bool, stopped_by: 
     return summary
 
 
-def realtime_from_diagnostics(messages) -> dict:
-    """Per node, the values of its newest real-time status on /diagnostics (``(t, msg)`` as the
-    recorder gives them): ``{'plant': {'ticks': ..., 'period_p99_s': ..., ...}}``."""
+def statuses_from_diagnostics(messages, name: str) -> dict:
+    """Per node, the values of its newest status ``name`` on /diagnostics (``(t, msg)`` as the
+    recorder gives them), e.g. of ``REALTIME_STATUS``: ``{'plant': {'ticks': ..., 'period_p99_s': ...}}``."""
     import ast
-    from coop_teleop_sim.plant_node import REALTIME_STATUS
     out = {}
     for _, msg in messages:
         for status in msg.status:
-            if status.name == REALTIME_STATUS:
+            if status.name == name:
                 out[status.hardware_id] = {kv.key: ast.literal_eval(kv.value) for kv in status.values}
     return out
 

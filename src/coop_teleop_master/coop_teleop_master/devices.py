@@ -32,6 +32,7 @@ Rules (:meth:`DeviceReference.update`, once per master sample, at the node's clo
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
@@ -111,12 +112,23 @@ class DeviceReference:
         self._plane = np.zeros(2)       # reference handle position in (e1, e2) from the plane point [m]
         self._grasp_offset = 0.0        # what the device added to the scripted grasp [N]
         self._t = 0.0                   # model time the reference is integrated to [s]
+        self.samples = 0                # good samples taken
+        self.entered = Counter()        # status -> how often the device entered it (released, stale: the clutch opened)
+
+    def stats(self) -> dict:
+        """What the summary reports (``operator_device``): the kind, the status now, the good samples
+        taken, and how often the device entered each status (``released``/``stale``: the clutch opened
+        for it; ``driving``: the operator took over)."""
+        return {'kind': self.kind, 'status': self.status, 'samples': self.samples,
+                **{f'entered_{s}': self.entered[s] for s in ('driving', 'released', 'stale')}}
 
     def offer_joy(self, axes, buttons, t_ns: int) -> None:
         self.sample = joy_sample(self.cfg, axes, buttons, t_ns)
+        self.samples += 1
 
     def offer_twist(self, linear, t_ns: int) -> None:
         self.sample = twist_sample(self.cfg, linear, t_ns)
+        self.samples += 1
 
     def update(self, t_ns: int) -> bool:
         """At the master's sample ``t_ns`` (node clock): whether the clutch is to be closed."""
@@ -126,7 +138,10 @@ class DeviceReference:
             return True
         fresh = t_ns - s.t_ns <= self.timeout_ns
         self.live = fresh and s.deadman
-        self.status = 'driving' if self.live else ('released' if fresh else 'stale')
+        status = 'driving' if self.live else ('released' if fresh else 'stale')
+        if status != self.status:
+            self.entered[status] += 1
+        self.status = status
         return self.live
 
     def grasp_asked(self, t: float) -> float:

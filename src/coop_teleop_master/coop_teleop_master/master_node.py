@@ -18,7 +18,10 @@ to ``topics.JOY`` (sensor_msgs/Joy) or ``topics.OPERATOR_TWIST`` (geometry_msgs/
 TwistStamped with ``twist.stamped``), or the scenario's ``topic``, with ``topics.DEVICE_QOS``, and
 hands each sample to the device with the node's clock time; an unusable one is counted
 (``device_<reason>``). Each sample the device's rules open or close the clutch (deadman
-released or stale input: the slaves hold); the clutch service can still open it.
+released or stale input: the slaves hold); the clutch service can still open it. Each change of
+the device's status is logged and published on /diagnostics (status ``DEVICE_STATUS``, the
+values of :meth:`~.devices.DeviceReference.stats`), which the run's summary reports as
+``operator_device``.
 
 Trigger: in lockstep with a relay the node runs on ``lockstep/relay_done``
 (after the relay delivered everything due now); without a relay, set
@@ -33,6 +36,7 @@ one the master model integrates with), stamped with the node's clock.
 from __future__ import annotations
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped, WrenchStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -44,7 +48,7 @@ from coop_teleop_channel.tank_port import EnergyPacketError
 from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, channel_payload_msg, force_from_msg,
-                                      time_ns)
+                                      time_msg, time_ns)
 from coop_teleop_runtime.lockstep import DeliveryGate, manifest_msg, publish_counted
 from coop_teleop_runtime.node_support import (PeerWatch, RejectionCounter, announce_ready_when_matched,
                                            declare_runtime_parameters, declare_scenario_parameters, guard_untrusted,
@@ -52,6 +56,9 @@ from coop_teleop_runtime.node_support import (PeerWatch, RejectionCounter, annou
 
 from .devices import DeviceRejected, attach_device
 from .master_side import MasterSide
+
+# status name of the operator device's figures on /diagnostics
+DEVICE_STATUS = 'coop_teleop/master/operator_device'
 
 
 class MasterNode(Node):
@@ -108,6 +115,7 @@ class MasterNode(Node):
         else:
             msg_type, topic = (TwistStamped if cfg.stamped else Twist), cfg.topic or topics.OPERATOR_TWIST
         self._device_status = None
+        self._device_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.PUBLISH_QOS)
         guarded_subscription(self, self.scenario, msg_type, topic, self._on_device, topics.DEVICE_QOS)
         self.get_logger().info(f'operator device {self.device.kind}: {msg_type.__name__} on '
                                f'{self.resolve_topic_name(topic)}')
@@ -131,7 +139,21 @@ class MasterNode(Node):
         if self.device.status != self._device_status:
             self._device_status = self.device.status
             self.get_logger().info(f'operator device {self.device.kind}: {self.device.status}')
+            self._publish_device_status(t)
         self.side.set_clutch(engaged)
+
+    def device_stats(self) -> dict | None:
+        """The operator device's figures (:meth:`~.devices.DeviceReference.stats`); None without one."""
+        return None if self.device is None else self.device.stats()
+
+    def _publish_device_status(self, t: int) -> None:
+        level = DiagnosticStatus.OK if self.device.status in ('driving', 'waiting') else DiagnosticStatus.WARN
+        status = DiagnosticStatus(level=level, name=DEVICE_STATUS, hardware_id='master',
+                                  message=f'operator device {self.device.kind}: {self.device.status}',
+                                  values=[KeyValue(key=k, value=repr(v)) for k, v in self.device.stats().items()])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = time_msg(t)
+        self._device_diagnostics.publish(msg)
 
     def _on_timer(self) -> None:
         if self.context.ok():            # a timer may still fire while the context shuts down
