@@ -14,7 +14,7 @@ While driven the object moves in the commanded direction; the unusable samples a
 rejections and leave no trace (all torques finite, no energy created); after the release or
 the silence the master sends zero velocity and the grasp force it had, the object stops
 following, no contact is released, and summary.json counts the clutch opening under
-``operator_device``. The device's phases follow the plant's /clock (sim time), which the master
+``operator_device``; the gamepad gets the force the operator feels back as rumble. The device's phases follow the plant's /clock (sim time), which the master
 also stamps the samples with, so the machine's speed changes how long a run takes, not what is
 asserted; the device node is spun with ``ros.spin_until`` until the run is over.
 """
@@ -28,7 +28,7 @@ from geometry_msgs.msg import Twist, TwistStamped, WrenchStamped
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Joy
+from sensor_msgs.msg import Joy, JoyFeedback
 
 from coop_teleop_bringup.runner import private_domain_id, run
 from coop_teleop_msgs import topics
@@ -90,6 +90,9 @@ class Gamepad(Device):
 
     def __init__(self, context) -> None:
         super().__init__(context, Joy, topics.JOY)
+        self.rumble = []                 # (sim time heard, intensity) of the master's rumble commands
+        self.create_subscription(JoyFeedback, topics.JOY_FEEDBACK,
+                                 lambda m: self.rumble.append((self.sim_s, m.type, m.intensity)), 10)
 
     def sample(self, driving: bool) -> Joy:
         msg = Joy()
@@ -161,6 +164,9 @@ def check_driven_and_held(summary, device, obj, joints, axis, speed, quiet_s=0.0
     after = np.searchsorted(t, held_from + HOLD_WITHIN_S)
     drift = np.linalg.norm(obj[-1, 1:3] - obj[after, 1:3]) / (t[-1] - t[after])
     assert drift < 0.1 * speed, drift
+    print(f'{summary["operator_device"]["kind"]}: along {along * 1e3:.1f} mm, across {across * 1e3:.1f} mm, '
+          f'drift while held {drift * 1e3:.2f} mm/s, real-time factor {summary["real_time_factor"]:.2f}, '
+          f'missed deadlines {summary["realtime"]["plant"]["missed_deadlines"]}')
     assert summary['metrics']['contact_released'] is False
 
 
@@ -170,6 +176,14 @@ def test_a_gamepad_drives_the_object_its_garbage_is_counted_and_releasing_the_de
     assert summary['operator_device']['kind'] == 'joy' and summary['operator_device']['status'] == 'released'
     check_driven_and_held(summary, pad, obj, joints, axis=0, speed=MAX_SPEED)
     assert summary['operator_device']['entered_released'] == 1 and summary['operator_device']['entered_driving'] >= 1
+    # the rumble: the force the operator feels (the reflected grasp force, about 10 N of the
+    # default rumble_full_N = 20 N) while driving, none once the clutch is open (nothing reflected)
+    assert all(kind == JoyFeedback.TYPE_RUMBLE and 0.0 <= i <= 1.0 for _, kind, i in pad.rumble), pad.rumble[:3]
+    driving = [i for t, _, i in pad.rumble if 0.5 <= t < PUSH_S]
+    held = [i for t, _, i in pad.rumble if t >= pad.ended_at + 0.3]
+    print(f'rumble while driving {min(driving, default=None)}..{max(driving, default=None)}, '
+          f'held {max(held, default=None)}')
+    assert driving and held and min(driving) > 0.2 and max(held) < 0.05, (driving[:3], held[:3])
     # the unusable samples: counted by reason (best effort may lose one, never invent one)
     assert pad.bad_sent == {'nan': N_BAD, 'short': N_BAD}
     counted = summary['rejections']['master']

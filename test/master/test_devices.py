@@ -12,7 +12,8 @@ import pytest
 
 from coop_teleop_bringup.floor import run_floor
 from coop_teleop_description.scenario import ScenarioError, load_scenario
-from coop_teleop_master.devices import DeviceRejected, attach_device, joy_sample, twist_sample
+from coop_teleop_master.devices import (RUMBLE_PERIOD_NS, DeviceRejected, attach_device, joy_sample, rumble_intensity,
+                                        twist_sample)
 from coop_teleop_master.master_side import MasterSide
 
 MS = 1_000_000      # ns
@@ -191,6 +192,18 @@ def test_the_grasp_buttons_move_the_grasp_asked_for_at_the_rate_within_the_bound
     # the depth follows it: f_h = k_plane x penetration tracks the grasp asked for
     m.run(1.0, m.joy())
     assert m.out[-1].grasp_force == pytest.approx(m.device.grasp_asked(m.side.model.t), rel=0.02)
+
+
+def test_the_rumble_is_the_force_on_the_operator_over_rumble_full_n_at_most_every_50_ms():
+    m = Master(overrides=['master.operator.joy.rumble_full_N=20'])
+    cfg = m.sc.master.operator.joy
+    assert rumble_intensity(cfg, [6.0, 0.0, 8.0]) == pytest.approx(0.5)
+    assert rumble_intensity(cfg, [0.0, -45.0, 0.0]) == 1.0 and rumble_intensity(cfg, [math.nan, 0, 0]) == 0.0
+    sent = [m.device.rumble([10.0, 0.0, 0.0], k * MS) for k in range(0, 120, 10)]
+    period = RUMBLE_PERIOD_NS // MS // 10
+    assert sent[::period] == [0.5] * len(sent[::period]) and all(i is None for k, i in enumerate(sent) if k % period)
+    off = Master(overrides=['master.operator.joy.rumble_full_N=0'])
+    assert off.device.rumble([10.0, 0.0, 0.0], 0) is None and Master('twist').device.rumble([10.0, 0, 0], 0) is None
 
 
 def test_before_the_first_sample_the_hand_waits_still_with_the_scripted_grasp():

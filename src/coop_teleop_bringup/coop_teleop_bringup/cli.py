@@ -32,7 +32,8 @@ def _parser() -> argparse.ArgumentParser:
                        help='open the PyBullet GUI (transport; needs a display, else a warning and headless)')
     p_run.add_argument('--domain-id', type=int, default=None,
                        help='DDS domain of the run, e.g. to watch it from a shell (default: with --processes a '
-                            'domain nobody else on this host uses; in one process the graph discovers nothing)')
+                            'domain nobody else on this host uses; in one process the graph discovers nothing; with an '
+                            'operator device (master.operator.device) the shell\'s ROS_DOMAIN_ID, default 0)')
 
     p_plot = sub.add_parser('plot', help="redraw a run's figures from its rosbag2 folder")
     p_plot.add_argument('bag', help='bag folder of a run (runs/<name>/bag)')

@@ -371,6 +371,20 @@ def _setup(scenario_name: str, out_dir, overrides, gui: bool, snapshots: bool, r
                     out if snapshots else None, real_time)
 
 
+def _device_domain(scenario: Scenario, domain_id: int | None) -> int | None:
+    """The run's DDS domain when an operator device drives it (``master.operator.device`` joy or
+    twist) and none is given: the shell's ``ROS_DOMAIN_ID`` (default 0), where a driver started
+    with ``ros2 run`` publishes, said on stderr; otherwise ``domain_id`` (None: a private domain,
+    discovering nothing in one process, a free one with processes)."""
+    device = scenario.master.operator.device if scenario.kind == 'transport' else 'model'
+    if domain_id is not None or device == 'model':
+        return domain_id
+    domain_id = int(os.environ.get('ROS_DOMAIN_ID') or 0)
+    print(f'coop-teleop: operator device {device}: the run is on DDS domain {domain_id} (ROS_DOMAIN_ID), '
+          'where the device driver must publish (docs/operator-devices.md)', file=sys.stderr)
+    return domain_id
+
+
 def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[str] | tuple = (),
         processes: bool = False, progress: bool = True, plots: bool = True, bag: bool = True,
         extra_nodes=None, domain_id: int | None = None, snapshots: bool = True,
@@ -384,8 +398,9 @@ def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[s
     under, :func:`start_processes`); else every node in this process, with ``extra_nodes(context)``
     returning more nodes to spin with them (tests inject faults and bad input so).
     ``domain_id``: the DDS domain (default: with processes, one nobody else uses
-    (isolation.claim_domain); in one process, a graph that discovers nothing; pass the
-    ROS_DOMAIN_ID of a shell to watch a run). ``snapshots``: the plant renders
+    (isolation.claim_domain); in one process, a graph that discovers nothing; with an operator
+    device, the shell's ROS_DOMAIN_ID: :func:`_device_domain`; pass the ROS_DOMAIN_ID of a
+    shell to watch a run). ``snapshots``: the plant renders
     start/middle/end pictures into the results folder (transport). ``gui``: open PyBullet's
     GUI (``plant.gui=true``; without a display the plant warns and stays headless).
     An interrupted run keeps what ran: ``summary.json`` with ``"interrupted": true``.
@@ -405,6 +420,7 @@ def run(scenario_name: str, out_dir: str | Path | None = None, overrides: list[s
         return run_floor_engine(scenario_name, out_dir, overrides, progress=progress, plots=plots, bag=bag,
                                 snapshots=snapshots)
     setup = _setup(scenario_name, out_dir, overrides, gui, snapshots, real_time)
+    domain_id = _device_domain(setup.scenario, domain_id)
     claim = claim_domain(domain_id) if processes else DomainClaim(
         private_domain_id() if domain_id is None else int(domain_id), None)
     with claim, StopSignals() as stop:

@@ -415,7 +415,8 @@ ButtonIndex = Annotated[Int, Field(ge=0)]
 class JoyDevice(DeviceInput):
     """``master.operator.joy``: a gamepad as ``sensor_msgs/Joy`` (the joy driver: axes in [-1, 1], buttons 0/1).
     Desired object velocity = max_speed_mps x (scale_e1 axes[axis_e1], scale_e2 axes[axis_e2]) in the virtual
-    plane's (e1, e2), its norm bounded by max_speed_mps; the deadman button must be held."""
+    plane's (e1, e2), its norm bounded by max_speed_mps; the deadman button must be held. The force the
+    operator would feel comes back as rumble, |force| / rumble_full_N (clipped to 1), at most every 50 ms."""
 
     axis_e1: ButtonIndex = key(0, 'axis index of the in-plane direction e1 (left stick horizontal)')
     axis_e2: ButtonIndex = key(1, 'axis index of the in-plane direction e2 (left stick vertical)')
@@ -426,6 +427,9 @@ class JoyDevice(DeviceInput):
                                          'default: the buttons below')
     grasp_up_button: ButtonIndex | None = key(3, 'button raising the grasp force at grasp_rate_N_s (Y)')
     grasp_down_button: ButtonIndex | None = key(0, 'button lowering the grasp force at grasp_rate_N_s (A)')
+    rumble_full_N: Real = key(20.0, 'force on the operator (reflected and level controller) at which the '
+                              'rumble is full, sensor_msgs/JoyFeedback on /joy/set_feedback (0: no rumble)',
+                              'N', ge=0)
 
 
 class TwistDevice(DeviceInput):

@@ -25,6 +25,7 @@ Rules (:meth:`DeviceReference.update`, once per master sample, at the node's clo
   (``MasterSide.set_clutch(False)``): the slaves are sent zero velocity and the grasp
   force they last had, so they hold; deadman held and fresh again -> the clutch closes
   and its ramp blends the live commands back in, so nothing jumps;
+* the force the operator would feel goes back to a gamepad as rumble (:meth:`DeviceReference.rumble`);
 * a sample with non-finite values, too few axes or buttons, an axis outside [-1, 1] or a
   button other than 0/1 raises :class:`DeviceRejected` with a reason (the node counts
   it); the last good sample stays, so a bad sample never steps the torque.
@@ -100,6 +101,18 @@ def twist_sample(cfg: TwistDevice, linear, t_ns: int) -> DeviceSample:
     return DeviceSample(v, cfg.grasp_rate_N_s * float(np.clip(lin[2], -1.0, 1.0)), True, int(t_ns))
 
 
+RUMBLE_PERIOD_NS = 50_000_000   # at most one rumble command per 50 ms (node clock): a driver's pace, not the loop's
+
+
+def rumble_intensity(cfg: JoyDevice, force) -> float:
+    """Rumble intensity in [0, 1] for the force on the operator (``MasterSide.operator_force``):
+    |force| / ``rumble_full_N``, clipped; 0 for a non-finite force or without rumble."""
+    n = float(np.linalg.norm(np.asarray(force, dtype=float)))
+    if cfg.rumble_full_N <= 0 or not np.isfinite(n):
+        return 0.0
+    return min(1.0, n / cfg.rumble_full_N)
+
+
 class DeviceReference:
     """The hand's reference from a device; set as ``HapticMaster.reference_source`` (:func:`attach_device`)."""
 
@@ -113,6 +126,7 @@ class DeviceReference:
         self._grasp_offset = 0.0        # what the device added to the scripted grasp [N]
         self._t = 0.0                   # model time the reference is integrated to [s]
         self.samples = 0                # good samples taken
+        self._rumbled_ns = None         # node clock of the last rumble command
         self.entered = Counter()        # status -> how often the device entered it (released, stale: the clutch opened)
 
     def stats(self) -> dict:
@@ -121,6 +135,16 @@ class DeviceReference:
         for it; ``driving``: the operator took over)."""
         return {'kind': self.kind, 'status': self.status, 'samples': self.samples,
                 **{f'entered_{s}': self.entered[s] for s in ('driving', 'released', 'stale')}}
+
+    def rumble(self, force, t_ns: int) -> float | None:
+        """The rumble intensity to send at ``t_ns`` for the force on the operator, or None (a twist
+        device, no rumble, or less than RUMBLE_PERIOD_NS since the last one sent)."""
+        if self.kind != 'joy' or self.cfg.rumble_full_N <= 0:
+            return None
+        if self._rumbled_ns is not None and t_ns - self._rumbled_ns < RUMBLE_PERIOD_NS:
+            return None
+        self._rumbled_ns = t_ns
+        return rumble_intensity(self.cfg, force)
 
     def offer_joy(self, axes, buttons, t_ns: int) -> None:
         self.sample = joy_sample(self.cfg, axes, buttons, t_ns)

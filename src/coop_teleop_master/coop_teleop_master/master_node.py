@@ -21,7 +21,8 @@ hands each sample to the device with the node's clock time; an unusable one is c
 released or stale input: the slaves hold); the clutch service can still open it. Each change of
 the device's status is logged and published on /diagnostics (status ``DEVICE_STATUS``, the
 values of :meth:`~.devices.DeviceReference.stats`), which the run's summary reports as
-``operator_device``.
+``operator_device``. A gamepad gets the force the operator would feel back as rumble
+(``sensor_msgs/JoyFeedback`` on ``topics.JOY_FEEDBACK``, at most every 50 ms; ``joy.rumble_full_N``).
 
 Trigger: in lockstep with a relay the node runs on ``lockstep/relay_done``
 (after the relay delivered everything due now); without a relay, set
@@ -40,7 +41,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped, WrenchStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Joy
+from sensor_msgs.msg import Joy, JoyFeedback
 from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 from std_srvs.srv import SetBool
 
@@ -117,6 +118,8 @@ class MasterNode(Node):
         self._device_status = None
         self._device_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.PUBLISH_QOS)
         guarded_subscription(self, self.scenario, msg_type, topic, self._on_device, topics.DEVICE_QOS)
+        self._rumble = (self.create_publisher(JoyFeedback, topics.JOY_FEEDBACK, topics.DEVICE_FEEDBACK_QOS)
+                        if self.device.kind == 'joy' and cfg.rumble_full_N > 0 else None)
         self.get_logger().info(f'operator device {self.device.kind}: {msg_type.__name__} on '
                                f'{self.resolve_topic_name(topic)}')
 
@@ -228,7 +231,14 @@ class MasterNode(Node):
             self.pub_sent.publish(manifest_msg(t, sent))
         self.pub_tank.publish(array_msg(out.telemetry))
         self.pub_state.publish(array_msg(np.concatenate([[t * 1e-9], out.state])))
+        self._send_rumble(t)
         self.side.advance()
+
+    def _send_rumble(self, t: int) -> None:
+        intensity = None if self.device is None or self._rumble is None else \
+            self.device.rumble(self.side.operator_force, t)
+        if intensity is not None:
+            self._rumble.publish(JoyFeedback(type=JoyFeedback.TYPE_RUMBLE, id=0, intensity=intensity))
 
 
 def main(args=None) -> None:

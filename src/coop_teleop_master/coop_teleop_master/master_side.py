@@ -152,6 +152,12 @@ class MasterSide:
             else:
                 setattr(self.model, name, value)
 
+    @property
+    def operator_force(self) -> np.ndarray:
+        """The force the device applies to the operator over the next sample: the saturated
+        reflected force (2.15)-(2.17) plus the level controller's (2.14), as :meth:`advance` applies."""
+        return self._f_star + self._f_lc
+
     def advance(self) -> None:
         """Move the device over one sample under tau*_m = tau^_m* + tau_LC  (2.18)."""
         self.model.step(self._f_star + self._f_lc, self.dt)

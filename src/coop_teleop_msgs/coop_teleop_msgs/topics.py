@@ -36,6 +36,7 @@ lockstep/recorder_at               rosgraph_msgs/Clock            newest /clock 
 lockstep/ready                     std_msgs/String                a node's name, once its lockstep endpoints matched
                                                                   (transient local: READY_QOS; the plant's start gate)
 /joy                               sensor_msgs/Joy                a gamepad (master.operator.device joy)
+/joy/set_feedback                  sensor_msgs/JoyFeedback        its rumble: the force on the operator
 operator/twist                     geometry_msgs/Twist[Stamped]   a twist device (master.operator.device twist)
 =================================  =============================  ==========================
 """
@@ -94,6 +95,7 @@ MASTER_STATE = f'{PREFIX}/master/state'      # [t, p, v, f_cmd, f*, f_LC], each 
 # the driver's own default), a twist device (geometry_msgs/Twist or TwistStamped: a SpaceMouse
 # driver, teleop_twist_keyboard remapped onto it). Both are read with DEVICE_QOS.
 JOY = '/joy'
+JOY_FEEDBACK = '/joy/set_feedback'       # sensor_msgs/JoyFeedback: the joy driver's rumble input
 OPERATOR_TWIST = f'{PREFIX}/operator/twist'
 OBJECT_POSE = f'{PREFIX}/object/pose'
 OBJECT_TWIST = f'{PREFIX}/object/twist'
@@ -249,3 +251,8 @@ READY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 DEVICE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                         reliability=ReliabilityPolicy.BEST_EFFORT,
                         durability=DurabilityPolicy.VOLATILE)
+# What goes back to a device (a gamepad's rumble): reliable, as the joy driver's subscription is
+# (a best-effort writer would not match it); only the newest command matters.
+DEVICE_FEEDBACK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                                 reliability=ReliabilityPolicy.RELIABLE,
+                                 durability=DurabilityPolicy.VOLATILE)
