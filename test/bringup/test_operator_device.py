@@ -24,14 +24,17 @@ import threading
 
 import numpy as np
 import pytest
-from geometry_msgs.msg import Twist, TwistStamped, WrenchStamped
+from geometry_msgs.msg import Twist
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Joy, JoyFeedback
 
+from coop_teleop_bringup.analysis import diagnostics_blocks
 from coop_teleop_bringup.runner import private_domain_id, run
+from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
+from coop_teleop_slave.transport_control import TransportArmController
 
 PUSH_S = 1.6          # sim time with the device driving
 BAD_AT_S = 0.8        # unusable samples in the middle of the push
@@ -45,8 +48,8 @@ RUN_TIMEOUT_S = 600   # a bound for a loaded machine, not a wait
 
 class Device(Node):
     """Publishes a device's samples at 50 Hz (wall) by the sim time it heard on /clock
-    (``sample(sim_s)``: the message, or None for silence); keeps the sim time of its phases,
-    how many unusable samples it sent, and what the master sent the slaves (by sim time)."""
+    (``sample(driving)``: the message, or None for silence); keeps the sim time its driving
+    ended and how many unusable samples it sent."""
 
     def __init__(self, context, msg_type, topic: str) -> None:
         super().__init__('operator_device', context=context)
@@ -54,20 +57,11 @@ class Device(Node):
         self.sim_s = 0.0
         self.ended_at = None          # sim time the device stopped driving (released, or silent)
         self.bad_sent = {}
-        self.sent = {'twist': [], 'grasp': []}
         self.create_subscription(Clock, topics.CLOCK, self._on_clock, qos_profile_sensor_data)
-        self.create_subscription(TwistStamped, topics.channel_topic(topics.MASTER_TX, 'twist'),
-                                 lambda m: self._keep('twist', m.header.stamp, m.twist.linear),
-                                 topics.CONTROL_QOS)
-        self.create_subscription(WrenchStamped, topics.channel_topic(topics.MASTER_TX, 'grasp_force'),
-                                 lambda m: self._keep('grasp', m.header.stamp, m.wrench.force), topics.CONTROL_QOS)
         self.create_timer(0.02, self._publish)
 
     def _on_clock(self, msg: Clock) -> None:
         self.sim_s = msg.clock.sec + msg.clock.nanosec * 1e-9
-
-    def _keep(self, what, stamp, vec) -> None:
-        self.sent[what].append((stamp.sec + stamp.nanosec * 1e-9, vec.x, vec.y, vec.z))
 
     def bad(self, kind: str) -> bool:
         """Whether to send an unusable sample of ``kind`` now (N_BAD of each, from BAD_AT_S)."""
@@ -121,8 +115,8 @@ class TwistSource(Device):
 
 
 def device_run(make_ros, tmp_path, device_cls, overrides, domain_offset):
-    """(summary, device, object.csv, the arms' joints.csv) of one real-time run driven by
-    ``device_cls``, on a DDS domain of its own."""
+    """(summary, device, object.csv, per arm its joints.csv and its diagnostics by block) of one
+    real-time run driven by ``device_cls``, on a DDS domain of its own."""
     domain = 1 + (private_domain_id() - 1 + domain_offset) % 101
     ros = make_ros(domain)
     device = ros.add(device_cls(ros.context))
@@ -135,18 +129,21 @@ def device_run(make_ros, tmp_path, device_cls, overrides, domain_offset):
     finally:
         over.set()
         spinner.join(RUN_TIMEOUT_S)
-    series = tmp_path / 'timeseries'
-    joints = [np.loadtxt(series / f'{arm}_joints.csv', delimiter=',', skiprows=1) for arm in ('arm_left', 'arm_right')]
-    return summary, device, np.loadtxt(series / 'object.csv', delimiter=',', skiprows=1), joints
+    series, sc = tmp_path / 'timeseries', load_scenario('transport_base', overrides)
+    arms = {arm.name: {'joints': np.loadtxt(series / f'arm_{arm.name}_joints.csv', delimiter=',', skiprows=1),
+                       **diagnostics_blocks(np.loadtxt(series / f'arm_{arm.name}_diagnostics.csv', delimiter=',', skiprows=1),
+                                            TransportArmController.from_scenario(sc, arm.name).layout)}
+            for arm in sc.arms}
+    return summary, device, np.loadtxt(series / 'object.csv', delimiter=',', skiprows=1), arms
 
 
-def check_driven_and_held(summary, device, obj, joints, axis, speed, quiet_s=0.0):
+def check_driven_and_held(summary, device, obj, arms, axis, speed, quiet_s=0.0):
     """The run's common checks. ``axis``: 0 (+e1 = +x) or 1 (+e2 = +y), the commanded direction at
     ``speed``; ``quiet_s``: from the device's end until the master holds (device_timeout_s when the
     device fell silent, 0 when it said release)."""
     assert summary['real_time'] is True and not summary['interrupted']
     assert summary['passivity']['max_created_J'] <= 1e-9
-    assert np.all(np.isfinite(obj)) and all(np.all(np.isfinite(j)) for j in joints)
+    assert np.all(np.isfinite(obj)) and all(np.all(np.isfinite(a['joints'])) for a in arms.values())
     t = obj[:, 0]
     held_from = device.ended_at + quiet_s       # the master's hold, in sim time
     assert device.ended_at is not None and PUSH_S <= device.ended_at and held_from + HOLD_WITHIN_S < t[-1] - 0.2
@@ -155,12 +152,14 @@ def check_driven_and_held(summary, device, obj, joints, axis, speed, quiet_s=0.0
     start, end = np.searchsorted(t, 0.3), np.searchsorted(t, device.ended_at)
     along, across = (obj[end, 1 + a] - obj[start, 1 + a] for a in (axis, 1 - axis))
     assert along > 0.2 * speed * (device.ended_at - 0.3) and abs(across) < 0.25 * along, (along, across)
-    # held: from the master's next samples on it sends zero velocity and the grasp force it had
-    # (the clutch is open), and the object stops following
-    twist = [v for ts, *v in device.sent['twist'] if ts >= held_from + 0.1]
-    grasp = [f[0] for ts, *f in device.sent['grasp'] if ts >= held_from + 0.1]
-    assert twist and all(v == [0.0, 0.0, 0.0] for v in twist), twist[:3]
-    assert grasp and max(grasp) == min(grasp) and grasp[0] > 5.0, grasp[:3]
+    # held: the master sends zero velocity and the grasp force it had (the clutch is open), so once
+    # that crossed the channel (50 ms) every arm's desired object velocity is zero and its desired
+    # contact force constant, and the object stops following
+    for name, arm in arms.items():
+        late = arm['t'] >= held_from + 0.05 + 0.1
+        assert np.any(late) and not np.any(arm['pdot_o_d'][late]), (name, arm['pdot_o_d'][late][:3])
+        f_d = arm['f_d'][late]
+        assert np.all(f_d == f_d[0]) and np.linalg.norm(f_d[0]) > 5.0, (name, f_d[:3])
     after = np.searchsorted(t, held_from + HOLD_WITHIN_S)
     drift = np.linalg.norm(obj[-1, 1:3] - obj[after, 1:3]) / (t[-1] - t[after])
     assert drift < 0.1 * speed, drift
@@ -171,10 +170,10 @@ def check_driven_and_held(summary, device, obj, joints, axis, speed, quiet_s=0.0
 
 
 def test_a_gamepad_drives_the_object_its_garbage_is_counted_and_releasing_the_deadman_holds(make_ros, tmp_path):
-    summary, pad, obj, joints = device_run(make_ros, tmp_path, Gamepad,
+    summary, pad, obj, arms = device_run(make_ros, tmp_path, Gamepad,
                                            ['master.operator.device=joy', 'duration_s=2.6'], 70)
     assert summary['operator_device']['kind'] == 'joy' and summary['operator_device']['status'] == 'released'
-    check_driven_and_held(summary, pad, obj, joints, axis=0, speed=MAX_SPEED)
+    check_driven_and_held(summary, pad, obj, arms, axis=0, speed=MAX_SPEED)
     assert summary['operator_device']['entered_released'] == 1 and summary['operator_device']['entered_driving'] >= 1
     # the rumble: the force the operator feels (the reflected grasp force, about 10 N of the
     # default rumble_full_N = 20 N) while driving, none once the clutch is open (nothing reflected)
@@ -192,10 +191,10 @@ def test_a_gamepad_drives_the_object_its_garbage_is_counted_and_releasing_the_de
 
 
 def test_a_twist_device_drives_the_object_and_a_silent_one_goes_stale_and_holds(make_ros, tmp_path):
-    summary, source, obj, joints = device_run(make_ros, tmp_path, TwistSource,
+    summary, source, obj, arms = device_run(make_ros, tmp_path, TwistSource,
                                               ['master.operator.device=twist', 'duration_s=3.2'], 71)
     assert summary['operator_device']['kind'] == 'twist' and summary['operator_device']['status'] == 'stale'
-    check_driven_and_held(summary, source, obj, joints, axis=1, speed=TWIST_SPEED,
+    check_driven_and_held(summary, source, obj, arms, axis=1, speed=TWIST_SPEED,
                           quiet_s=DEVICE_TIMEOUT_S)
     assert summary['operator_device']['entered_stale'] == 1 and summary['operator_device']['entered_released'] == 0
     assert source.bad_sent == {'nan': N_BAD}
