@@ -13,6 +13,17 @@ Run-time parameters (validated; a refused value changes nothing):
 a float parameter takes an integer too (``ros2 param set /master velocity_scale 1``).
 Clutch: the std_srvs/SetBool service ``master/clutch`` (false = disengage).
 
+Operator device (``master.operator.device`` joy or twist, :mod:`.devices`): the node subscribes
+to ``topics.JOY`` (sensor_msgs/Joy) or ``topics.OPERATOR_TWIST`` (geometry_msgs/Twist, or
+TwistStamped with ``twist.stamped``), or the scenario's ``topic``, with ``topics.DEVICE_QOS``, and
+hands each sample to the device with the node's clock time; an unusable one is counted
+(``device_<reason>``). Each sample the device's rules open or close the clutch (deadman
+released or stale input: the slaves hold); the clutch service can still open it. Each change of
+the device's status is logged and published on /diagnostics (status ``DEVICE_STATUS``, the
+values of :meth:`~.devices.DeviceReference.stats`), which the run's summary reports as
+``operator_device``. A gamepad gets the force the operator would feel back as rumble
+(``sensor_msgs/JoyFeedback`` on ``topics.JOY_FEEDBACK``, at most every 50 ms; ``joy.rumble_full_N``).
+
 Trigger: in lockstep with a relay the node runs on ``lockstep/relay_done``
 (after the relay delivered everything due now); without a relay, set
 ``trigger_topic`` to ``/clock``. With the relay's trigger the sample of tick k also waits
@@ -26,9 +37,11 @@ one the master model integrates with), stamped with the node's clock.
 from __future__ import annotations
 
 import numpy as np
-from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped, WrenchStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Joy, JoyFeedback
 from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 from std_srvs.srv import SetBool
 
@@ -36,13 +49,17 @@ from coop_teleop_channel.tank_port import EnergyPacketError
 from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_msgs.convert import (BadMessage, array_msg, bytes_from_msg, channel_payload_msg, force_from_msg,
-                                      time_ns)
+                                      time_msg, time_ns)
 from coop_teleop_runtime.lockstep import DeliveryGate, manifest_msg, publish_counted
 from coop_teleop_runtime.node_support import (PeerWatch, RejectionCounter, announce_ready_when_matched,
                                            declare_runtime_parameters, declare_scenario_parameters, guard_untrusted,
                                            guarded_subscription, report_safe_states, run_node)
 
+from .devices import DeviceRejected, attach_device
 from .master_side import MasterSide
+
+# status name of the operator device's figures on /diagnostics
+DEVICE_STATUS = 'coop_teleop/master/operator_device'
 
 
 class MasterNode(Node):
@@ -57,6 +74,10 @@ class MasterNode(Node):
         self._last_t = -1
         declare_runtime_parameters(self, self.side, descriptions=self.side.RUNTIME)
         self.create_service(SetBool, topics.MASTER_CLUTCH, self._on_clutch)
+        self._clutch_asked = True            # what the clutch service asked for
+        self.device = attach_device(self.scenario, self.side.model)
+        if self.device is not None:
+            self._subscribe_device()
 
         q, pq = topics.CONTROL_QOS, topics.PUBLISH_QOS
         self.pub_pose = self.create_publisher(PoseStamped, topics.channel_topic(topics.MASTER_TX, 'pose'), pq)
@@ -88,6 +109,55 @@ class MasterNode(Node):
             self.create_subscription(Clock, trigger, self._on_tick, topics.CONTROL_QOS)
         announce_ready_when_matched(self, 'master', self.scenario)
 
+    def _subscribe_device(self) -> None:
+        cfg = self.device.cfg
+        if self.device.kind == 'joy':
+            msg_type, topic = Joy, cfg.topic or topics.JOY
+        else:
+            msg_type, topic = (TwistStamped if cfg.stamped else Twist), cfg.topic or topics.OPERATOR_TWIST
+        self._device_status = None
+        self._device_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.PUBLISH_QOS)
+        guarded_subscription(self, self.scenario, msg_type, topic, self._on_device, topics.DEVICE_QOS)
+        self._rumble = (self.create_publisher(JoyFeedback, topics.JOY_FEEDBACK, topics.DEVICE_FEEDBACK_QOS)
+                        if self.device.kind == 'joy' and cfg.rumble_full_N > 0 else None)
+        self.get_logger().info(f'operator device {self.device.kind}: {msg_type.__name__} on '
+                               f'{self.resolve_topic_name(topic)}')
+
+    def _on_device(self, msg) -> None:
+        t = self.get_clock().now().nanoseconds
+        try:
+            if isinstance(msg, Joy):
+                self.device.offer_joy(msg.axes, msg.buttons, t)
+            else:
+                twist = msg.twist if isinstance(msg, TwistStamped) else msg
+                self.device.offer_twist([twist.linear.x, twist.linear.y, twist.linear.z], t)
+        except DeviceRejected as exc:
+            self.rejections.reject(f'device_{exc.reason}', str(exc))
+
+    def _drive_clutch(self, t: int) -> None:
+        """The device's rules and the clutch service together open or close the clutch for sample t."""
+        if self.device is None:
+            return
+        engaged = self.device.update(t) and self._clutch_asked
+        if self.device.status != self._device_status:
+            self._device_status = self.device.status
+            self.get_logger().info(f'operator device {self.device.kind}: {self.device.status}')
+            self._publish_device_status(t)
+        self.side.set_clutch(engaged)
+
+    def device_stats(self) -> dict | None:
+        """The operator device's figures (:meth:`~.devices.DeviceReference.stats`); None without one."""
+        return None if self.device is None else self.device.stats()
+
+    def _publish_device_status(self, t: int) -> None:
+        level = DiagnosticStatus.OK if self.device.status in ('driving', 'waiting') else DiagnosticStatus.WARN
+        status = DiagnosticStatus(level=level, name=DEVICE_STATUS, hardware_id='master',
+                                  message=f'operator device {self.device.kind}: {self.device.status}',
+                                  values=[KeyValue(key=k, value=repr(v)) for k, v in self.device.stats().items()])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = time_msg(t)
+        self._device_diagnostics.publish(msg)
+
     def _on_timer(self) -> None:
         if self.context.ok():            # a timer may still fire while the context shuts down
             self._run(self.get_clock().now().nanoseconds)
@@ -97,7 +167,9 @@ class MasterNode(Node):
             self.side.f_env = np.zeros_like(np.asarray(self.side.f_env, dtype=float))
 
     def _on_clutch(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
-        self.side.set_clutch(request.data)
+        self._clutch_asked = bool(request.data)
+        if self.device is None:
+            self.side.set_clutch(request.data)
         response.success = True
         response.message = 'engaged' if request.data else 'disengaged: slaves hold, re-index freely'
         self.get_logger().info(f'clutch {response.message}')
@@ -147,6 +219,7 @@ class MasterNode(Node):
             # a foreign publisher on the guarded reflected force: its samples are ignored, and the
             # operator feels no stale force either (as when the slave tank is gone)
             self.side.f_env = np.zeros_like(np.asarray(self.side.f_env, dtype=float))
+        self._drive_clutch(t)
         out = self.side.tick(t)
         # in the order of topics.SEND_ORDER, the order of the sent manifest
         sent = [[publish_counted(self.pub_energy, channel_payload_msg('energy', out.packet, t))]
@@ -158,7 +231,14 @@ class MasterNode(Node):
             self.pub_sent.publish(manifest_msg(t, sent))
         self.pub_tank.publish(array_msg(out.telemetry))
         self.pub_state.publish(array_msg(np.concatenate([[t * 1e-9], out.state])))
+        self._send_rumble(t)
         self.side.advance()
+
+    def _send_rumble(self, t: int) -> None:
+        intensity = None if self.device is None or self._rumble is None else \
+            self.device.rumble(self.side.operator_force, t)
+        if intensity is not None:
+            self._rumble.publish(JoyFeedback(type=JoyFeedback.TYPE_RUMBLE, id=0, intensity=intensity))
 
 
 def main(args=None) -> None:
