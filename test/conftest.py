@@ -63,6 +63,9 @@ def _spins():
     made = []
 
     def make(domain_id: int | None = None) -> RosSpin:
+        if domain_id is not None and not worker_resources.holds_domain(domain_id):
+            # a domain not held may be another test process's, whose graph would talk to this one
+            raise ValueError(f'make_ros({domain_id}): pick the domain with worker_resources.domain()')
         made.append(RosSpin(worker_resources.domain(private_domain_id()) if domain_id is None else domain_id))
         return made[-1]
     try:

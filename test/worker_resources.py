@@ -60,6 +60,11 @@ def domain(preferred: int) -> int:
     return _hold('DDS domain', preferred, list(DOMAIN_RANGE), lambda d: f'domain-{d}.lock')
 
 
+def holds_domain(domain_id: int) -> bool:
+    """Whether this process holds ``domain_id`` (picked through :func:`domain`)."""
+    return ('DDS domain', domain_id) in {(kind, held) for (kind, _), held in _held.items()}
+
+
 def port_block(preferred: int) -> int:
     """The first of PORT_BLOCK_SIZE TCP ports held by this process, block ``preferred`` (0-9) unless
     another process holds it."""

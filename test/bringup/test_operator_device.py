@@ -36,6 +36,8 @@ from coop_teleop_description.scenario import load_scenario
 from coop_teleop_msgs import topics
 from coop_teleop_slave.transport_control import TransportArmController
 
+import worker_resources
+
 PUSH_S = 1.6          # sim time with the device driving
 BAD_AT_S = 0.8        # unusable samples in the middle of the push
 N_BAD = 3             # of each kind
@@ -117,7 +119,7 @@ class TwistSource(Device):
 def device_run(make_ros, tmp_path, device_cls, overrides, domain_offset):
     """(summary, device, object.csv, per arm its joints.csv and its diagnostics by block) of one
     real-time run driven by ``device_cls``, on a DDS domain of its own."""
-    domain = 1 + (private_domain_id() - 1 + domain_offset) % 101
+    domain = worker_resources.domain(1 + (private_domain_id() - 1 + domain_offset) % 101)
     ros = make_ros(domain)
     device = ros.add(device_cls(ros.context))
     over = threading.Event()

@@ -68,6 +68,13 @@ def test_a_held_domain_or_port_block_is_no_other_process_s():
         other.communicate(input='\n', timeout=60)
 
 
+def test_make_ros_takes_only_a_domain_this_process_holds(make_ros):
+    with pytest.raises(ValueError, match='pick the domain with worker_resources.domain'):
+        make_ros(next(d for d in isolation.DOMAIN_RANGE if not worker_resources.holds_domain(d)))
+    held = worker_resources.domain(1 + (os.getpid() + 3) % 101)
+    assert worker_resources.holds_domain(held) and make_ros(held).domain_id == held
+
+
 SHARE = '''
 from pathlib import Path
 import worker_resources
