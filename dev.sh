@@ -64,6 +64,15 @@ setup() {
     export COOP_TELEOP_CONFIG="$ROOT/config"
     export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
     export PYTHONUNBUFFERED=1
+    # the controllers' numba kernels compile once into their on-disk cache (here rather than in
+    # the first run, or in every test worker at once); again only when kernels.py changes
+    local kernels=src/coop_teleop_slave/coop_teleop_slave/kernels.py kstamp="$VENV/.coop_teleop_kernels"
+    if [ "$(cat "$kstamp" 2>/dev/null)" != "$(sha256sum "$kernels" | cut -d' ' -f1)" ]; then
+        echo "dev.sh: compiling the controllers' numba kernels (once, up to a few minutes)" >&2
+        python -c "from coop_teleop_bringup.floor import run_floor; from coop_teleop_description.scenario import load_scenario
+run_floor(load_scenario('transport_base', ['duration_s=0.002']))" >/dev/null
+        sha256sum "$kernels" | cut -d' ' -f1 > "$kstamp"
+    fi
 }
 
 cmd=${1:-}
