@@ -17,7 +17,7 @@ import fcntl
 import os
 from pathlib import Path
 
-from coop_teleop_bringup.isolation import DOMAIN_RANGE, lock_dir
+from coop_teleop_bringup.isolation import DOMAIN_RANGE, lock_dir, lock_file
 
 # TCP port blocks of the bridge tests: 10 ports each from BASE_PORT, loopback only.
 BASE_PORT = 62200
@@ -29,14 +29,9 @@ _fds: list[int] = []                         # the open lock files: closing one 
 
 
 def _try_lock(name: str) -> bool:
-    fd = os.open(lock_dir() / name, os.O_RDWR | os.O_CREAT, 0o600)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        os.close(fd)
+    fd = lock_file(name)
+    if fd is None:
         return False
-    os.ftruncate(fd, 0)
-    os.write(fd, f'{os.getpid()}\n'.encode())
     _fds.append(fd)
     return True
 

@@ -67,8 +67,10 @@ class DomainClaim:
         self.release()
 
 
-def _lock(domain_id: int) -> int | None:
-    fd = os.open(lock_dir() / f'domain-{domain_id}.lock', os.O_RDWR | os.O_CREAT, 0o600)
+def lock_file(name: str) -> int | None:
+    """The descriptor of ``name`` in :func:`lock_dir`, locked (``flock``, exclusive) and holding
+    this process's id, or None when another process holds it; closing it drops the lock."""
+    fd = os.open(lock_dir() / name, os.O_RDWR | os.O_CREAT, 0o600)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
@@ -114,7 +116,7 @@ def claim_domain(domain_id: int | None = None, candidates=None, listen_s: float 
         first = os.getpid() % len(ids)
         candidates = ids[first:] + ids[:first]
     for d in candidates:
-        fd = _lock(d)
+        fd = lock_file(f'domain-{d}.lock')
         if fd is None:
             continue
         if domain_is_quiet(d, listen_s):
