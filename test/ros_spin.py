@@ -47,8 +47,10 @@ class RosSpin:
         self.spin_until(lambda: False, seconds, step)
 
     def close(self) -> None:
-        """Shut every context down, as runner.run does; not EventsExecutor.shutdown(), which can
-        hang the test process in a futex wait in a module's teardown."""
-        import rclpy
+        """Destroy the executor's nodes and shut every context down, as runner.run does (so no
+        participant of the test outlives it on its domain); not EventsExecutor.shutdown(), which
+        can hang the test process in a futex wait in a module's teardown."""
+        from coop_teleop_runtime.node_support import shut_down
+        nodes = self.executor.get_nodes()
         for ctx in self._contexts:
-            rclpy.try_shutdown(context=ctx)
+            shut_down(ctx, [n for n in nodes if n.context is ctx])

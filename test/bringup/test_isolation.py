@@ -137,3 +137,17 @@ def test_two_runs_at_once_do_not_cross(tmp_path, listened_run):
     # (two graphs on its domain would interleave two series of the same stamps)
     t = csv(tmp_path / 'processes', 'tank_master')[:, 0]
     assert 0 < t.size <= 500 and np.all(np.diff(t) > 0)
+
+
+def test_a_finished_graph_leaves_no_participant_on_its_domain(tmp_path, make_ros):
+    """A test's own context and a graph run in this process, once closed, leave nothing a later
+    participant on their domain could discover (a context's participant lives until its last node
+    is destroyed, whether the context is shut down or not)."""
+    import rclpy
+    domain = worker_resources.domain(1 + (runner.private_domain_id() - 1 + 23) % 101)
+    ros = make_ros(domain)
+    ros.add(rclpy.create_node('left_over', context=ros.context))
+    ros.close()
+    runner.run('onedof_case2', tmp_path, ['duration_s=0.2'], progress=False, plots=False, bag=False,
+               snapshots=False, domain_id=domain)
+    assert isolation.domain_is_quiet(domain, listen_s=3.0)

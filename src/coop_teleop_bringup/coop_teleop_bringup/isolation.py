@@ -86,9 +86,11 @@ def domain_is_quiet(domain_id: int, listen_s: float = PROBE_S) -> bool:
     (within the discovery range of the environment, as the run will use it)."""
     import rclpy
     from rclpy.context import Context
+    from coop_teleop_runtime.node_support import shut_down
     context = Context()
     rclpy.init(context=context, domain_id=domain_id,
                signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    node = None
     try:
         node = rclpy.create_node('coop_teleop_domain_probe', context=context)
         t_end = time.monotonic() + listen_s
@@ -101,7 +103,7 @@ def domain_is_quiet(domain_id: int, listen_s: float = PROBE_S) -> bool:
             time.sleep(0.05)
         return True
     finally:
-        rclpy.try_shutdown(context=context)
+        shut_down(context, [node] if node is not None else [])
 
 
 def claim_domain(domain_id: int | None = None, candidates=None, listen_s: float = PROBE_S) -> DomainClaim:

@@ -44,7 +44,7 @@ from rclpy.parameter import Parameter
 from coop_teleop_description.scenario import load_scenario
 from coop_teleop_description.scenario_model import Scenario
 from coop_teleop_msgs import topics
-from coop_teleop_runtime.node_support import StopSignals
+from coop_teleop_runtime.node_support import StopSignals, shut_down
 from coop_teleop_slave.reflection import slave_arms
 from coop_teleop_slave.sampling import warn_sampling
 
@@ -184,7 +184,7 @@ class Session:
             self.executor.add_node(node)
 
     def close(self) -> None:
-        rclpy.try_shutdown(context=self.context)
+        shut_down(self.context, self.executor.get_nodes())
 
 
 class InProcessGraph:

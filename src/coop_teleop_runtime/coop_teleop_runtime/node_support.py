@@ -67,6 +67,16 @@ class RejectionCounter:
         return dict(self.counts)
 
 
+def shut_down(context, nodes=()) -> None:
+    """Destroy ``nodes`` and shut ``context`` down. The DDS participant of a context lives until
+    its last node is destroyed, shutdown or not: a process that goes on after a graph (a test
+    worker, a sweep) would otherwise keep every graph's participant, discoverable on its domain."""
+    import rclpy
+    for node in list(nodes):
+        node.destroy_node()
+    rclpy.try_shutdown(context=context)
+
+
 def spin_until(executor, context, done=None) -> None:
     """Spin an executor until shutdown or ``done()``; wakes at least every 0.1 s."""
     import rclpy
