@@ -16,5 +16,6 @@ setup(
     maintainer_email='maintainers@coop-teleop.org',
     description='Haptic master side: operator models, virtual plane, master node with energy tank.',
     license='Apache-2.0',
-    entry_points={'console_scripts': ['master_node = coop_teleop_master.master_node:main']},
+    entry_points={'console_scripts': ['master_node = coop_teleop_master.master_node:main',
+                                    'coop-teleop-keyboard = coop_teleop_master.keyboard_node:main']},
 )

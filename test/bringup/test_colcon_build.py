@@ -106,8 +106,14 @@ def console_scripts(package: str) -> dict[str, str]:
     return scripts
 
 
+# console scripts of the node packages that are no node of the graph: an operator's terminal tool,
+# which needs a terminal (test/master/test_keyboard.py runs it in one)
+OPERATOR_TOOLS = {'coop-teleop-keyboard'}
+
+
 def node_executables() -> dict[str, set[str]]:
-    return {pkg: set(console_scripts(pkg)) for pkg in NODE_PACKAGES}
+    """The graph's node executables of each node package."""
+    return {pkg: set(console_scripts(pkg)) - OPERATOR_TOOLS for pkg in NODE_PACKAGES}
 
 
 # ---------------------------------------------------------------------------- package.xml / colcon list

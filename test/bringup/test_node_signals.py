@@ -26,7 +26,7 @@ from pathlib import Path
 import pytest
 
 from node_procs import BAD_WORDS, START_TIMEOUT_S, Graph, domain_id
-from test_colcon_build import NODE_PACKAGES, console_scripts
+from test_colcon_build import node_executables
 
 # stepping for this long (wall) before the signal: every node is then inside its callbacks
 RUNNING_S = 1.5
@@ -34,7 +34,7 @@ NOT_ALONE = {'rr_bridge_node'}   # needs robots (test/bridge)
 
 
 def _executables() -> list[str]:
-    return sorted(exe for pkg in NODE_PACKAGES for exe in console_scripts(pkg) if exe not in NOT_ALONE)
+    return sorted(exe for exes in node_executables().values() for exe in exes if exe not in NOT_ALONE)
 
 
 def _exe(name: str) -> str:
