@@ -70,10 +70,11 @@ class KeyboardInTmux:
         env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
         exports = ''.join(f'export {k}={shlex.quote(v)}\n' for k, v in sorted(env.items()))
         f = {n: shlex.quote(str(folder / n)) for n in ('before', 'after', 'rc', 'stderr')}
-        # the trap keeps bash going past a Ctrl-C (the child, not the shell, decides what it does)
+        # the trap keeps bash going past a Ctrl-C (the child, not the shell, decides what it does);
+        # the exit code is written last, so once it is there the mode after is too
         (folder / 'run.sh').write_text(
             f"{exports}trap 'true' INT\nstty -g > {f['before']}\n"
-            f"{shlex.quote(str(EXE))} 2> {f['stderr']}\necho $? > {f['rc']}\nstty -g > {f['after']}\n")
+            f"{shlex.quote(str(EXE))} 2> {f['stderr']}\ncode=$?\nstty -g > {f['after']}\necho $code > {f['rc']}\n")
 
     def tmux(self, *args: str) -> str:
         return subprocess.run([TMUX, '-L', self.name, *args], capture_output=True, text=True, check=True,
@@ -140,9 +141,10 @@ def _ended_cleanly(ros, log: JoyLog, kb: KeyboardInTmux) -> None:
     _wait(ros, lambda: kb.exit_code() is not None, 'the keyboard did not end', kb)
     assert kb.exit_code() == 0, kb.stderr()
     assert kb.terminal_restored(), 'the terminal mode after the keyboard differs from before it'
-    axes, buttons = log.msgs[-1]
-    assert not any(axes) and not any(buttons), f'the last Joy still holds something: {axes} {buttons}'
     assert 'Traceback' not in kb.stderr(), kb.stderr()
+    # acknowledged before the process ended, so it is here or about to be dispatched
+    _wait(ros, lambda: not any(log.msgs[-1][0]) and not any(log.msgs[-1][1]),
+          f'no last Joy with everything let go (last: {log.msgs[-1]})', kb)
 
 
 @needs_tmux

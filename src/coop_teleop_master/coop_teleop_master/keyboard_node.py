@@ -97,7 +97,8 @@ class KeyboardNode(Node):
         self.pub = self.create_publisher(Joy, mapping.topic or topics.JOY, 10)   # reliable, as joy_node's
         self._shown = None
         print(HELP, file=out)
-        print(f'publishing sensor_msgs/Joy on {self.pub.topic_name} at {rate:g} Hz', file=out, flush=True)
+        print(f'publishing sensor_msgs/Joy on {self.pub.topic_name} at {rate:g} Hz (deadman: button '
+              f'{mapping.deadman_button})', file=out, flush=True)
         self.create_timer(1.0 / rate, self._tick)
 
     def _tick(self) -> None:
