@@ -7,7 +7,8 @@ w -> +e2 (axis 1 = +1), d -> +e1 (axis 0 = -1: the master's default scale_e1 is 
 to 0 after its hold; space -> the deadman (button 4) held from then on; + -> the grasp-up
 button (3) for its hold; q -> a last Joy with everything let go, exit code 0, and the terminal
 mode (``stty -g``, before and after, in the same pane) as it was. Ctrl-C typed into the
-terminal (the terminal's SIGINT) and SIGTERM end it the same way.
+terminal (the terminal's SIGINT), SIGTERM, and a pseudo-terminal whose other end closes end it
+the same way.
 
 Every step waits for what it needs (a message, a file, a line in the pane) with a generous
 timeout, never a fixed time: a slow machine makes it slower, not different.
@@ -16,6 +17,7 @@ timeout, never a fixed time: a slow machine makes it slower, not different.
 from __future__ import annotations
 
 import os
+import pty
 import shlex
 import shutil
 import signal
@@ -192,6 +194,35 @@ def test_ctrl_c_and_sigterm_end_it_cleanly(listener, tmp_path, stop):
         else:
             os.kill(kb.keyboard_pid(), signal.SIGTERM)
         _ended_cleanly(ros, log, kb)
+
+
+def test_a_terminal_that_hangs_up_ends_it_cleanly(listener, tmp_path):
+    """The other end of its pseudo-terminal closes (a terminal window closed, an ssh link gone; not the
+    process's controlling terminal, so no SIGHUP): a last Joy with everything let go, exit code 0."""
+    ros, log = listener
+    master, slave = pty.openpty()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(ros.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    proc = subprocess.Popen([str(EXE)], stdin=slave, stdout=slave, stderr=subprocess.PIPE, env=env, cwd=tmp_path,
+                            start_new_session=True)
+    os.close(slave)
+    try:
+        assert ros.spin_until(lambda: len(log.msgs) > 0, START_TIMEOUT_S), 'no Joy from the keyboard'
+        os.write(master, b' ')                                # clutch engaged: the deadman held
+        assert ros.spin_until(lambda: log.seen_after(0, lambda a, b: b[4] == 1) is not None, STEP_TIMEOUT_S), \
+            'no Joy with the deadman held'
+        os.close(master)
+        master = None
+        assert ros.spin_until(lambda: proc.poll() is not None, STEP_TIMEOUT_S), 'it did not end on the hang-up'
+        err = proc.stderr.read().decode()
+        assert proc.returncode == 0 and 'Traceback' not in err, err
+        assert ros.spin_until(lambda: not any(log.msgs[-1][0]) and not any(log.msgs[-1][1]), STEP_TIMEOUT_S), \
+            f'no last Joy with everything let go (last: {log.msgs[-1]})'
+    finally:
+        if master is not None:
+            os.close(master)
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=30)
 
 
 def test_without_a_terminal_it_says_so_and_exits_2(tmp_path):

@@ -45,20 +45,28 @@ class Terminal:
 
     def __init__(self, fd: int) -> None:
         self.fd = fd
+        self.closed = False         # the terminal hung up: nothing more will come
         self._saved = termios.tcgetattr(fd)
         tty.setcbreak(fd, termios.TCSANOW)
 
     def restore(self) -> None:
         if self._saved is not None:
-            termios.tcsetattr(self.fd, termios.TCSADRAIN, self._saved)
-            self._saved = None
+            saved, self._saved = self._saved, None
+            try:
+                termios.tcsetattr(self.fd, termios.TCSADRAIN, saved)
+            except termios.error:   # the terminal has gone: there is nothing left to restore
+                pass
 
     def read(self) -> bytes:
         """What the terminal has for us now, without waiting (b'' if nothing)."""
         data = b''
         while select.select([self.fd], [], [], 0)[0]:
-            chunk = os.read(self.fd, 1024)
-            if not chunk:           # end of input (the terminal hung up)
+            try:
+                chunk = os.read(self.fd, 1024)
+            except OSError:         # EIO: the other end of a pseudo-terminal has closed
+                chunk = b''
+            if not chunk:           # end of input: the terminal hung up
+                self.closed = True
                 break
             data += chunk
         return data
@@ -108,6 +116,8 @@ class KeyboardNode(Node):
                 self.joy.press(key, now)
         else:
             self.decoder.flush()
+        if self.terminal.closed:
+            self.joy.quit = True    # no operator any more: let go (the last Joy) and end
         self.publish(now)
 
     def publish(self, now: float) -> None:
@@ -118,17 +128,24 @@ class KeyboardNode(Node):
         self.pub.publish(msg)
         line = self.joy.status(now)
         if line != self._shown:
-            self.out.write('\r' + line + '\x1b[K')
-            self.out.flush()
+            self._show('\r' + line + '\x1b[K')
             self._shown = line
+
+    def _show(self, text: str) -> None:
+        if self.terminal.closed:
+            return
+        try:
+            self.out.write(text)
+            self.out.flush()
+        except OSError:             # the terminal hung up between two reads
+            self.terminal.closed = True
 
     def let_go(self) -> None:
         """The last Joy: nothing held, clutch released; then the terminal back as it was."""
         self.joy.release_all()
         self.publish(time.monotonic())
         self.pub.wait_for_all_acked(Duration(seconds=LAST_JOY_ACK_S))
-        self.out.write('\n')
-        self.out.flush()
+        self._show('\n')
         self.terminal.restore()
 
     def destroy_node(self) -> None:
