@@ -65,6 +65,14 @@ def test_the_state_has_the_size_and_values_the_master_accepts():
     assert np.linalg.norm(s.velocity) == pytest.approx(MAX_SPEED)
 
 
+def test_the_status_line_says_what_the_master_makes_of_the_state():
+    kb = KeyboardJoy()
+    assert kb.status(0.0) == 'velocity (e1, e2) (+0.000, +0.000) m/s | grasp +0.0 N/s | clutch released (slaves hold)'
+    for key in ('w', 'd', '+', ' '):
+        kb.press(key, 0.0)
+    assert kb.status(0.1) == 'velocity (e1, e2) (+0.035, +0.035) m/s | grasp +5.0 N/s | clutch ENGAGED (driving)'
+
+
 def test_space_toggles_the_deadman_and_it_starts_released():
     kb = KeyboardJoy()
     kb.press('w', 0.0)

@@ -29,6 +29,8 @@ from dataclasses import dataclass
 
 from coop_teleop_description.scenario_model import JoyDevice
 
+from .devices import joy_sample
+
 HOLD_S = 0.7            # a first press holds this long: past the terminal's autorepeat delay
 REPEAT_HOLD_S = 0.2     # an autorepeat keeps holding this long: several repeat intervals (25-40 ms)
 
@@ -180,11 +182,13 @@ class KeyboardJoy:
         self.clutch_engaged = False
 
     def status(self, t: float) -> str:
-        """One compact line: direction in (e1, e2), grasp change, clutch."""
-        g = {1: 'up', -1: 'down', 0: '--'}[self.value('grasp', t)]
+        """One compact line: what the master makes of the state at ``t`` (its own mapping,
+        :func:`.devices.joy_sample`): the velocity in (e1, e2) and the grasp rate asked for, and the clutch."""
+        s = joy_sample(self.mapping, self.axes(t), self.buttons(t), 0)
+        v = s.velocity + 0.0          # no -0.000 for a stick at rest on a negative scale
         clutch = 'ENGAGED (driving)' if self.clutch_engaged else 'released (slaves hold)'
-        return (f'velocity e1 {self.value("e1", t):+d} e2 {self.value("e2", t):+d} x max speed | '
-                f'grasp {g:4s} | clutch {clutch}')
+        return (f'velocity (e1, e2) ({v[0]:+.3f}, {v[1]:+.3f}) m/s | '
+                f'grasp {s.grasp_rate:+.1f} N/s | clutch {clutch}')
 
 
 def _axis(direction: int, scale: float) -> float:

@@ -94,9 +94,9 @@ class KeyboardNode(Node):
     def __init__(self, terminal: Terminal, out=sys.stdout) -> None:
         super().__init__('keyboard')
         self.terminal, self.out = terminal, out
-        rate = float(self.declare_parameter('rate_hz', 50.0).value)
-        hold = float(self.declare_parameter('hold_s', HOLD_S).value)
-        repeat_hold = float(self.declare_parameter('repeat_hold_s', REPEAT_HOLD_S).value)
+        rate = self._number('rate_hz', 50.0, 'Joy messages per second (wall clock)')
+        hold = self._number('hold_s', HOLD_S, 'a first key press holds its axis or button this long [s]')
+        repeat_hold = self._number('repeat_hold_s', REPEAT_HOLD_S, 'an autorepeat holds it at least this long [s]')
         if not 1.0 <= rate <= 1000.0:
             raise ValueError(f'rate_hz: must be in [1, 1000], got {rate}')
         mapping = _mapping(self)
@@ -108,6 +108,14 @@ class KeyboardNode(Node):
         print(f'publishing sensor_msgs/Joy on {self.pub.topic_name} at {rate:g} Hz (deadman: button '
               f'{mapping.deadman_button})', file=out, flush=True)
         self.create_timer(1.0 / rate, self._tick)
+
+    def _number(self, name: str, default: float, description: str) -> float:
+        """A read-only number parameter; an integer is taken too (``-p hold_s:=1``)."""
+        value = self.declare_parameter(name, default, ParameterDescriptor(
+            description=description, read_only=True, dynamic_typing=True)).value
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f'{name}: must be a number, got {value!r}')
+        return float(value)
 
     def _tick(self) -> None:
         data, now = self.terminal.read(), time.monotonic()
