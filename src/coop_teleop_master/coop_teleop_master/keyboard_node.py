@@ -10,8 +10,9 @@ Parameters: ``rate_hz`` (50), ``hold_s``, ``repeat_hold_s`` (:mod:`.keyboard`), 
 ``scenario_file`` / ``scenario_overrides`` to take the mapping (``master.operator.joy``) from
 the scenario the master runs, when it is not the default one.
 
-q, Ctrl-C, SIGINT and SIGTERM end it with exit code 0 after a last Joy with everything let go
-(clutch released: the master's clutch opens at once rather than after its stale timeout). The
+q, Ctrl-C, SIGINT, SIGTERM and a terminal that hangs up end it with exit code 0 after a last Joy
+with everything let go (clutch released: the master's clutch opens at once rather than after its
+stale timeout). The
 terminal's mode is restored on every way out. Without a terminal on stdin it says so and exits
 with code 2.
 """
