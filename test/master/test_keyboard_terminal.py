@@ -67,6 +67,8 @@ class KeyboardInTmux:
 
     def __init__(self, folder: Path, domain_id: int) -> None:
         self.name = f'coop_kb_{os.getpid()}_{uuid.uuid4().hex[:8]}'
+        # where tmux -L puts the server's socket, which stays behind when the server ends: removed on leaving
+        self.socket = Path(os.environ.get('TMUX_TMPDIR') or '/tmp') / f'tmux-{os.getuid()}' / self.name
         self.folder = folder
         env = {k: v for k, v in os.environ.items() if k in _ENV_KEYS or k.startswith(_ENV_PREFIXES)}
         env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
@@ -89,6 +91,7 @@ class KeyboardInTmux:
 
     def __exit__(self, *exc) -> None:
         subprocess.run([TMUX, '-L', self.name, 'kill-server'], capture_output=True, timeout=30)
+        self.socket.unlink(missing_ok=True)
 
     def type(self, text: str) -> None:
         self.tmux('send-keys', '-t', self.name, '-l', text)
