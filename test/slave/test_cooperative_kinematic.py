@@ -156,6 +156,47 @@ def test_the_dia10_loop_4_28_4_29_takes_both_hands_to_their_poses_at_the_gains_r
         assert abs(np.linalg.norm(o1) / np.linalg.norm(o0) - math.exp(-K / 2)) < 0.01
 
 
+def test_the_dia10_virtual_stick_loop_4_16_4_17_takes_both_tips_to_their_poses_at_the_gains_rates():
+    """(4.16) with J_M† and (4.17) (− K, [I S(r); O I]): sticks as the palette's (C = Q(∓π/2, x)) at both
+    hands, both tips and hands off their goal; J_s q̇ is the commanded tip twist, the tip errors decay as
+    e^{-K_p t} and the orientation errors as e^{-K_o t/2}; Euler at h = 2 ms over 1 s."""
+    K, h, rng = 2.0, 2e-3, np.random.default_rng(17)
+    q = rng.uniform(-1.0, 1.0, TREE.n)
+    cols = {b: TREE.branch_indices(b) for b in ('left', 'right')}
+    C = {b: qu.from_axis_angle([1.0, 0.0, 0.0], a) for b, a in (('left', -math.pi / 2), ('right', math.pi / 2))}
+    length = {'left': 0.4, 'right': 0.25}
+
+    def sticks_and_jacobians(q):
+        T = TREE.ee_transforms(q)
+        out = []
+        for b, c in cols.items():
+            p, Q = cs.hand_pose(T[b])
+            J = cs.joint_space_jacobian(cs.hand_jacobian(TREE.chain(b), q[c]), c, TREE.n)
+            out.append((cs.virtual_stick(p, Q, C[b], length[b]), Q, J))
+        return out
+    goal = [(s.p_s + rng.normal(scale=0.02, size=3), qu.product(qu.from_axis_angle([0.6, 0.0, 0.8], 0.1), Q))
+            for s, Q, _ in sticks_and_jacobians(q)]
+    errors = []
+    for k in range(int(round(1.0 / h)) + 1):
+        state = sticks_and_jacobians(q)
+        e = [(s.p_s - pd, qu.error_vector(Q, Qd)) for (s, Q, _), (pd, Qd) in zip(state, goal)]
+        errors.append(e)
+        v = [ck.virtual_stick_twist(np.zeros(3), np.zeros(3), ep, eo, s.r, K, K)
+             for (ep, eo), (s, _, _) in zip(e, state)]
+        qdot = ck.joint_velocity(np.vstack([J for _, _, J in state]), np.concatenate(v))
+        if k == 0:
+            for (ep, eo), (s, _, J) in zip(e, state):                  # the tip moves by the command of (4.17)
+                np.testing.assert_allclose(cs.stick_jacobian(J, s.r) @ qdot, np.concatenate([-K * ep, -K * eo]),
+                                           atol=1e-12)
+        q = q + h * qdot
+    for i in range(2):
+        (p0, o0), (p1, o1) = errors[0][i], errors[-1][i]
+        assert np.linalg.norm(p0) > 0.01 and np.linalg.norm(o0) > 0.04      # a cm-sized, 0.1 rad start
+        np.testing.assert_allclose(p1, p0 * (1 - h * K) ** (len(errors) - 1), atol=5e-5)
+        assert abs(np.linalg.norm(p1) / np.linalg.norm(p0) - math.exp(-K)) < 0.01
+        assert abs(np.linalg.norm(o1) / np.linalg.norm(o0) - math.exp(-K / 2)) < 0.01
+
+
 # ---------------------------------------------------------------------------- the 4.1.1 experiment
 def test_4_1_1_at_the_thesis_step_meets_its_bounds_over_the_40_s():
     r = cp.run(0.1, duration=40.0, arms=ARMS)

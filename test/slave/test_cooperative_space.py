@@ -166,6 +166,36 @@ def test_hand_velocities_invert_the_cooperative_jacobian():
         np.testing.assert_allclose(b_2, v_2, atol=1e-13)
 
 
+# ---------------------------------------------------------------------------- virtual sticks (4.10)-(4.14)
+def test_a_virtual_stick_lies_along_the_rotated_z_axis_and_its_tip_at_the_hand_plus_the_stick():
+    p, Q = RNG.normal(size=3), qu.normalise(RNG.normal(size=4))
+    C = qu.from_axis_angle([1.0, 0.0, 0.0], math.pi / 2)                       # Q(π/2, x) of (4.11)
+    s = cs.virtual_stick(p, Q, C, 0.4)
+    R_v = qu.to_matrix(Q) @ rot([1.0, 0.0, 0.0], math.pi / 2)
+    np.testing.assert_allclose(s.u, R_v[:, 2], atol=1e-15)                    # R_v z
+    np.testing.assert_allclose(s.r, 0.4 * R_v[:, 2], atol=1e-15)              # (4.10)
+    np.testing.assert_allclose(s.p_s, p + 0.4 * R_v[:, 2], atol=1e-15)        # (4.14)
+    np.testing.assert_allclose(s.u, -qu.to_matrix(Q)[:, 1], atol=1e-15)       # z of R(x, π/2) is −y of the hand
+    assert np.all(cs.virtual_stick(p, Q, C, 0.0).p_s == p)
+
+
+@pytest.mark.parametrize('b', ARMS)
+def test_the_stick_jacobian_is_the_derivative_of_the_dia10_tip(b):
+    """[ṗ_s; ω] = [I −S(r); O I] J q̇ against central differences of the tip p_s(q) = p(q) + l R_v(q) z of a
+    stick fixed in the hand, on each DIA10 chain at random joints."""
+    chain, q = TREE.chain(b), QM[2][TREE.branch_indices(b)]
+    C = qu.from_axis_angle([1.0, 0.0, 0.0], -math.pi / 2)
+
+    def tip(q):
+        return cs.virtual_stick(*cs.hand_pose(chain.frame_transforms(q)[-1]), C, 0.4).p_s
+    r = cs.virtual_stick(*cs.hand_pose(chain.frame_transforms(q)[-1]), C, 0.4).r
+    J_s, J = cs.stick_jacobian(cs.hand_jacobian(chain, q), r), cs.hand_jacobian(chain, q)
+    fd = np.column_stack([(tip(q + 1e-6 * e) - tip(q - 1e-6 * e)) / 2e-6 for e in np.eye(q.size)])
+    np.testing.assert_allclose(J_s[:3], fd, atol=1e-8)
+    np.testing.assert_allclose(J_s[3:], J[3:], atol=0)                         # the stick turns with the hand
+    assert np.abs(J_s[:3] - J[:3]).max() > 0.05                                # the tip is not the hand
+
+
 # ---------------------------------------------------------------------------- input checks
 P, Q = np.zeros(3), qu.IDENTITY
 
@@ -184,6 +214,11 @@ P, Q = np.zeros(3), qu.IDENTITY
     (lambda: cs.joint_space_jacobian(np.zeros((6, 3)), [0, 1, 5], 5), 'distinct indices'),
     (lambda: cs.joint_space_jacobian(np.zeros((6, 3)), [0, 1], 5), 'one column per entry'),
     (lambda: cs.hand_pose(np.diag([1.0, 1.0, -1.0, 1.0])), 'not a rotation matrix'),
+    (lambda: cs.virtual_stick(P, Q, Q, -0.1), 'length: a stick length must be >= 0'),
+    (lambda: cs.virtual_stick(P, Q, Q, np.nan), 'length: every entry must be finite'),
+    (lambda: cs.virtual_stick(P, Q, [0.0, 1.0, 0.0, 1.0], 0.4), 'C: a rotation needs a unit quaternion'),
+    (lambda: cs.stick_jacobian(np.zeros((3, 7)), P), 'J: expected a 6 x n'),
+    (lambda: cs.stick_jacobian(np.zeros((6, 7)), np.zeros(2)), r'r: expected shape \(\.\.\., 3\)'),
 ])
 def test_bad_input_is_a_clear_value_error(call, match):
     with pytest.raises(ValueError, match=match):

@@ -37,6 +37,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import cooperative_kinematic as ck
+from . import cooperative_space as cs
 from . import quaternion as qu
 from .coop_3d import Dia10Hands, pose_metrics
 
@@ -47,7 +48,7 @@ P_A_0 = (0.6, 0.0, 1.3)            # (4.8), m
 STICK_L = 0.4                      # (4.9), (4.10): the left stick, and the right one's longest, m
 K_P = K_O = 10.0
 MU = 1e-3                          # damping of J_M† (m, rad)
-_X, _Y, _Z = np.eye(3)
+_X, _Y = np.eye(3)[:2]
 STICKS = (qu.from_axis_angle(_X, -math.pi / 2), qu.from_axis_angle(_X, math.pi / 2))   # C_L, C_R (see above)
 # q_M (D.3a) near the initial poses: of 47 Newton solutions from 60 uniform random seeds, the one whose arms kept
 # the largest smallest manipulability over a 12 s run (both >= 0.14); angles wrapped into [−π, π)
@@ -86,11 +87,7 @@ def reference(t) -> Reference:
 
 def sticks(hands, length):
     """[(r_i, unit direction R_vi z)] of hands [(p_i, Q_i)] with stick lengths (l_L, l_R) (4.10)-(4.11)."""
-    out = []
-    for (_, Q), C, L in zip(hands, STICKS, length):
-        u = qu.rotate(qu.product(Q, C), _Z)
-        out.append((L * u, u))
-    return out
+    return [cs.virtual_stick(p, Q, C, L)[1:] for (p, Q), C, L in zip(hands, STICKS, length)]
 
 
 def palette_robot() -> Dia10Hands:

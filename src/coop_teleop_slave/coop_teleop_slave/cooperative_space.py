@@ -25,6 +25,10 @@ thesis's absolute Jacobian (1.19), J_a = [J_1/2, J_2/2], drops the w term: it is
 relative rotation is zero (ϑ = 0, as in 4.2.1 after the hands' premultiplied orientations) and off by
 O(ϑ |ω_2 - ω_1|) elsewhere.  :func:`cooperative_jacobian` gives (1.19) by default and the exact rows when
 the hand quaternions are passed.
+
+Virtual sticks (symmetric formulation, 4.1.2): a stick of length l fixed at a hand (p, Q) along the z axis of
+Q_v = Q ∗ C (C its constant rotation in the hand) is r = l R_v z (4.10)-(4.11), its tip p_s = p + r (4.14), and
+for a rigid stick the tip moves with [ṗ_s; ω] = [I −S(r); O I] [ṗ; ω] (ṗ_s = ṗ + ω × r).
 """
 
 from __future__ import annotations
@@ -36,7 +40,8 @@ import numpy as np
 from . import quaternion as qu
 
 __all__ = ['CooperativePose', 'HandPoses', 'absolute_relative', 'hand_poses', 'absolute_rate_vector',
-           'cooperative_jacobian', 'hand_velocities', 'hand_pose', 'hand_jacobian', 'joint_space_jacobian']
+           'cooperative_jacobian', 'hand_velocities', 'hand_pose', 'hand_jacobian', 'joint_space_jacobian',
+           'VirtualStick', 'virtual_stick', 'stick_jacobian']
 
 
 class CooperativePose(NamedTuple):
@@ -44,6 +49,12 @@ class CooperativePose(NamedTuple):
     Q_a: np.ndarray
     p_r: np.ndarray
     Q_r: np.ndarray
+
+
+class VirtualStick(NamedTuple):
+    p_s: np.ndarray    # the tip, p + r (4.14)
+    r: np.ndarray      # the stick, l R_v z (4.10)
+    u: np.ndarray      # its direction R_v z
 
 
 class HandPoses(NamedTuple):
@@ -160,3 +171,27 @@ def joint_space_jacobian(J_arm, columns, n: int) -> np.ndarray:
     J = np.zeros((6, n))
     J[:, cols] = J_arm
     return J
+
+
+# ---------------------------------------------------------------------------- virtual sticks (4.10)-(4.14)
+def virtual_stick(p, Q, C, length) -> VirtualStick:
+    """(p_s, r, u) of a stick of ``length`` l (m, >= 0) at the hand (p, Q): u = R(Q ∗ C) z, r = l u  (4.10)-(4.11),
+    p_s = p + r  (4.14); C is the stick's constant rotation in the hand (Q(±π/2, x) in (4.11))."""
+    p, C = _position('p', p), qu.as_quaternion(C, 'C')
+    length = qu.finite_array('length', length, ())
+    if np.any(length < 0.0):
+        raise ValueError(f'length: a stick length must be >= 0, got {length!r}')
+    u = qu.rotate(qu.product(qu.as_quaternion(Q, 'Q'), C), np.array([0.0, 0.0, 1.0]))
+    r = length[..., None] * u
+    return VirtualStick(p + r, r, u)
+
+
+def stick_jacobian(J, r) -> np.ndarray:
+    """J_s = [I −S(r); O I] J (6 x n): [ṗ_s; ω] = J_s q̇ of the tip of a rigid stick r (world frame) at a hand
+    with the geometric Jacobian J = [J_p; J_o]; ṗ_s = ṗ + ω × r, the map that
+    :func:`cooperative_kinematic.virtual_stick_twist` inverts (4.17)."""
+    J = qu.finite_array('J', J, ())
+    if J.ndim != 2 or J.shape[0] != 6:
+        raise ValueError(f'J: expected a 6 x n geometric Jacobian [J_p; J_o], got shape {J.shape}')
+    r = _position('r', r)
+    return np.vstack([J[:3] - qu.skew(r) @ J[3:], J[3:]])
