@@ -104,8 +104,13 @@ def test_over_the_40_s_the_errors_joint_speeds_and_manipulability_stay_within_th
     Joint speeds and manipulability follow the configuration path, which the step changes by O(h) only:
     within 2 % of the 1 ms run's (FULL_RUN).  Case 2 needs 0.26 rad/s, above the issue's 0.2 rad/s
     (docs/deviations.md); cases 1 and 3 stay below it."""
-    m = c3.metrics(c3.run(case, h=0.05, duration=40.0, robot=ROBOT), since=2.0)
+    r = c3.run(case, h=0.05, duration=40.0, robot=ROBOT)
+    m = c3.metrics(r, since=2.0)
     assert m['position_error_max'] < 5e-3 / 10 and m['orientation_error_max'] < 0.02 / 10
+    # c3.MU's reason: J_M stays well conditioned (smallest singular value measured >= 0.13), so the damping
+    # scales q̇ by σ²/(σ² + μ²) > 1 - 1e-4 and costs no tracking
+    sigma_min = min(np.linalg.svd(ROBOT.state(q)[1], compute_uv=False).min() for q in r.q[::10])
+    assert sigma_min > 100 * c3.MU
     speed, w_min = FULL_RUN[case]
     assert abs(m['joint_speed_max'] - speed) < 0.02 * speed
     assert abs(min(w['min'] for w in m['manipulability'].values()) - w_min) < 0.02 * w_min

@@ -49,7 +49,9 @@ __all__ = ['D', 'L_C', 'OMEGA', 'T_START', 'K_P', 'K_O', 'MU', 'P_A_O', 'HANDS',
 
 D, L_C, OMEGA, T_START = 0.1, 0.3, math.pi / 8, 4.0       # (4.22): m, m, rad/s, s (start at an extreme)
 K_P = K_O = 10.0                                           # 4.2.1
-MU = 1e-3                                                  # damping of J_M† (m, rad)
+# damping μ of J_M† (m, rad): J_M's smallest singular value stays >= 0.13 along the three cases, so μ scales q̇
+# by σ²/(σ² + μ²) > 1 − 6e-5 there (no tracking cost), while near a singular J_M it caps the joint speed at |v|/(2μ)
+MU = 1e-3
 P_A_O = (0.0, 0.0, 1.8)                                    # (4.22a), m
 HANDS = ('left', 'right')                                  # hand 1, hand 2
 _X, _Y, _Z = np.eye(3)

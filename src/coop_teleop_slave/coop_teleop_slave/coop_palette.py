@@ -47,7 +47,9 @@ __all__ = ['P_A_0', 'STICK_L', 'K_P', 'K_O', 'MU', 'STICKS', 'SEED', 'Reference'
 P_A_0 = (0.6, 0.0, 1.3)            # (4.8), m
 STICK_L = 0.4                      # (4.9), (4.10): the left stick, and the right one's longest, m
 K_P = K_O = 10.0
-MU = 1e-3                          # damping of J_M† (m, rad)
+# damping μ of J_M† (m, rad), as coop_3d.MU: the median of J_M's smallest singular value over the run is 0.11, where μ
+# costs nothing, and falls to 0.004 where the right arm passes near a singularity, where μ caps |q̇| at |v|/(2μ)
+MU = 1e-3
 _X, _Y = np.eye(3)[:2]
 STICKS = (qu.from_axis_angle(_X, -math.pi / 2), qu.from_axis_angle(_X, math.pi / 2))   # C_L, C_R (see above)
 # q_M (D.3a) near the initial poses: of 47 Newton solutions from 60 uniform random seeds, the one whose arms kept
