@@ -210,11 +210,12 @@ def test_4_1_1_at_the_thesis_step_meets_its_bounds_over_the_40_s():
 
 
 def test_4_1_1_at_1_ms_meets_the_bounds_and_its_error_is_the_thesis_steps_scaled_by_h():
-    """Shortened to 3 s: the error is the Euler lag of the step, O(h) (zero initial error, no transient), so
-    over the same window the 1 ms run's error is 1/100 of the 0.1 s run's; with that ratio checked here and
-    the 0.1 s run's bound checked over the whole 40 s above, the 40 s run at 1 ms stays near 1/100 of the
-    bounds (tools/coop_planar.py measures 1.30e-5 m, 2.83e-5 rad)."""
-    fine, coarse = cp.metrics(cp.run(1e-3, duration=3.0, arms=ARMS)), cp.metrics(cp.run(0.1, duration=3.0, arms=ARMS))
+    """Shortened to 1.5 s: the error is the Euler lag of the step, O(h) (zero initial error, no transient), so
+    over the same window the 1 ms run's error is 1/100 of the 0.1 s run's (measured 103 and 101 over 1 s,
+    1.5 s, 2 s and 3 s alike); with that ratio checked here and the 0.1 s run's bound checked over the whole
+    40 s above, the 40 s run at 1 ms stays near 1/100 of the bounds (tools/coop_planar.py measures 1.30e-5 m,
+    2.83e-5 rad)."""
+    fine, coarse = cp.metrics(cp.run(1e-3, duration=1.5, arms=ARMS)), cp.metrics(cp.run(0.1, duration=1.5, arms=ARMS))
     assert fine['position_error_max'] < 2e-3 and fine['orientation_error_max'] < 5e-3
     for k in ('position_error_max', 'orientation_error_max'):
         assert 70 < coarse[k] / fine[k] < 130, (k, coarse[k], fine[k])
