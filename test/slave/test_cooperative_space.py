@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from coop_teleop_description import load_arm, load_tree
+from coop_teleop_slave import cooperative_kinematic as ck
 from coop_teleop_slave import cooperative_space as cs
 from coop_teleop_slave import quaternion as qu
 
@@ -166,6 +167,31 @@ def test_hand_velocities_invert_the_cooperative_jacobian():
         np.testing.assert_allclose(b_2, v_2, atol=1e-13)
 
 
+def test_the_cooperative_space_law_1_17_takes_the_dia10_to_an_offset_absolute_and_relative_pose():
+    """(1.17) on the 15-joint DIA10: q̇ = J† (−K x̃) with J = [J_a; J_r] (exact rows) and x̃ of
+    cooperative_error, from a start 2 cm and 0.1 rad off in each of p_a, Q_a, p_r, Q_r; Euler at h = 4 ms
+    over 1 s: the position errors decay as e^{-Kt}, the orientation errors as e^{-Kt/2} (Q̃_v = sin(θ̃/2) r̃)."""
+    K, h, rng = 2.0, 4e-3, np.random.default_rng(117)
+    q = rng.uniform(-1.0, 1.0, 15)
+    x0 = cs.absolute_relative(*dia10_hands(q))
+    turn = [qu.from_axis_angle(a / np.linalg.norm(a), 0.1) for a in rng.normal(size=(2, 3))]
+    x_d = cs.CooperativePose(x0.p_a + [0.02, -0.015, 0.01], qu.product(turn[0], x0.Q_a),
+                             x0.p_r + [-0.01, 0.02, 0.015], qu.product(x0.Q_r, turn[1]))
+    errors = []
+    for _ in range(int(round(1.0 / h)) + 1):
+        hands = dia10_hands(q)
+        e = cs.cooperative_error(cs.absolute_relative(*hands), x_d)
+        errors.append(e)
+        J = cs.cooperative_jacobian(*dia10_J_M(q), hands[1], hands[3])
+        q = q + h * ck.joint_velocity(J, ck.task_command(np.zeros(12), e, K))
+    e0, e1 = errors[0].reshape(4, 3), errors[-1].reshape(4, 3)
+    assert np.linalg.norm(e0, axis=1).min() > 0.02
+    for k, rate in enumerate((K, K / 2, K, K / 2)):                     # p_a, Q_a, p_r, Q_r
+        assert abs(np.linalg.norm(e1[k]) / np.linalg.norm(e0[k]) - math.exp(-rate)) < 0.01, k
+    # no error at the goal itself
+    np.testing.assert_allclose(cs.cooperative_error(x_d, x_d), 0.0, atol=1e-15)
+
+
 # ---------------------------------------------------------------------------- virtual sticks (4.10)-(4.14)
 def test_a_virtual_stick_lies_along_the_rotated_z_axis_and_its_tip_at_the_hand_plus_the_stick():
     p, Q = RNG.normal(size=3), qu.normalise(RNG.normal(size=4))
@@ -214,6 +240,8 @@ P, Q = np.zeros(3), qu.IDENTITY
     (lambda: cs.joint_space_jacobian(np.zeros((6, 3)), [0, 1, 5], 5), 'distinct indices'),
     (lambda: cs.joint_space_jacobian(np.zeros((6, 3)), [0, 1], 5), 'one column per entry'),
     (lambda: cs.hand_pose(np.diag([1.0, 1.0, -1.0, 1.0])), 'not a rotation matrix'),
+    (lambda: cs.cooperative_error((P, Q, P, Q), (P, [0.0, 0.0, 0.0, 0.0], P, Q)), r'Q_a\^d: a rotation needs a unit'),
+    (lambda: cs.cooperative_error((P, Q, P, Q), (P, Q, [np.nan] * 3, Q)), r'p_r\^d: every entry must be finite'),
     (lambda: cs.virtual_stick(P, Q, Q, -0.1), 'length: a stick length must be >= 0'),
     (lambda: cs.virtual_stick(P, Q, Q, np.nan), 'length: every entry must be finite'),
     (lambda: cs.virtual_stick(P, Q, [0.0, 1.0, 0.0, 1.0], 0.4), 'C: a rotation needs a unit quaternion'),

@@ -40,7 +40,7 @@ import numpy as np
 from . import quaternion as qu
 
 __all__ = ['CooperativePose', 'HandPoses', 'absolute_relative', 'hand_poses', 'absolute_rate_vector',
-           'cooperative_jacobian', 'hand_velocities', 'hand_pose', 'hand_jacobian', 'joint_space_jacobian',
+           'cooperative_jacobian', 'cooperative_error', 'hand_velocities', 'hand_pose', 'hand_jacobian', 'joint_space_jacobian',
            'VirtualStick', 'virtual_stick', 'stick_jacobian']
 
 
@@ -121,6 +121,23 @@ def cooperative_jacobian(J_1, J_2, Q_1=None, Q_2=None) -> np.ndarray:
     if Q_1 is not None:
         J_a[3:] -= 0.5 * qu.skew(absolute_rate_vector(Q_1, Q_2)) @ J_r[3:]
     return np.vstack([J_a, J_r])
+
+
+def cooperative_error(x, x_d) -> np.ndarray:
+    """x̃ = [p̃_a; Q̃_v,a; p̃_r; R_1 Q̃_v,r] (12,) of a cooperative pose x against a desired one x_d (both
+    :class:`CooperativePose`), measured − desired as (4.13), (4.15): the error e of (1.17)-(1.18) in the rows
+    of :func:`cooperative_jacobian`, so q̇ = J† (v^d − K x̃) drives it to zero (:mod:`cooperative_kinematic`).
+
+    Q̃_a = Q_a ∗ (Q_a^d)⁻¹ as (4.15).  Q_r = Q_1⁻¹ ∗ Q_2 lives in hand 1's frame (Ṙ_r = S(R_1ᵀ ω_r) R_r with
+    ω_r = ω_2 − ω_1 in the world frame), so its error Q̃_r = Q_r ∗ (Q_r^d)⁻¹ is turned into the world frame by
+    R_1, hand 1's orientation at x; then ω_r = −K R_1 Q̃_v,r makes Q̃_v,r decay as ω_a = −K Q̃_v,a does Q̃_v,a."""
+    x, x_d = CooperativePose(*x), CooperativePose(*x_d)
+    p_a, p_r = _position('p_a', x.p_a), _position('p_r', x.p_r)
+    Q_1 = hand_poses(*x).Q_1
+    e_a = qu.error_vector(qu.as_quaternion(x.Q_a, 'Q_a'), qu.as_quaternion(x_d.Q_a, 'Q_a^d'))
+    e_r = qu.error_vector(qu.as_quaternion(x.Q_r, 'Q_r'), qu.as_quaternion(x_d.Q_r, 'Q_r^d'))
+    return np.concatenate([p_a - _position('p_a^d', x_d.p_a), e_a, p_r - _position('p_r^d', x_d.p_r),
+                           qu.rotate(Q_1, e_r)], axis=-1)
 
 
 def hand_velocities(v_a, v_r, Q_r_world=None):
