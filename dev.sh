@@ -69,8 +69,7 @@ setup() {
     local kernels=src/coop_teleop_slave/coop_teleop_slave/kernels.py kstamp="$VENV/.coop_teleop_kernels"
     if [ "$(cat "$kstamp" 2>/dev/null)" != "$(sha256sum "$kernels" | cut -d' ' -f1)" ]; then
         echo "dev.sh: compiling the controllers' numba kernels (once, up to a few minutes)" >&2
-        python -c "from coop_teleop_bringup.floor import run_floor; from coop_teleop_description.scenario import load_scenario
-run_floor(load_scenario('transport_base', ['duration_s=0.002']))" >/dev/null
+        python -c 'from coop_teleop_slave.kernels import warm; warm()'
         sha256sum "$kernels" | cut -d' ' -f1 > "$kstamp"
     fi
 }
